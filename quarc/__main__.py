@@ -1,0 +1,5 @@
+import sys
+
+from quarc.cli import main
+
+sys.exit(main())

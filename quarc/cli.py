@@ -1,0 +1,222 @@
+"""The ``quarc`` command: thin argument parsing over library functions."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from contextlib import contextmanager
+from pathlib import Path
+
+from quarc import __version__
+from quarc.errors import QuarcError
+
+
+@contextmanager
+def _output(path: str):
+    if path == "-":
+        yield sys.stdout
+        sys.stdout.flush()
+    else:
+        p = Path(path)
+        if p.parent and not p.parent.exists():
+            p.parent.mkdir(parents=True, exist_ok=True)
+        with p.open("w", encoding="utf-8") as f:
+            yield f
+
+
+def _load(args):
+    from quarc.tasks import load_tasks
+
+    return load_tasks(args.tasks, seed=getattr(args, "seed", 0) or 0)
+
+
+# --- tasks ----------------------------------------------------------------------------------
+def cmd_tasks_list(args) -> int:
+    ts = _load(args)
+    if args.json:
+        for t in ts.tasks:
+            print(json.dumps({"task": t.id, "category": t.category.title, "instruction": t.instruction,
+                              "reference_steps": t.reference_steps, "bowls": len(t.bowls), "notes": list(t.notes)}))
+        for inv in ts.invalid:
+            print(json.dumps({"task": inv.id, "invalid": True, "error": inv.error}))
+        return 0
+    for t in ts.tasks:
+        flag = " *" if t.notes else ""
+        print(f"{t.id:26s} {t.category.title:22s} {t.reference_steps:2d} steps  {t.instruction}{flag}")
+    for inv in ts.invalid:
+        print(f"{inv.id:26s} INVALID: {inv.error}")
+    print(f"\n{len(ts.tasks)} tasks from {ts.source}" + (f", {len(ts.invalid)} invalid" if ts.invalid else "")
+          + (" (* = normalised on reading; see 'quarc tasks show')" if any(t.notes for t in ts.tasks) else ""))
+    return 0
+
+
+def _show(t, layout) -> dict:
+    from quarc.planners.oracle import search
+    from quarc.world.goal import goal_for
+    from quarc.world.predicates import evaluate
+    from quarc.world.state import initial_state
+
+    goal = goal_for(t, layout)
+    s0 = initial_state(t)
+    plan = search(s0, goal, t.colors, t.reference_steps + 3, layout)
+    return {
+        "task": t.id, "category": t.category.title, "instruction": t.instruction,
+        "objects": t.object_list(),
+        "bowls": [{"color": b.color, "x": round(b.x, 3), "y": round(b.y, 3), "food": b.food_label, "amount": b.amount}
+                  for b in t.bowls],
+        "answer": list(t.answer), "reference_steps": t.reference_steps,
+        "goal": goal.to_dict(), "oracle_plan": plan, "predicates": evaluate(s0, layout), "notes": list(t.notes),
+    }
+
+
+def cmd_tasks_show(args) -> int:
+    from quarc.world.layout import DEFAULT_LAYOUT
+
+    ts = _load(args)
+    chosen = [ts.get(i) for i in args.ids] if args.ids else ts.tasks
+    for t in chosen:
+        d = _show(t, DEFAULT_LAYOUT)
+        if args.json:
+            print(json.dumps(d))
+            continue
+        print(f"{d['task']}  [{d['category']}]\n  instruction: {d['instruction']}")
+        for b in d["bowls"]:
+            print(f"  {b['color']:>7s} bowl at x={b['x']:.3f} y={b['y']:+.3f}  {b['food']}" + (f" ({b['amount']} balls)" if b["amount"] else ""))
+        print(f"  reference ({d['reference_steps']} steps): {' '.join(d['answer'])}")
+        plan = d["oracle_plan"]
+        print(f"  oracle ({len(plan) if plan else '-'} steps): {' '.join(plan) if plan else 'no plan'}")
+        g = d["goal"]
+        goal = [f"{s['count']}x {s['topping']}: {s['source']} -> {s['target']}" for s in g["scoops"]]
+        if g["dumbwaiter"]:
+            goal.append(f"{g['dumbwaiter']} bowl in the dumbwaiter" + (", started" if g["started"] else ""))
+        amount = "open" if g["named_count"] is None else f"{g['named_count']} named"
+        print(f"  goal: {'; '.join(goal) or 'nothing'} (amount {amount})")
+        for n in d["notes"] + g["notes"]:
+            print(f"  note: {n}")
+        print()
+    return 0
+
+
+def cmd_tasks_generate(args) -> int:
+    from quarc.tasks.generator import generate
+    from quarc.tasks.sources import dump_suite
+
+    tasks = generate(seed=args.seed, per_category=args.per_category)
+    text = dump_suite(tasks, args.name, {"generator": {"seed": args.seed, "per_category": args.per_category,
+                                                       "quarc": __version__}})
+    with _output(args.out) as f:
+        f.write(text)
+    if args.out != "-":
+        print(f"wrote {len(tasks)} tasks to {args.out}", file=sys.stderr)
+    return 0
+
+
+# --- replay ---------------------------------------------------------------------------------
+def cmd_replay(args) -> int:
+    from quarc.eval.replay import read_plans, replay, result_row
+
+    ts = _load(args)
+    invalid = {i.id: i.error for i in ts.invalid}
+    if args.plans == "reference":
+        entries = [(t.id, list(t.answer)) for t in ts.tasks] + [(i, None) for i in invalid]
+    else:
+        entries = [(e.task, list(e.plan)) for e in read_plans(args.plans)]
+    if args.task:
+        entries = [e for e in entries if e[0] in set(args.task)]
+    by_id = {t.id: t for t in ts.tasks}
+    n_ok = n_run = 0
+    world_options = {}
+    if args.sim != "symbolic":
+        world_options = {"physics": args.physics}
+    with _output(args.json) as out:
+        for tid, plan in entries:
+            if tid in invalid or tid not in by_id:
+                err = invalid.get(tid) or f"no task {tid!r} in {ts.source}"
+                row = {"task": tid, "invalid": True, "error": err}
+            else:
+                ep, notes = replay(by_id[tid], plan, sim=args.sim, **world_options)
+                row = result_row(ep, notes)
+                n_run += 1
+                n_ok += row["success"]
+            out.write(json.dumps(row) + "\n")
+            out.flush()
+    msg = f"replayed {n_run} plan(s) on {ts.source} in the {args.sim} world: {n_ok} succeeded, {n_run - n_ok} failed"
+    if len(entries) - n_run:
+        msg += f", {len(entries) - n_run} invalid"
+    print(msg, file=sys.stderr)
+    return 0
+
+
+# --- planners, demo -------------------------------------------------------------------------
+def cmd_planners(args) -> int:
+    from quarc.planners import describe, names
+
+    for n in names():
+        print(f"{n:12s} {describe(n)}")
+    return 0
+
+
+def cmd_demo(args) -> int:
+    from quarc.eval.demo import run_demo
+
+    return run_demo(out=args.out)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="quarc", description="The QuARC benchmark: tasks, world model, judge, planners.")
+    p.add_argument("--version", action="version", version=f"quarc {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    def tasks_arg(q):
+        q.add_argument("--tasks", default="quarc", help="suite name (quarc), task file or folder (default: quarc)")
+        q.add_argument("--seed", type=int, default=0, help="seed for positions given as [min, max] ranges")
+
+    t = sub.add_parser("tasks", help="list, show or generate tasks")
+    tsub = t.add_subparsers(dest="tasks_command", required=True)
+    q = tsub.add_parser("list", help="one line per task")
+    tasks_arg(q)
+    q.add_argument("--json", action="store_true", help="one JSON object per line")
+    q.set_defaults(func=cmd_tasks_list)
+    q = tsub.add_parser("show", help="bowls, answer, goal, oracle plan and notes of tasks")
+    tasks_arg(q)
+    q.add_argument("ids", nargs="*", help="task ids (default: all)")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=cmd_tasks_show)
+    q = tsub.add_parser("generate", help="generate a new verified suite")
+    q.add_argument("--seed", type=int, default=0)
+    q.add_argument("--per-category", type=int, default=30)
+    q.add_argument("--name", default="generated")
+    q.add_argument("--out", required=True, help="output file (.json), or - for stdout")
+    q.set_defaults(func=cmd_tasks_generate)
+
+    r = sub.add_parser("replay", help="execute plans on tasks and judge them")
+    tasks_arg(r)
+    r.add_argument("--plans", default="reference", help="'reference' or a JSONL file of {task, plan}")
+    r.add_argument("--sim", default="symbolic", choices=["symbolic", "mujoco"], help="world to execute in")
+    r.add_argument("--physics", default="fast", choices=["fast", "full"], help="MuJoCo physics mode")
+    r.add_argument("--task", action="append", help="only this task id (repeatable)")
+    r.add_argument("--json", default="-", help="output JSONL path, or - for stdout (default)")
+    r.set_defaults(func=cmd_replay)
+
+    q = sub.add_parser("planners", help="list the registered planners")
+    q.set_defaults(func=cmd_planners)
+    q = sub.add_parser("demo", help="run the offline demo")
+    q.add_argument("--out", default="runs/demo", help="folder for the demo's results")
+    q.set_defaults(func=cmd_demo)
+    return p
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except QuarcError as e:
+        print(f"quarc: error: {e}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

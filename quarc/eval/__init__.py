@@ -1,0 +1,1 @@
+"""Running planners closed loop on tasks, replaying plans, and recording results."""

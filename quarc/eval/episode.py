@@ -1,0 +1,104 @@
+"""The closed-loop episode: observe -> plan -> execute, until DONE or the step limit; then judge."""
+
+from __future__ import annotations
+
+import time
+import traceback
+from dataclasses import dataclass, field
+
+from quarc.planners.base import Observation, Planner
+from quarc.tasks.model import Task
+from quarc.world.dynamics import Outcome
+from quarc.world.goal import goal_for
+from quarc.world.judge import EXTRA_STEPS, Verdict, judge
+from quarc.world.skills import DONE, skill_set
+from quarc.world.symbolic import SymbolicWorld
+
+
+@dataclass
+class StepRecord:
+    index: int
+    skill: str
+    outcome: Outcome | None  # None for DONE
+    trace: dict = field(default_factory=dict)
+    wall_s: float = 0.0
+
+    def to_dict(self) -> dict:
+        return {"index": self.index, "skill": self.skill, "wall_s": round(self.wall_s, 6),
+                "outcome": self.outcome.to_dict() if self.outcome else None, "trace": self.trace}
+
+
+@dataclass
+class Episode:
+    task: Task
+    planner: str
+    steps: list[StepRecord]
+    verdict: Verdict
+    done: bool
+    error: str | None = None
+    wall_s: float = 0.0
+    model_calls: int = 0
+    tokens: int = 0
+    error_trace: str | None = None
+
+    @property
+    def plan(self) -> list[str]:
+        return [s.skill for s in self.steps]
+
+    def to_dict(self) -> dict:
+        return {
+            "task": self.task.id, "category": self.task.category.title, "category_key": self.task.category.key,
+            "planner": self.planner, "success": self.verdict.success, "reasons": list(self.verdict.reasons),
+            "steps": self.verdict.steps, "reference_steps": self.verdict.reference_steps, "plan": self.plan,
+            "done": self.done, "error": self.error, "wall_s": round(self.wall_s, 4),
+            "model_calls": self.model_calls, "tokens": self.tokens,
+        }
+
+
+def run_episode(
+    task: Task,
+    planner: Planner,
+    world=None,
+    step_limit: int | None = None,
+    extra_steps: int = EXTRA_STEPS,
+) -> Episode:
+    """Run ``planner`` on ``task`` in ``world`` (symbolic by default) and judge the result.
+
+    ``step_limit`` (default: reference length + ``extra_steps``) bounds the number of skills,
+    DONE included. A planner that raises ends the episode; the error is recorded as its reason.
+    """
+    world = world or SymbolicWorld(task)
+    limit = step_limit if step_limit is not None else task.reference_steps + extra_steps
+    goal = goal_for(task, world.layout)
+    t0 = time.perf_counter()
+    world.reset()
+    planner.reset(task)
+    skills = skill_set(task.colors)
+    steps: list[StepRecord] = []
+    done, error, error_trace, calls, tokens = False, None, None, 0, 0
+    while len(steps) < limit:
+        obs = Observation(
+            task_id=task.id, instruction=task.instruction, objects=tuple(task.object_list()), skills=skills,
+            step=len(steps) + 1, step_limit=limit, history=tuple(s.skill for s in steps),
+            outcomes=tuple(s.outcome for s in steps if s.outcome is not None), state=world.state,
+            check=world.check,
+        )
+        ts = time.perf_counter()
+        try:
+            d = planner.act(obs)
+        except Exception as e:  # a planner's failure is a recorded task failure, not a crash
+            error = f"planner {planner.name!r} failed at step {obs.step}: {type(e).__name__}: {e}"
+            error_trace = traceback.format_exc(limit=5)
+            break
+        calls += d.model_calls
+        tokens += d.tokens
+        if d.skill == DONE:
+            steps.append(StepRecord(obs.step, DONE, None, d.trace, time.perf_counter() - ts))
+            done = True
+            break
+        outcome = world.execute(d.skill)
+        steps.append(StepRecord(obs.step, d.skill, outcome, d.trace, time.perf_counter() - ts))
+    verdict = judge(task, world.state, len(steps), done=done, goal=goal, layout=world.layout, extra_steps=extra_steps)
+    if error:
+        verdict = Verdict(False, (error, *verdict.reasons), verdict.steps, verdict.reference_steps, verdict.achieved, verdict.notes)
+    return Episode(task, planner.name, steps, verdict, done, error, time.perf_counter() - t0, calls, tokens, error_trace)

@@ -1,0 +1,57 @@
+"""The planner interface: an observation in, a decision (skill + trace) out, once per step."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from quarc.tasks.model import Task
+from quarc.world.dynamics import Outcome
+from quarc.world.preconditions import Affordance
+from quarc.world.state import WorldState
+
+
+@dataclass(frozen=True)
+class Observation:
+    """What a planner sees before choosing step ``step`` (1-based).
+
+    Model-based planners use ``instruction``, ``objects``, ``skills``, ``history`` and ``image``
+    (the paper's inputs) and ``check`` (the affordance module). ``state`` is the world state
+    snapshot; only privileged planners (``oracle``) read it.
+    """
+
+    task_id: str
+    instruction: str
+    objects: tuple[str, ...]  # "white bowl (with kidney beans)", ...
+    skills: tuple[str, ...]  # the task's skill set, in lettering order
+    step: int
+    step_limit: int
+    history: tuple[str, ...]  # skills executed so far
+    outcomes: tuple[Outcome, ...]  # what each of them did
+    state: WorldState
+    check: Callable[[str], Affordance]
+    image: Any = None  # H x W x 3 uint8 array, when the world renders
+    image_path: str | None = None
+
+
+@dataclass
+class Decision:
+    skill: str
+    trace: dict = field(default_factory=dict)  # JSON-able record of how the skill was chosen
+    model_calls: int = 0
+    tokens: int = 0
+
+
+class Planner:
+    """Base class. Subclasses set ``name`` and implement :meth:`act`."""
+
+    name = "planner"
+    uses_image = False
+
+    def reset(self, task: Task) -> None:
+        """Start a new episode of ``task``. Model-based planners must not read ``task.answer``."""
+        self.task = task
+
+    def act(self, obs: Observation) -> Decision:  # pragma: no cover - interface
+        raise NotImplementedError

@@ -1,0 +1,73 @@
+"""Colour names: the vocabulary of bowl colours, spelling normalisation, typo repair."""
+
+from __future__ import annotations
+
+#: Bowl colour names the project knows (used in skill names like ``move_to_blue_bowl``).
+COLOR_NAMES = (
+    "red", "green", "blue", "white", "yellow", "purple", "pink", "orange", "grey",
+    "black", "brown", "cyan", "teal", "gold", "silver", "beige", "navy", "violet",
+)
+
+#: Spellings that mean the same colour; the value is the canonical name.
+SYNONYMS = {"gray": "grey"}
+
+#: A default matplotlib colour for each name, used when a task gives none.
+DEFAULT_COLORCODES = {
+    "red": "darkred", "green": "palegreen", "blue": "cornflowerblue", "white": "white",
+    "yellow": "gold", "purple": "mediumpurple", "pink": "pink", "orange": "coral",
+    "grey": "slategrey", "black": "black", "brown": "saddlebrown", "cyan": "cyan",
+    "teal": "teal", "gold": "gold", "silver": "silver", "beige": "beige", "navy": "navy",
+    "violet": "violet",
+}
+
+
+def edit_distance(a: str, b: str) -> int:
+    """Edit distance counting insertions, deletions, substitutions and swaps of neighbours."""
+    if a == b:
+        return 0
+    d = [[0] * (len(b) + 1) for _ in range(len(a) + 1)]
+    for i in range(len(a) + 1):
+        d[i][0] = i
+    for j in range(len(b) + 1):
+        d[0][j] = j
+    for i in range(1, len(a) + 1):
+        for j in range(1, len(b) + 1):
+            cost = a[i - 1] != b[j - 1]
+            d[i][j] = min(d[i - 1][j] + 1, d[i][j - 1] + 1, d[i - 1][j - 1] + cost)
+            if i > 1 and j > 1 and a[i - 1] == b[j - 2] and a[i - 2] == b[j - 1]:
+                d[i][j] = min(d[i][j], d[i - 2][j - 2] + 1)
+    return d[-1][-1]
+
+
+#: A colour word within this many edits of a known colour is read as a typo of it
+#: ("purlple", "pirple", "yello" are one edit away; "grey" and "red" are two apart and stay apart).
+TYPO_DISTANCE = 1
+
+
+def closest(word: str, candidates, max_distance: int = TYPO_DISTANCE) -> str | None:
+    """The unique candidate within ``max_distance`` edits of ``word`` that is nearest, else None."""
+    scored = sorted((edit_distance(word, c), c) for c in candidates)
+    if not scored or scored[0][0] > max_distance:
+        return None
+    if len(scored) > 1 and scored[1][0] == scored[0][0]:
+        return None  # ambiguous: two colours equally close
+    return scored[0][1]
+
+
+def canonical(color: str) -> str:
+    c = color.strip().lower()
+    return SYNONYMS.get(c, c)
+
+
+def normalise_container_color(raw: str) -> tuple[str, str | None]:
+    """Return the colour to use for a container and a note when it was changed."""
+    c = canonical(raw)
+    note = None
+    if c != raw:
+        note = f"colour {raw!r} read as {c!r}"
+    if c in COLOR_NAMES:
+        return c, note
+    fixed = closest(c, COLOR_NAMES)
+    if fixed is not None:
+        return fixed, f"colour {raw!r} read as {fixed!r} (typo)"
+    return c, note
