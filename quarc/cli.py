@@ -163,6 +163,24 @@ def cmd_demo(args) -> int:
     return run_demo(out=args.out)
 
 
+#: Modules that add commands of their own; each has ``add_parsers(sub, bench_sub)`` and imports
+#: nothing heavy at module level, so that ``quarc --help`` stays fast.
+COMMAND_MODULES = ("quarc.sim.commands", "quarc.models.commands", "quarc.planners.commands", "quarc.eval.commands")
+
+
+def _register_optional(sub, bench_sub) -> None:
+    from importlib import import_module
+
+    for name in COMMAND_MODULES:
+        try:
+            mod = import_module(name)
+        except ModuleNotFoundError as e:
+            if e.name == name:
+                continue
+            raise
+        mod.add_parsers(sub, bench_sub)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="quarc", description="The QuARC benchmark: tasks, world model, judge, planners.")
     p.add_argument("--version", action="version", version=f"quarc {__version__}")
@@ -198,6 +216,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--task", action="append", help="only this task id (repeatable)")
     r.add_argument("--json", default="-", help="output JSONL path, or - for stdout (default)")
     r.set_defaults(func=cmd_replay)
+
+    bench = sub.add_parser("bench", help="measure speed (writes JSON)")
+    bench_sub = bench.add_subparsers(dest="bench_command", required=True)
+    _register_optional(sub, bench_sub)
 
     q = sub.add_parser("planners", help="list the registered planners")
     q.set_defaults(func=cmd_planners)
