@@ -10,10 +10,24 @@ from quarc.errors import UnknownNameError
 _FACTORIES: dict[str, str | Callable] = {
     "reference": "quarc.planners.scripted:ReferencePlanner",
     "oracle": "quarc.planners.oracle:OraclePlanner",
+    "naive-llm": "quarc.planners.llm:NaiveLLMPlanner",
+    "naive-mllm": "quarc.planners.llm:NaiveMLLMPlanner",
+    "cot": "quarc.planners.llm:CoTPlanner",
+    "cot-sc": "quarc.planners.llm:CoTSCPlanner",
+    "cot-sc-sa": "quarc.planners.llm:CoTSCSAPlanner",
+    "sc-sample": "quarc.planners.llm:SCSamplePlanner",
 }
+#: Planners that need no model.
+MODEL_FREE = ("reference", "oracle")
 _DESCRIPTIONS: dict[str, str] = {
     "reference": "replays the task's reference answer",
     "oracle": "searches the symbolic model for a shortest feasible plan that reaches the goal (privileged)",
+    "naive-llm": "text only, one skill per answer (paper: Naive LLM)",
+    "naive-mllm": "with the image, one skill per answer (paper: Naive MLLM)",
+    "cot": "describe this iteration's goal, then choose (paper: ViLa / CoT)",
+    "cot-sc": "whole remaining sequence, vote against the sequence buffer, discrepancy prompt (paper: CoT+SC)",
+    "cot-sc-sa": "cot-sc + skill affordance checks, feedback and bounded replanning (paper's method)",
+    "sc-sample": "classic self-consistency: k samples per step, majority vote",
 }
 _plugins_loaded = False
 

@@ -1,0 +1,320 @@
+"""The model-based planners of the paper's experiments, sharing one prompt and parsing pipeline.
+
+=============  =======  =====  ==========================================================
+planner        image    CoT    per step
+=============  =======  =====  ==========================================================
+naive-llm      no       no     one answer, one skill
+naive-mllm     yes      no     one answer, one skill
+cot            yes      yes    "Description:" of this iteration's goal, then one skill (ViLa)
+cot-sc         yes      yes    the whole remaining sequence; vote against the sequence buffer;
+                               on a discrepancy a second prompt chooses between the two
+cot-sc-sa      yes      yes    cot-sc + affordance check of the chosen skill; on failure the
+                               feedback goes into the prompt, the buffer is cleared, and the
+                               model replans (at most ``max_replans`` times per step)
+sc-sample      yes      yes    classic self-consistency: ``samples`` answers per step, majority
+=============  =======  =====  ==========================================================
+
+Every decision carries a trace: prompts (hash and text), raw answers, parsed skills, the buffer,
+votes, discrepancy resolution, affordance verdicts and feedback, tokens and latency.
+"""
+
+from __future__ import annotations
+
+import io
+import time
+from collections import Counter
+
+from quarc.errors import QuarcError
+from quarc.models.base import Completion, GenerationParams, Message
+from quarc.planners.base import Decision, Observation, Planner
+from quarc.planners.parsing import ParsedAnswer, display, lettered, parse_answer
+from quarc.planners.prompts import PromptMode, PromptSet, pick_examples, prompt_hash, render_system, render_user
+from quarc.tasks.model import Task
+from quarc.world.skills import DONE
+
+
+class ModelPlanner(Planner):
+    """Shared machinery: prompts, one model call, parsing with one format reminder, traces."""
+
+    name = "model-planner"
+    mode = PromptMode("single", feedback=False, image=False)
+
+    def __init__(self, model=None, prompt_dir=None, temperature: float = 0.0, max_tokens: int | None = None,
+                 parse_retries: int = 1, constrain: bool = False, **_ignored):
+        if model is None:
+            raise QuarcError(f"planner {self.name!r} needs a model (for example --model local)")
+        self.model = model
+        self.prompts = PromptSet(prompt_dir)
+        self.params = GenerationParams(temperature=temperature,
+                                       max_tokens=max_tokens or (384 if self.mode.output == "sequence" else 160))
+        self.parse_retries = parse_retries
+        self.constrain = constrain
+
+    @property
+    def uses_image(self) -> bool:  # type: ignore[override]
+        return self.mode.image
+
+    # --- episode ---------------------------------------------------------------------------
+    def reset(self, task: Task) -> None:
+        super().reset(task)
+        self.system = render_system(self.prompts, self.mode, pick_examples(task))
+        self.feedback: list[str] = []
+
+    # --- calls -----------------------------------------------------------------------------
+    def _image(self, obs: Observation) -> tuple[bytes, ...]:
+        if not self.mode.image or obs.image is None:
+            return ()
+        img = obs.image
+        if isinstance(img, (bytes, bytearray)):
+            return (bytes(img),)
+        from PIL import Image  # an array from the renderer
+
+        buf = io.BytesIO()
+        Image.fromarray(img).save(buf, format="PNG")
+        return (buf.getvalue(),)
+
+    def _constraint(self, obs: Observation, kind: str) -> dict | None:
+        if not self.constrain:
+            return None
+        from quarc.planners.grammar import answer_grammar
+
+        return {"grammar": answer_grammar(obs.skills, kind, obs.step)}
+
+    def call(self, obs: Observation, user_text: str, trace: dict, purpose: str, kind: str | None = None,
+             params: GenerationParams | None = None) -> tuple[Completion, ParsedAnswer]:
+        images = self._image(obs)
+        msgs = [Message("system", self.system), Message("user", user_text, images)]
+        p = params or self.params
+        c = self.constrain and kind
+        if c:
+            p = GenerationParams(p.temperature, p.max_tokens, p.seed, p.stop, self._constraint(obs, kind))
+        t0 = time.perf_counter()
+        comp = self.model.complete(msgs, p)
+        latency = comp.latency_s or (time.perf_counter() - t0)
+        parsed = parse_answer(comp.text, obs.skills)
+        trace.setdefault("calls", []).append({
+            "purpose": purpose,
+            "system_hash": prompt_hash(self.system),
+            "user_hash": prompt_hash(user_text),
+            "user": user_text,
+            "images": len(images),
+            "images_dropped": comp.images_dropped,
+            "raw": comp.text,
+            "parsed": parsed.to_dict(),
+            "prompt_tokens": comp.prompt_tokens,
+            "completion_tokens": comp.completion_tokens,
+            "latency_s": round(latency, 4),
+            "cached": comp.cached,
+            "cost_usd": comp.cost_usd,
+        })
+        return comp, parsed
+
+    def ask(self, obs: Observation, trace: dict, purpose: str, kind: str) -> ParsedAnswer:
+        """The main prompt, re-asked with a format reminder while the answer cannot be read."""
+        user = render_user(self.prompts, self.mode, obs, self.feedback, bool(self._image(obs)))
+        _, parsed = self.call(obs, user, trace, purpose, kind)
+        for _ in range(self.parse_retries):
+            if parsed.ok:
+                break
+            _, parsed = self.call(obs, user + "\n" + self.prompts.render("format_reminder"), trace, purpose + "-retry", kind)
+        return parsed
+
+    @staticmethod
+    def finish(trace: dict, skill: str) -> Decision:
+        calls = trace.get("calls", [])
+        return Decision(skill, trace, model_calls=len(calls),
+                        tokens=sum(c["prompt_tokens"] + c["completion_tokens"] for c in calls))
+
+
+class NaiveLLMPlanner(ModelPlanner):
+    name = "naive-llm"
+    mode = PromptMode("single", feedback=False, image=False)
+
+    def act(self, obs: Observation) -> Decision:
+        trace: dict = {"planner": self.name}
+        parsed = self.ask(obs, trace, "plan", "single")
+        if not parsed.ok:
+            trace["unparsed"] = True
+            trace["policy"] = "the answer could not be read; the planner stops"
+            return self.finish(trace, DONE)
+        return self.finish(trace, parsed.skills[0])
+
+
+class NaiveMLLMPlanner(NaiveLLMPlanner):
+    name = "naive-mllm"
+    mode = PromptMode("single", feedback=False, image=True)
+
+
+class CoTPlanner(NaiveLLMPlanner):
+    name = "cot"
+    mode = PromptMode("cot", feedback=False, image=True)
+
+    def act(self, obs: Observation) -> Decision:
+        trace: dict = {"planner": self.name}
+        parsed = self.ask(obs, trace, "plan", "cot")
+        trace["description"] = parsed.description
+        if not parsed.ok:
+            trace["unparsed"] = True
+            trace["policy"] = "the answer could not be read; the planner stops"
+            return self.finish(trace, DONE)
+        return self.finish(trace, parsed.skills[0])
+
+
+def _sequence_from(parsed: ParsedAnswer, step: int) -> list[str]:
+    """The skills for iterations ``step, step+1, ...`` of a full-sequence answer.
+
+    Models often restate the executed iterations; steps numbered before ``step`` are dropped.
+    """
+    numbered = [s for s in parsed.steps if s.iteration is not None]
+    if numbered and len(numbered) == len(parsed.steps):
+        return [s.skill for s in parsed.steps if s.iteration >= step]
+    return parsed.skills
+
+
+class CoTSCPlanner(ModelPlanner):
+    """Self-consistency over the step-by-step sequence buffer (Section III-D)."""
+
+    name = "cot-sc"
+    mode = PromptMode("sequence", feedback=False, image=True)
+
+    def reset(self, task: Task) -> None:
+        super().reset(task)
+        self.buffer: dict[int, list[list[str]]] = {}  # step -> earlier sequences' predictions from that step on
+        self.discrepancies = 0
+
+    def buffer_state(self) -> dict:
+        return {str(k): [seq[0] for seq in v] for k, v in sorted(self.buffer.items())}
+
+    def majority(self, step: int) -> tuple[str | None, int, int, list[str] | None]:
+        preds = self.buffer.get(step, [])
+        if not preds:
+            return None, 0, 0, None
+        counts = Counter(seq[0] for seq in preds)
+        top = max(counts.values())
+        # ties go to the most recent prediction
+        best = next(seq for seq in reversed(preds) if counts[seq[0]] == top)
+        return best[0], top, len(preds), best
+
+    def store(self, step: int, seq: list[str]) -> None:
+        for i in range(1, len(seq)):
+            self.buffer.setdefault(step + i, []).append(seq[i:])
+
+    def choose(self, obs: Observation, trace: dict) -> tuple[str | None, list[str]]:
+        """One full-sequence answer, the vote against the buffer, and the discrepancy prompt."""
+        parsed = self.ask(obs, trace, "plan", "sequence")
+        trace["description"] = parsed.description
+        seq = _sequence_from(parsed, obs.step)
+        trace.setdefault("sequences", []).append(seq)
+        maj, votes, total, maj_seq = self.majority(obs.step)
+        trace["vote"] = {"candidate": seq[0] if seq else None, "majority": maj, "votes": votes, "total": total}
+        if not seq:
+            if maj is not None:
+                trace["policy"] = "the answer could not be read; the buffer's majority is used"
+                return maj, maj_seq
+            return None, []
+        cand = seq[0]
+        if maj is None or maj == cand:
+            return cand, seq
+        self.discrepancies += 1
+        letters = dict(zip(obs.skills, lettered(obs.skills)))
+        text = self.prompts.render(
+            "discrepancy", iteration=obs.step, candidate=letters.get(cand, display(cand)),
+            majority=letters.get(maj, display(maj)), majority_votes=votes, total_votes=total,
+            candidate_sequence=", ".join(display(s) for s in seq), majority_sequence=", ".join(display(s) for s in maj_seq),
+        )
+        user = render_user(self.prompts, self.mode, obs, self.feedback, bool(self._image(obs))) + "\n" + text
+        _, choice = self.call(obs, user, trace, "discrepancy", "single")
+        picked = choice.skills[0] if choice.ok and choice.skills[0] in (cand, maj) else None
+        chosen = picked or cand
+        trace["discrepancy"] = {"candidate": cand, "majority": maj, "chosen": chosen,
+                                "answer_readable": picked is not None}
+        return chosen, (seq if chosen == cand else maj_seq)
+
+    def act(self, obs: Observation) -> Decision:
+        trace: dict = {"planner": self.name, "buffer_before": self.buffer_state()}
+        skill, seq = self.choose(obs, trace)
+        if skill is None:
+            trace["unparsed"] = True
+            trace["policy"] = "the answer could not be read and the buffer is empty; the planner stops"
+            return self.finish(trace, DONE)
+        if seq and seq[0] == skill:
+            self.store(obs.step, seq)
+        trace["buffer_after"] = self.buffer_state()
+        return self.finish(trace, skill)
+
+
+class CoTSCSAPlanner(CoTSCPlanner):
+    """The paper's method: CoT + self-consistency + skill affordance with bounded replanning."""
+
+    name = "cot-sc-sa"
+    mode = PromptMode("sequence", feedback=True, image=True)
+
+    def __init__(self, *args, max_replans: int = 5, on_replan_exhausted: str = "stop", **kw):
+        super().__init__(*args, **kw)
+        if on_replan_exhausted not in ("stop", "execute"):
+            raise QuarcError("on_replan_exhausted must be 'stop' or 'execute'")
+        self.max_replans = max_replans
+        self.on_replan_exhausted = on_replan_exhausted
+
+    def act(self, obs: Observation) -> Decision:
+        trace: dict = {"planner": self.name, "buffer_before": self.buffer_state(), "affordance": []}
+        replans = 0
+        while True:
+            skill, seq = self.choose(obs, trace)
+            if skill is None:
+                trace["unparsed"] = True
+                trace["policy"] = "the answer could not be read and the buffer is empty; the planner stops"
+                return self.finish(trace, DONE)
+            aff = obs.check(skill) if skill != DONE else None
+            trace["affordance"].append(aff.to_dict() if aff else {"skill": DONE, "feasible": True, "failures": []})
+            if aff is None or aff.feasible:
+                break
+            self.feedback.append(f"In iteration {obs.step}, {aff.feedback}")
+            self.buffer.clear()
+            trace.setdefault("buffer_cleared", 0)
+            trace["buffer_cleared"] += 1
+            if replans >= self.max_replans:
+                trace["replan_exhausted"] = True
+                if self.on_replan_exhausted == "stop":
+                    trace["policy"] = f"no feasible skill after {replans} replans; the planner stops"
+                    trace["replans"] = replans
+                    return self.finish(trace, DONE)
+                break
+            replans += 1
+        trace["replans"] = replans
+        if seq and seq[0] == skill:
+            self.store(obs.step, seq)
+        trace["buffer_after"] = self.buffer_state()
+        trace["feedback"] = list(self.feedback)
+        return self.finish(trace, skill)
+
+
+class SCSamplePlanner(ModelPlanner):
+    """Classic self-consistency: ``samples`` independent CoT answers per step, majority vote."""
+
+    name = "sc-sample"
+    mode = PromptMode("cot", feedback=False, image=True)
+
+    def __init__(self, *args, samples: int = 5, temperature: float = 0.7, **kw):
+        super().__init__(*args, temperature=temperature, **kw)
+        self.samples = samples
+
+    def act(self, obs: Observation) -> Decision:
+        trace: dict = {"planner": self.name}
+        votes: list[str] = []
+        for k in range(self.samples):
+            p = GenerationParams(self.params.temperature, self.params.max_tokens,
+                                 None if self.params.seed is None else self.params.seed + k)
+            user = render_user(self.prompts, self.mode, obs, self.feedback, bool(self._image(obs)))
+            _, parsed = self.call(obs, user, trace, f"sample-{k + 1}", "cot", params=p)
+            if parsed.ok:
+                votes.append(parsed.skills[0])
+        counts = Counter(votes)
+        trace["vote"] = {"samples": votes, "counts": dict(counts)}
+        if not votes:
+            trace["unparsed"] = True
+            trace["policy"] = "no sample could be read; the planner stops"
+            return self.finish(trace, DONE)
+        top = max(counts.values())
+        skill = next(v for v in votes if counts[v] == top)
+        return self.finish(trace, skill)

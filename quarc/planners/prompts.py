@@ -1,0 +1,147 @@
+"""Prompt templates (files beside this module) and their rendering.
+
+Templates use ``$name`` placeholders (:class:`string.Template`). A user swaps any of them, for
+example for the paper's exact text, by putting a file of the same name in a folder and passing
+that folder as ``prompt_dir``; missing files fall back to the built-in ones.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from string import Template
+
+from quarc.planners.parsing import display, lettered
+from quarc.world.skills import DESCRIPTIONS, DONE, skill_set
+
+TEMPLATES = ("system", "user", "output_single", "output_cot", "output_sequence", "reasoning",
+             "discrepancy", "format_reminder")
+#: Built-in tasks used as the two worked examples; another pair is used when one of them is under test.
+EXAMPLE_IDS = (("obstacles/6", "general_easy/2"), ("obstacles/7", "general_easy/5"))
+
+
+def prompt_hash(text: str) -> str:
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
+
+
+class PromptSet:
+    def __init__(self, prompt_dir: str | Path | None = None):
+        self.dir = Path(prompt_dir) if prompt_dir else None
+        self._cache: dict[str, Template] = {}
+
+    def template(self, name: str) -> Template:
+        if name not in self._cache:
+            text = None
+            if self.dir is not None and (self.dir / f"{name}.txt").is_file():
+                text = (self.dir / f"{name}.txt").read_text("utf-8")
+            if text is None:
+                text = resources.files("quarc.planners").joinpath("prompts", f"{name}.txt").read_text("utf-8")
+            self._cache[name] = Template(text)
+        return self._cache[name]
+
+    def render(self, name: str, **values) -> str:
+        return self.template(name).safe_substitute(**values).rstrip() + "\n"
+
+
+@dataclass(frozen=True)
+class PromptMode:
+    output: str  # "single" | "cot" | "sequence"
+    feedback: bool  # the planner sends affordance feedback
+    image: bool  # the planner sends the current image
+
+
+_DESCRIPTION_ORDER = ("grasp_spoon", "put_spoon_back", "move_to_<color>_bowl", "scoop", "drop_food", "stir",
+                      "pull_bowl_closer", "open_dumbwaiter", "close_dumbwaiter", "put_bowl_into_dumbwaiter",
+                      "start_dumbwaiter", DONE)
+
+
+def skill_descriptions() -> str:
+    return "\n".join(f"{i}. {display(s)}: {DESCRIPTIONS[s]}" for i, s in enumerate(_DESCRIPTION_ORDER, 1))
+
+
+def _skill_list(skills) -> str:
+    return "[" + ", ".join(repr(s) for s in lettered(skills)) + "]"
+
+
+def _explain(task) -> list[str]:
+    ans = list(task.answer)
+    out = []
+    srcs = [ans[i - 1][8:-5] for i, s in enumerate(ans) if s == "scoop"]
+    dsts = [ans[i - 1][8:-5] for i, s in enumerate(ans) if s == "drop_food"]
+    if srcs:
+        n = len(srcs)
+        out.append(f"The food comes from the {srcs[0]} bowl and goes into the {dsts[0]} bowl, "
+                   f"{n} scoop{'s' if n > 1 else ''}: move, scoop, move, drop each time.")
+    if "pull_bowl_closer" in ans:
+        pulled = ans[ans.index("pull_bowl_closer") - 1][8:-5]
+        why = "the dumbwaiter door" if "open_dumbwaiter" in ans else "the tool holder"
+        out.append(f"The {pulled} bowl stands in the way of {why}, so it is pulled closer first, with an empty gripper.")
+    if "put_bowl_into_dumbwaiter" in ans:
+        out.append("The bowl goes into the dumbwaiter only after the spoon is back and the door is open.")
+    return out
+
+
+def render_example(n: int, task, skill_numbers: bool = True) -> str:
+    skills = skill_set(task.colors)
+    letters = {s: lettered(skills)[i] for i, s in enumerate(skills)}
+    lines = [f"Example {n}:", f"    Skill set: {_skill_list(skills)}",
+             f"    Initial object list: {task.object_list()!r}", f"    Instruction: {task.instruction}", ""]
+    for i, s in enumerate(task.answer, 1):
+        lines += [f"    Iteration {i}:", f"        Output: {letters[s]}"]
+    lines += ["", "    Explanation:"] + [f"        - {e}" for e in _explain(task)]
+    return "\n".join(lines)
+
+
+def pick_examples(task_under_test) -> list:
+    from quarc.tasks import load_tasks
+
+    suite = load_tasks("quarc")
+    for pair in EXAMPLE_IDS:
+        chosen = [suite.get(i) for i in pair]
+        if all(not _same_task(c, task_under_test) for c in chosen):
+            return chosen
+    raise RuntimeError("no example pair differs from the task under test")
+
+
+def _same_task(a, b) -> bool:
+    return a.instruction == b.instruction and a.bowls == b.bowls
+
+
+def render_system(prompts: PromptSet, mode: PromptMode, examples) -> str:
+    feedback_format = ("Previous affordance feedback: skills that could not be executed in earlier iterations, "
+                       "why, and what to do instead. Take it into account.\n") if mode.feedback else ""
+    image_format = "Current observation: an image of the table as it is now.\n" if mode.image else ""
+    return prompts.render(
+        "system",
+        reasoning=prompts.render("reasoning").rstrip() if mode.output != "single" else "",
+        skill_descriptions=skill_descriptions(),
+        feedback_format=feedback_format,
+        image_format=image_format,
+        output_requirements=prompts.render(f"output_{mode.output}").rstrip(),
+        examples="\n\n".join(render_example(i, t) for i, t in enumerate(examples, 1)),
+    )
+
+
+def render_user(prompts: PromptSet, mode: PromptMode, obs, feedback: list[str], image_attached: bool) -> str:
+    skills = list(obs.skills)
+    lettered_skills = lettered(skills)
+    letters = {s: lettered_skills[i] for i, s in enumerate(skills)}
+    fb = ""
+    if mode.feedback:
+        fb = "    Previous affordance feedback:" + ("".join(f"\n        {f}" for f in feedback) if feedback else " none") + "\n"
+    image_note = "    Current observation: the attached image.\n" if image_attached else ""
+    its = []
+    for i, s in enumerate(obs.history, 1):
+        its += [f"    Iteration {i}:", f"        Output: {letters.get(s, display(s))}"]
+    its += [f"    Iteration {obs.step}:", "        Output:"]
+    return prompts.render(
+        "user",
+        skill_set=_skill_list(skills),
+        object_list=repr(list(obs.objects)),
+        instruction=obs.instruction,
+        feedback=fb,
+        image_note=image_note,
+        iterations="\n".join(its),
+    )
