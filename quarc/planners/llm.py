@@ -200,7 +200,11 @@ class CoTSCPlanner(ModelPlanner):
             self.buffer.setdefault(step + i, []).append(seq[i:])
 
     def choose(self, obs: Observation, trace: dict) -> tuple[str | None, list[str]]:
-        """One full-sequence answer, the vote against the buffer, and the discrepancy prompt."""
+        """One full-sequence answer, the vote against the buffer, and the discrepancy prompt.
+
+        Returns the chosen skill and the fresh sequence to store once the skill is confirmed
+        (empty when the skill came from the buffer).
+        """
         parsed = self.ask(obs, trace, "plan", "sequence")
         trace["description"] = parsed.description
         seq = _sequence_from(parsed, obs.step)
@@ -210,7 +214,7 @@ class CoTSCPlanner(ModelPlanner):
         if not seq:
             if maj is not None:
                 trace["policy"] = "the answer could not be read; the buffer's majority is used"
-                return maj, maj_seq
+                return maj, []
             return None, []
         cand = seq[0]
         if maj is None or maj == cand:
@@ -228,7 +232,8 @@ class CoTSCPlanner(ModelPlanner):
         chosen = picked or cand
         trace["discrepancy"] = {"candidate": cand, "majority": maj, "chosen": chosen,
                                 "answer_readable": picked is not None}
-        return chosen, (seq if chosen == cand else maj_seq)
+        # only a confirmed fresh answer feeds the buffer; the majority's sequence is already in it
+        return chosen, (seq if chosen == cand else [])
 
     def act(self, obs: Observation) -> Decision:
         trace: dict = {"planner": self.name, "buffer_before": self.buffer_state()}
@@ -266,7 +271,7 @@ class CoTSCSAPlanner(CoTSCPlanner):
                 trace["policy"] = "the answer could not be read and the buffer is empty; the planner stops"
                 return self.finish(trace, DONE)
             aff = obs.check(skill) if skill != DONE else None
-            trace["affordance"].append(aff.to_dict() if aff else {"skill": DONE, "feasible": True, "failures": []})
+            trace["affordance"].append(aff.to_dict() if aff is not None else {"skill": DONE, "feasible": True, "failures": []})
             if aff is None or aff.feasible:
                 break
             self.feedback.append(f"In iteration {obs.step}, {aff.feedback}")

@@ -17,7 +17,7 @@ from quarc.world.skills import DONE, letter, normalise_skill
 _OUTPUT = re.compile(r"(?:^|\b)(?:final\s+)?(?:output|answer|action|skill)\s*[:\-=]\s*(.+)$", re.IGNORECASE)
 _ITER = re.compile(r"\biteration\s*(\d+)\s*[:.)]?", re.IGNORECASE)
 _DESC = re.compile(r"^\s*description\s*[:\-]\s*(.*)$", re.IGNORECASE)
-_LETTERED = re.compile(r"^\(?([A-Z]{1,2})\s*[.):\]]\s*(.*)$")
+_LETTERED = re.compile(r"^\(?([A-Za-z]{1,2})\s*[.):\]]\s*(.*)$")
 _LETTER_ONLY = re.compile(r"^\(?([A-Z]{1,2})\)?\s*[.):]?$")
 _NOISE = str.maketrans({c: " " for c in "*`\"'[]{}#>|"})
 
@@ -69,8 +69,8 @@ def read_skill(text: str, skills) -> tuple[str | None, str | None]:
         return None, "empty output"
     by_letter = None
     m = _LETTERED.match(t)
-    if m and m.group(1) in letters:
-        by_letter, t = letters[m.group(1)], m.group(2).strip()
+    if m and m.group(1).upper() in letters and (m.group(1).isupper() or len(m.group(1)) == 1):
+        by_letter, t = letters[m.group(1).upper()], m.group(2).strip()
     elif _LETTER_ONLY.match(t) and _LETTER_ONLY.match(t).group(1) in letters:
         return letters[_LETTER_ONLY.match(t).group(1)], None
     name = t.split("(")[0].split(" - ")[0].split(":")[0].strip()
@@ -80,7 +80,7 @@ def read_skill(text: str, skills) -> tuple[str | None, str | None]:
     if by_name is None and name:  # "move to the white bowl", trailing words
         words = re.findall(r"[a-z]+|DONE", name, flags=re.IGNORECASE)
         for n in range(min(len(words), 6), 0, -1):
-            cand, _ = normalise_skill(" ".join(w for w in words[:n] if w.lower() != "the"), colors)
+            cand, _ = normalise_skill(" ".join(w for w in words[:n] if w.lower() != "the"), colors, fuzzy=False)
             if cand in skills:
                 by_name = cand
                 break

@@ -78,7 +78,7 @@ def _squash(raw: str) -> str:
     return s
 
 
-def normalise_skill(raw: str, colors) -> tuple[str | None, str | None]:
+def normalise_skill(raw: str, colors, fuzzy: bool = True) -> tuple[str | None, str | None]:
     """Map a loosely written skill to a canonical one for a table with bowls ``colors``.
 
     Returns ``(skill, note)``: ``skill`` is None when the text names no skill (then ``note`` says
@@ -97,12 +97,12 @@ def normalise_skill(raw: str, colors) -> tuple[str | None, str | None]:
         c = canonical(c0)
         if c in colors:
             return move_skill(c), (None if c == c0 else f"{raw!r} read as {move_skill(c)!r}")
-        fixed = closest(c, colors)
+        fixed = closest(c, colors) if fuzzy else None
         if fixed is not None:
             return move_skill(fixed), f"{raw!r} names no bowl on the table; read as {move_skill(fixed)!r} (typo)"
         return None, f"{raw!r} names a {c} bowl, but the table has {', '.join(colors)} bowls"
-    # close misspellings of base skills ("drop food", "grasp_spon")
-    fixed = closest(s, [b for b in BASE_SKILLS if b != DONE], max_distance=2)
+    # close misspellings of base skills ("drop_fod", "grasp_spon"); short words must be closer
+    fixed = closest(s, [b for b in BASE_SKILLS if b != DONE], max_distance=2 if len(s) >= 8 else 1) if fuzzy else None
     if fixed is not None:
         return fixed, f"{raw!r} read as {fixed!r}"
     return None, f"{raw!r} is not a skill"
