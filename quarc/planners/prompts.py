@@ -8,6 +8,7 @@ that folder as ``prompt_dir``; missing files fall back to the built-in ones.
 from __future__ import annotations
 
 import hashlib
+from functools import lru_cache
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -94,10 +95,15 @@ def render_example(n: int, task, skill_numbers: bool = True) -> str:
     return "\n".join(lines)
 
 
-def pick_examples(task_under_test) -> list:
+@lru_cache(maxsize=1)
+def _builtin_suite():
     from quarc.tasks import load_tasks
 
-    suite = load_tasks("quarc")
+    return load_tasks("quarc")
+
+
+def pick_examples(task_under_test) -> list:
+    suite = _builtin_suite()
     for pair in EXAMPLE_IDS:
         chosen = [suite.get(i) for i in pair]
         if all(not _same_task(c, task_under_test) for c in chosen):

@@ -1,0 +1,78 @@
+"""``quarc bench loop``: what one planning step costs the harness itself.
+
+The model is a zero-latency replay of the reference answer in the planner's output format, so
+the figures are the harness: observe, render, build the prompt, parse, check affordance,
+execute, judge.
+"""
+
+from __future__ import annotations
+
+import platform
+import time
+
+from quarc.models.scripted import ScriptedModel
+from quarc.planners.parsing import lettered
+from quarc.world.skills import skill_set
+
+
+def reference_answers(task, planner_name: str):
+    """A callable model answer that follows the task's reference, in the planner's format."""
+    skills = skill_set(task.colors)
+    L = dict(zip(skills, lettered(skills)))
+    ref = list(task.answer)
+
+    def answer(messages, params):
+        step = max(1, messages[-1].text.count("Iteration") - 0)
+        step = min(step, len(ref))
+        if planner_name in ("cot-sc", "cot-sc-sa"):
+            if "disagree" in messages[-1].text:
+                return f"Output: {L[ref[step - 1]]}"
+            return "Description: replay\n" + "\n".join(
+                f"Iteration {step + i}:\n    Output: {L[s]}" for i, s in enumerate(ref[step - 1:]))
+        return f"Description: replay\nOutput: {L[ref[step - 1]]}"
+
+    return answer
+
+
+def bench_loop(sim="mujoco", physics="fast", image_size=(960, 540), planner="cot-sc-sa", tasks="quarc", episodes=5) -> dict:
+    from quarc.eval.episode import run_episode
+    from quarc.planners import create
+    from quarc.tasks import load_tasks
+    from quarc.tasks.model import TABLE_ORDER
+    from quarc.world.goal import goal_for
+    from quarc.world.judge import judge
+    from quarc.world.symbolic import make_world
+
+    ts = load_tasks(tasks)
+    chosen = [next(t for t in ts.tasks if t.category is c) for c in TABLE_ORDER]
+    chosen = (chosen * ((episodes + len(chosen) - 1) // len(chosen)))[:episodes]
+    steps = plan_s = exec_s = render_s = wall = judge_s = 0.0
+    n_steps = 0
+    opts = {"physics": physics} if sim == "mujoco" else {}
+    for task in chosen:
+        world = make_world(sim, task, **opts)
+        model = ScriptedModel(reference_answers(task, planner))
+        p = create(planner, model=model)
+        t0 = time.perf_counter()
+        ep = run_episode(task, p, world, image_size=image_size)
+        wall += time.perf_counter() - t0
+        tj = time.perf_counter()
+        judge(task, world.state, len(ep.steps), goal=goal_for(task, world.layout), layout=world.layout)
+        judge_s += time.perf_counter() - tj
+        world.close()
+        n_steps += len(ep.steps)
+        plan_s += sum(s.wall_s for s in ep.steps)
+        exec_s += sum(s.exec_s for s in ep.steps)
+        render_s += sum(s.render_s for s in ep.steps)
+        assert ep.verdict.success, (task.id, ep.verdict.reasons)
+    steps = max(n_steps, 1)
+    return {
+        "ms_per_step": round(1000 * wall / steps, 2),
+        "ms_per_step_render": round(1000 * render_s / steps, 2),
+        "ms_per_step_sim": round(1000 * exec_s / steps, 2),
+        "ms_per_step_plan": round(1000 * plan_s / steps, 2),
+        "ms_per_episode_judge": round(1000 * judge_s / max(1, len(chosen)), 2),
+        "steps": n_steps, "episodes": len(chosen), "sim": sim, "physics": physics if sim == "mujoco" else None,
+        "image_size": list(image_size) if image_size else None, "planner": planner,
+        "machine": {"cpus": __import__("os").cpu_count(), "processor": platform.processor() or platform.machine()},
+    }

@@ -1,0 +1,122 @@
+"""``quarc eval``, ``quarc report`` and ``quarc bench loop``."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+
+def _size(text: str) -> tuple[int, int] | None:
+    if text in ("none", "off", "0"):
+        return None
+    w, _, h = text.lower().partition("x")
+    return int(w), int(h)
+
+
+def add_parsers(sub, bench_sub) -> None:
+    e = sub.add_parser("eval", help="evaluate planners and models on a suite (results, table, report)")
+    e.add_argument("--tasks", default="quarc", help="suite name (quarc), task file or folder")
+    e.add_argument("--planner", action="append", dest="planners", help="planner name (repeatable; default cot-sc-sa)")
+    e.add_argument("--model", default="local", help="local (embedded Gemma, offline), an OpenAI-compatible model name, or replay:FILE")
+    e.add_argument("--base-url", help="OpenAI-compatible server URL, e.g. http://127.0.0.1:8000/v1 (key from OPENAI_API_KEY)")
+    e.add_argument("--categories", nargs="+", default=[], help="category keys or names (default: all)")
+    e.add_argument("--task", action="append", dest="task_ids", default=[], help="only this task id (repeatable)")
+    e.add_argument("--limit", type=int, help="at most N tasks per category")
+    e.add_argument("--seeds", nargs="+", type=int, default=[0])
+    e.add_argument("--workers", type=int, default=1, help="episodes run at once")
+    e.add_argument("--backend", default="local", choices=["local", "ray"], help="local processes or a Ray cluster")
+    e.add_argument("--ray-address", help="address of an existing Ray cluster (default: start a local one)")
+    e.add_argument("--out", default="runs/eval", help="output folder")
+    e.add_argument("--resume", action="store_true", help="continue an interrupted run in --out")
+    e.add_argument("--sim", default="mujoco", choices=["mujoco", "symbolic"])
+    e.add_argument("--physics", default="fast", choices=["fast", "full"])
+    e.add_argument("--image-size", default="960x540", help="observation image WxH, or none")
+    e.add_argument("--video", action="store_true", help="record an mp4 of every episode (MuJoCo)")
+    e.add_argument("--temperature", type=float, default=0.0)
+    e.add_argument("--max-tokens", type=int)
+    e.add_argument("--constrain", choices=["auto", "on", "off"], default="auto",
+                   help="grammar-constrained answers (auto: on for the embedded model)")
+    e.add_argument("--cache", default="readwrite", choices=["off", "read", "write", "readwrite"])
+    e.add_argument("--cache-path", default=".quarc-cache/models.sqlite")
+    e.add_argument("--max-replans", type=int, default=5)
+    e.add_argument("--samples", type=int, default=5, help="samples per step of sc-sample")
+    e.add_argument("--quiet", action="store_true", help="no progress lines")
+    e.set_defaults(func=cmd_eval)
+
+    r = sub.add_parser("report", help="rebuild summary, table, plots and report.html of a run folder")
+    r.add_argument("out")
+    r.set_defaults(func=cmd_report)
+
+    b = bench_sub.add_parser("loop", help="the harness's own cost per planning step, with a zero-latency replayed model")
+    b.add_argument("--json", default="-", help="output path or - (default)")
+    b.add_argument("--sim", default="mujoco", choices=["mujoco", "symbolic"])
+    b.add_argument("--physics", default="fast", choices=["fast", "full"])
+    b.add_argument("--image-size", default="960x540")
+    b.add_argument("--planner", default="cot-sc-sa")
+    b.add_argument("--tasks", default="quarc")
+    b.add_argument("--episodes", type=int, default=5, help="one task of each category, this many in all")
+    b.set_defaults(func=cmd_bench_loop)
+
+
+def config_from_args(args):
+    from quarc.eval.runner import EvalConfig
+
+    return EvalConfig(
+        tasks=args.tasks, planners=args.planners or ["cot-sc-sa"], model=args.model, base_url=args.base_url,
+        categories=args.categories, task_ids=args.task_ids, limit=args.limit, seeds=args.seeds, workers=args.workers,
+        backend=args.backend, ray_address=args.ray_address, out=args.out, resume=args.resume, sim=args.sim,
+        physics=args.physics, image_size=_size(args.image_size), video=args.video, temperature=args.temperature,
+        max_tokens=args.max_tokens, constrain={"auto": None, "on": True, "off": False}[args.constrain],
+        cache=args.cache, cache_path=args.cache_path, max_replans=args.max_replans, samples=args.samples,
+        progress=not args.quiet,
+    )
+
+
+def cmd_eval(args) -> int:
+    from quarc.eval.runner import run_eval
+    from quarc.planners import names
+    from quarc.errors import UnknownNameError
+
+    cfg = config_from_args(args)
+    for p in cfg.planners:
+        if p not in names():
+            raise UnknownNameError("planner", p, names())
+    summary = run_eval(cfg, log=lambda m: print(m, file=sys.stderr))
+    from quarc.eval.table import markdown
+
+    print(markdown(summary["table"]))
+    print(f"\nresults: {cfg.out}/results.jsonl\nreport:  {summary['report']}")
+    return 0
+
+
+def cmd_report(args) -> int:
+    from pathlib import Path
+
+    from quarc.errors import QuarcError
+    from quarc.eval.results import read_results
+    from quarc.eval.runner import EvalConfig
+    from quarc.eval.summary import write_outputs
+
+    out = Path(args.out)
+    if not (out / "config.json").exists():
+        raise QuarcError(f"{out} holds no run (no config.json)")
+    cfg = EvalConfig(**json.loads((out / "config.json").read_text())["config"])
+    rows = read_results(out / "results.jsonl")
+    summary = write_outputs(cfg, rows, out)
+    print(summary["report"])
+    return 0
+
+
+def cmd_bench_loop(args) -> int:
+    from quarc.eval.bench import bench_loop
+
+    res = bench_loop(sim=args.sim, physics=args.physics, image_size=_size(args.image_size), planner=args.planner,
+                     tasks=args.tasks, episodes=args.episodes)
+    text = json.dumps(res, indent=1)
+    if args.json == "-":
+        print(text)
+    else:
+        with open(args.json, "w") as f:
+            f.write(text + "\n")
+        print(text)
+    return 0

@@ -1,0 +1,51 @@
+"""PNG plots of a run: success per category and planner, model calls per step."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from quarc.tasks.model import TABLE_ORDER
+
+
+def plot_all(table: dict, rows, out: Path) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    planners = list(table)
+    cats = [c.title for c in TABLE_ORDER] + ["Average"]
+    fig, ax = plt.subplots(figsize=(10, 4.5), dpi=100)
+    width = 0.8 / max(1, len(planners))
+    for i, p in enumerate(planners):
+        vals = [(table[p].get(c) or {}).get("rate") or 0.0 for c in cats]
+        ax.bar([k + i * width for k in range(len(cats))], vals, width, label=p)
+    ax.set_xticks([k + width * (len(planners) - 1) / 2 for k in range(len(cats))])
+    ax.set_xticklabels([c.replace(" ", "\n") for c in cats], fontsize=8)
+    ax.set_ylabel("success (%)")
+    ax.set_ylim(0, 100)
+    ax.legend(fontsize=8)
+    ax.set_title("Success per category")
+    fig.tight_layout()
+    fig.savefig(out / "success_by_category.png")
+    plt.close(fig)
+    written.append("success_by_category.png")
+
+    fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
+    per = []
+    for p in planners:
+        eps = [r for r in rows if r["planner"] == p]
+        steps = sum(r["steps"] for r in eps)
+        per.append(sum(r["model_calls"] for r in eps) / steps if steps else 0.0)
+    ax.bar(planners, per, color="tab:orange")
+    ax.set_ylabel("model calls per step")
+    ax.set_title("Model calls per executed step")
+    for k, v in enumerate(per):
+        ax.text(k, v, f"{v:.2f}", ha="center", va="bottom", fontsize=8)
+    plt.setp(ax.get_xticklabels(), rotation=20, fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out / "calls_per_step.png")
+    plt.close(fig)
+    written.append("calls_per_step.png")
+    return written

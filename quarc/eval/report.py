@@ -1,0 +1,166 @@
+"""A static HTML report of a run: the table, plots, and one page per episode.
+
+Pages are plain HTML with relative links (open ``report.html`` from disk or serve the folder).
+Each episode page shows the observation image at each step, the prompts and raw answers, votes,
+discrepancy resolution, affordance feedback, the executed skills with their effects, the
+verdict with its reasons, and the episode's video when one was recorded.
+"""
+
+from __future__ import annotations
+
+import json
+from html import escape
+from pathlib import Path
+
+from quarc.eval.results import episode_id, file_id
+from quarc.tasks.model import TABLE_ORDER
+
+_CSS = """
+body{font-family:system-ui,sans-serif;margin:1.5em;max-width:1200px;color:#222}
+table{border-collapse:collapse;margin:.5em 0}td,th{border:1px solid #ccc;padding:.25em .5em;text-align:left;font-size:.9em}
+th{background:#f3f3f3}.ok{color:#11772b;font-weight:600}.fail{color:#b00020;font-weight:600}
+.step{border:1px solid #ddd;border-radius:6px;padding:.6em;margin:.8em 0;display:flex;gap:1em}
+.step img{width:480px;height:auto;border:1px solid #ccc}.meta{flex:1;min-width:0}
+pre{white-space:pre-wrap;background:#f7f7f7;padding:.5em;font-size:.8em;max-height:30em;overflow:auto}
+.infeasible{background:#fff2f2}.tag{display:inline-block;padding:0 .4em;border-radius:4px;background:#eee;margin-right:.3em}
+"""
+_SCRIPT = """<script>
+window.addEventListener('load',function(){var im=[].slice.call(document.images);
+document.body.dataset.imagesTotal=im.length;
+document.body.dataset.imagesLoaded=im.filter(function(i){return i.complete&&i.naturalWidth>0}).length;});
+</script>"""
+
+
+def _page(title: str, body: str) -> str:
+    return (f"<!doctype html><html lang=en><head><meta charset=utf-8><title>{escape(title)}</title>"
+            f"<style>{_CSS}</style></head><body>{body}{_SCRIPT}</body></html>\n")
+
+
+def _verdict(ok: bool) -> str:
+    return '<span class="ok">success</span>' if ok else '<span class="fail">failure</span>'
+
+
+def table_html(table: dict) -> str:
+    planners = list(table)
+    cats = [c.title for c in TABLE_ORDER] + ["Average"]
+    head = "<tr><th>category</th>" + "".join(f"<th>{escape(p)}</th>" for p in planners) + "</tr>"
+    rows = []
+    for c in cats:
+        cells = []
+        for p in planners:
+            v = table[p].get(c)
+            cells.append("<td>-</td>" if not v or v["rate"] is None else
+                         f"<td>{v['rate']:.1f}% <small>({v['success']}/{v['episodes']})</small></td>")
+        rows.append(f"<tr><th>{escape(c)}</th>{''.join(cells)}</tr>")
+    return f'<table id="results-table">{head}{"".join(rows)}</table>'
+
+
+def write_report(out: Path, rows, summary: dict, cfg) -> Path:
+    out = Path(out)
+    (out / "episodes").mkdir(exist_ok=True)
+    items = []
+    for r in sorted(rows, key=lambda r: (r["planner"], r["category"], r["task"], r["seed"])):
+        eid = episode_id(r["planner"], r["task"], r["seed"])
+        page = f"episodes/{file_id(eid)}.html"
+        _write_episode(out, r, out / page)
+        reasons = "; ".join(r.get("reasons") or [])
+        items.append(f"<tr><td><a href=\"{page}\">{escape(r['task'])}</a></td><td>{escape(r['category'])}</td>"
+                     f"<td>{escape(r['planner'])}</td><td>{r['seed']}</td><td>{_verdict(r['success'])}</td>"
+                     f"<td>{r['steps']}/{r.get('reference_steps', '')}</td><td>{r['model_calls']}</td>"
+                     f"<td>{escape(reasons)}</td></tr>")
+    plots = "".join(f'<img src="{escape(p)}" alt="{escape(p)}" style="max-width:48%">' for p in summary.get("plots", []))
+    per = summary.get("planners", {})
+    per_rows = "".join(
+        f"<tr><td>{escape(p)}</td><td>{v['success']}/{v['episodes']}</td><td>{v['model_calls']}</td>"
+        f"<td>{v['calls_per_step']}</td><td>{v['tokens']}</td><td>{_cost(v['cost_usd'])}</td>"
+        f"<td>{v['discrepancies']}</td><td>{v['replans']}</td><td>{v['errors']}</td></tr>" for p, v in per.items())
+    body = (
+        f"<h1>QuARC evaluation</h1><p>tasks <b>{escape(str(cfg.tasks))}</b>, model <b>{escape(str(cfg.model))}</b>, "
+        f"world <b>{escape(cfg.sim)}</b>{' (' + escape(cfg.physics) + ')' if cfg.sim == 'mujoco' else ''}, "
+        f"{summary['episodes']} episodes</p>"
+        f"<h2>Success rate (%)</h2>{table_html(summary['table'])}"
+        "<h2>Planners</h2><table><tr><th>planner</th><th>success</th><th>model calls</th><th>calls/step</th>"
+        f"<th>tokens</th><th>cost</th><th>discrepancies</th><th>replans</th><th>errors</th></tr>{per_rows}</table>"
+        f"<div>{plots}</div>"
+        '<h2>Episodes</h2><table id="episodes"><tr><th>task</th><th>category</th><th>planner</th><th>seed</th>'
+        f"<th>verdict</th><th>steps/ref</th><th>model calls</th><th>reasons</th></tr>{''.join(items)}</table>"
+    )
+    index = out / "report.html"
+    index.write_text(_page("QuARC evaluation", body))
+    return index
+
+
+def _cost(c) -> str:
+    return "-" if c is None else f"${c:.4f}"
+
+
+def _img(src: str | None, alt: str) -> str:
+    return f'<img src="../{escape(src)}" alt="{escape(alt)}">' if src else "<div><i>no image</i></div>"
+
+
+def _write_episode(out: Path, row: dict, path: Path) -> None:
+    tp = out / row["trace"]
+    try:
+        tr = json.loads(tp.read_text())
+    except (OSError, json.JSONDecodeError):
+        path.write_text(_page(row["task"], f"<p>trace {escape(str(tp))} is missing</p>"))
+        return
+    parts = [
+        f"<p><a href=\"../report.html\">&larr; all episodes</a></p>",
+        f"<h1>{escape(tr['task'])} <small>{escape(tr['category'])}</small></h1>",
+        f"<p><b>Instruction:</b> {escape(tr['instruction'])}</p>",
+        f"<p><b>Objects:</b> {escape(', '.join(tr['objects']))}</p>",
+        f"<p><b>Planner:</b> {escape(tr['planner'])} &nbsp; <b>model:</b> {escape(str(tr.get('model')))} &nbsp; "
+        f"<b>seed:</b> {tr['seed']}</p>",
+        f"<h2 id=\"verdict\">Verdict: {_verdict(tr['verdict']['success'])}</h2>",
+        f"<p>{tr['verdict']['steps']} steps, reference {tr['verdict']['reference_steps']}</p>",
+        "<ul id=\"reasons\">" + "".join(f"<li>{escape(x)}</li>" for x in tr["verdict"]["reasons"]) + "</ul>",
+        f"<p><b>Reference answer:</b> {escape(' '.join(tr['reference']))}</p>",
+        f"<p><b>Executed:</b> {escape(' '.join(s['skill'] for s in tr['steps']))}</p>",
+    ]
+    if tr.get("system_prompt"):
+        parts.append(f"<p><a href=\"../{escape(tr['system_prompt'])}\">system prompt</a></p>")
+    if tr.get("video"):
+        parts.append(f"<video controls width=640 src=\"../{escape(tr['video'])}\"></video>")
+    if tr.get("error"):
+        parts.append(f"<p class=fail>error: {escape(tr['error'])}</p>")
+    for s in tr["steps"]:
+        parts.append(_step_html(s))
+    if tr.get("final_image"):
+        parts.append(f"<h3>Final state</h3>{_img(tr['final_image'], 'final state')}")
+    path.write_text(_page(f"{tr['task']} {tr['planner']}", "".join(parts)))
+
+
+def _step_html(s: dict) -> str:
+    o = s.get("outcome") or {}
+    t = s.get("trace") or {}
+    infeasible = o and not o.get("feasible", True)
+    lines = [f"<h3>Step {s['index']}: {escape(s['skill'])}</h3>"]
+    if o:
+        lines.append(f"<p><b>effect:</b> {escape(o.get('effect', ''))}"
+                     + (" <span class=fail>(executed although infeasible)</span>" if infeasible else "") + "</p>")
+        for f in o.get("failures", []):
+            lines.append(f"<p class=fail>{escape(f['message'])}</p>")
+    if t.get("description"):
+        lines.append(f"<p><b>description:</b> {escape(t['description'])}</p>")
+    if t.get("vote"):
+        lines.append(f"<p><b>vote:</b> <code>{escape(json.dumps(t['vote']))}</code></p>")
+    if t.get("discrepancy"):
+        lines.append(f"<p><b>discrepancy:</b> <code>{escape(json.dumps(t['discrepancy']))}</code></p>")
+    for a in t.get("affordance", []):
+        status = "feasible" if a["feasible"] else "; ".join(f["message"] for f in a["failures"])
+        lines.append(f"<p><span class=tag>affordance</span>{escape(a['skill'])}: {escape(status)}</p>")
+    if t.get("replans"):
+        lines.append(f"<p><span class=tag>replans</span>{t['replans']}</p>")
+    if t.get("policy"):
+        lines.append(f"<p><span class=tag>policy</span>{escape(t['policy'])}</p>")
+    for c in t.get("calls", []):
+        lines.append(
+            f"<details><summary>{escape(c['purpose'])}: {c['prompt_tokens']}+{c['completion_tokens']} tokens, "
+            f"{c['latency_s']} s{' (cached)' if c.get('cached') else ''}"
+            f"{', image dropped' if c.get('images_dropped') else ''}</summary>"
+            f"<p>prompt</p><pre>{escape(c['user'])}</pre><p>answer</p><pre class=answer>{escape(c['raw'])}</pre></details>")
+    if t.get("source") and not t.get("calls"):
+        lines.append(f"<p><span class=tag>planner</span>{escape(json.dumps(t))}</p>")
+    cls = "step infeasible" if infeasible else "step"
+    return f"<div class=\"{cls}\">{_img(s.get('image'), 'step ' + str(s['index']))}<div class=meta>{''.join(lines)}</div></div>"

@@ -1,0 +1,325 @@
+"""The benchmark runner: every (task, planner, seed) episode closed loop, in parallel, resumable.
+
+Each episode runs in a worker (the process itself with one worker, a process pool with more, or
+a Ray cluster with ``backend="ray"``). A worker writes the episode's trace file and images, then
+returns its result row; only the parent appends rows to ``results.jsonl``. A kill at any moment
+loses at most the episodes in flight: ``--resume`` reruns exactly those.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from quarc.errors import QuarcError
+from quarc.eval.results import ResultsWriter, episode_id, file_id, read_results, write_json_atomic
+
+#: Fields that decide which episodes a run holds; a resumed run must match them.
+_IDENTITY = ("tasks", "planners", "model", "base_url", "categories", "task_ids", "limit", "seeds", "sim", "physics",
+             "temperature", "max_tokens", "constrain", "max_replans", "samples", "extra_steps", "image_size")
+
+
+@dataclass
+class EvalConfig:
+    tasks: str = "quarc"  # suite name, task file or folder
+    planners: list[str] = field(default_factory=lambda: ["cot-sc-sa"])
+    model: str = "local"  # "local" (embedded Gemma), an OpenAI-compatible model name, "replay:FILE", ...
+    base_url: str | None = None  # OpenAI-compatible server; the key comes from OPENAI_API_KEY, never from here
+    categories: list[str] = field(default_factory=list)  # empty: all five
+    task_ids: list[str] = field(default_factory=list)  # empty: all
+    limit: int | None = None  # at most this many tasks per category
+    seeds: list[int] = field(default_factory=lambda: [0])
+    workers: int = 1
+    backend: str = "local"  # "local" (processes) or "ray"
+    ray_address: str | None = None  # an existing Ray cluster; None starts a local one
+    out: str = "runs/eval"
+    resume: bool = False
+    sim: str = "mujoco"  # "mujoco" or "symbolic"
+    physics: str = "fast"
+    image_size: tuple[int, int] | None = (960, 540)  # observation images; None: none
+    video: bool = False
+    temperature: float = 0.0
+    max_tokens: int | None = None
+    constrain: bool | None = None  # grammar-constrained answers; None: on for the embedded model
+    cache: str = "readwrite"  # off | read | write | readwrite
+    cache_path: str = ".quarc-cache/models.sqlite"
+    max_replans: int = 5
+    samples: int = 5
+    extra_steps: int = 3
+    progress: bool = True
+
+    def identity(self) -> dict:
+        d = dataclasses.asdict(self)
+        return {k: (list(d[k]) if isinstance(d[k], tuple) else d[k]) for k in _IDENTITY}
+
+
+# --- episodes -------------------------------------------------------------------------------
+def select_tasks(cfg: EvalConfig):
+    from quarc.tasks import load_tasks
+    from quarc.tasks.model import Category
+
+    ts = load_tasks(cfg.tasks)
+    tasks = ts.select(categories=cfg.categories or None, ids=cfg.task_ids or None)
+    if cfg.limit is not None:
+        per: dict = {}
+        kept = []
+        for t in tasks:
+            per[t.category] = per.get(t.category, 0) + 1
+            if per[t.category] <= cfg.limit:
+                kept.append(t)
+        tasks = kept
+    if not tasks:
+        raise QuarcError(f"no task of {ts.source} matches the selection")
+    _ = Category
+    return ts, tasks
+
+
+def episode_keys(cfg: EvalConfig, tasks) -> list[tuple[str, str, int]]:
+    return [(p, t.id, s) for p in cfg.planners for s in cfg.seeds for t in tasks]
+
+
+# --- worker side ----------------------------------------------------------------------------
+_WORKER: dict = {}
+
+
+def _model_for(cfg: EvalConfig):
+    key = ("model", cfg.model, cfg.base_url, cfg.cache, cfg.cache_path)
+    if key not in _WORKER:
+        from quarc.models.registry import create as create_model
+
+        _WORKER[key] = create_model(cfg.model, base_url=cfg.base_url, cache=cfg.cache, cache_path=cfg.cache_path)
+    return _WORKER[key]
+
+
+def _tasks_for(cfg: EvalConfig, seed: int):
+    key = ("tasks", cfg.tasks, seed)
+    if key not in _WORKER:
+        from quarc.tasks import load_tasks
+
+        _WORKER[key] = load_tasks(cfg.tasks, seed=seed)
+    return _WORKER[key]
+
+
+def _planner(cfg: EvalConfig, name: str, seed: int):
+    from quarc.planners import create
+    from quarc.planners.registry import MODEL_FREE
+
+    if name in MODEL_FREE:
+        return create(name), None
+    model = _model_for(cfg)
+    constrain = cfg.constrain if cfg.constrain is not None else (cfg.model == "local")
+    opts = dict(model=model, temperature=cfg.temperature, max_tokens=cfg.max_tokens, constrain=constrain)
+    if name == "cot-sc-sa":
+        opts["max_replans"] = cfg.max_replans
+    if name == "sc-sample":
+        opts["samples"] = cfg.samples
+        opts.pop("temperature")
+    return create(name, **opts), model
+
+
+def run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
+    """Run one episode and write its trace; returns the result row. Runs in a worker."""
+    cfg = EvalConfig(**cfg_dict)
+    planner_name, task_id, seed = key
+    eid = episode_id(planner_name, task_id, seed)
+    out = Path(cfg.out)
+    task = _tasks_for(cfg, seed).get(task_id)
+    t0 = time.perf_counter()
+    world = planner = video = None
+    try:
+        from quarc.eval.episode import run_episode
+        from quarc.world.symbolic import make_world
+
+        planner, model = _planner(cfg, planner_name, seed)
+        opts = {"physics": cfg.physics} if cfg.sim == "mujoco" else {}
+        world = make_world(cfg.sim, task, **opts)
+        img_dir = out / "images" / file_id(eid)
+
+        def sink(step: int, png: bytes) -> str:
+            img_dir.mkdir(parents=True, exist_ok=True)
+            p = img_dir / f"step_{step:02d}.png"
+            p.write_bytes(png)
+            return str(p.relative_to(out))
+
+        video = None
+        if cfg.video and hasattr(world, "start_video"):
+            video = out / "videos" / f"{file_id(eid)}.mp4"
+            world.start_video(str(video))
+        ep = run_episode(task, planner, world, extra_steps=cfg.extra_steps,
+                         image_size=tuple(cfg.image_size) if cfg.image_size else None, image_sink=sink)
+        if video is not None and hasattr(world, "stop_video"):
+            world.stop_video()
+    finally:
+        if world is not None:
+            world.close()
+    return _row_and_trace(cfg, ep, eid, seed, out, time.perf_counter() - t0, video, getattr(planner, "system", None))
+
+
+def _row_and_trace(cfg: EvalConfig, ep, eid: str, seed: int, out: Path, wall: float, video, system) -> dict:
+    calls = [c for s in ep.steps for c in s.trace.get("calls", [])]
+    costs = [c.get("cost_usd") for c in calls]
+    cost = None if any(c is None for c in costs) and calls else round(sum(c or 0.0 for c in costs), 6)
+    trace_rel = f"traces/{file_id(eid)}.json"
+    trace = {
+        "episode": eid, "task": ep.task.id, "category": ep.task.category.title, "instruction": ep.task.instruction,
+        "objects": ep.task.object_list(), "reference": list(ep.task.answer), "planner": ep.planner, "model": cfg.model,
+        "seed": seed, "verdict": ep.verdict.to_dict(), "done": ep.done, "error": ep.error, "error_trace": ep.error_trace,
+        "steps": [s.to_dict() for s in ep.steps], "final_image": ep.final_image,
+        "video": str(Path(video).relative_to(out)) if video and Path(video).exists() else None,
+    }
+    if system:  # stored once per hash; each call in the trace names its system_hash
+        from quarc.planners.prompts import prompt_hash
+
+        p = out / "prompts" / f"{prompt_hash(system)}.txt"
+        if not p.exists():
+            p.parent.mkdir(parents=True, exist_ok=True)
+            p.write_text(system)
+        trace["system_prompt"] = str(p.relative_to(out))
+    write_json_atomic(out / trace_rel, trace)
+    steps = max(ep.verdict.steps, 1)
+    return {
+        "task": ep.task.id, "category": ep.task.category.title, "planner": ep.planner, "model": cfg.model if calls else None,
+        "seed": seed, "success": ep.verdict.success, "reasons": list(ep.verdict.reasons), "steps": ep.verdict.steps,
+        "reference_steps": ep.verdict.reference_steps, "model_calls": len(calls),
+        "tokens": sum(c.get("prompt_tokens", 0) + c.get("completion_tokens", 0) for c in calls),
+        "cost_usd": cost, "wall_s": round(wall, 3), "trace": trace_rel, "plan": ep.plan, "done": ep.done,
+        "error": ep.error, "calls_per_step": round(len(calls) / steps, 3),
+        "cached_calls": sum(1 for c in calls if c.get("cached")),
+        "images_dropped": sum(c.get("images_dropped", 0) for c in calls),
+        "discrepancies": sum(1 for s in ep.steps if "discrepancy" in s.trace),
+        "replans": sum(s.trace.get("replans", 0) for s in ep.steps),
+        "infeasible_executed": sum(1 for s in ep.steps if s.outcome is not None and not s.outcome.feasible),
+    }
+
+
+
+# --- parent side ----------------------------------------------------------------------------
+def _versions() -> dict:
+    from importlib import metadata
+
+    out = {"python": sys.version.split()[0], "platform": platform.platform()}
+    for pkg in ("quarc", "mujoco", "numpy", "openai", "llama-cpp-python", "ray", "gymnasium", "PyYAML"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            pass
+    return out
+
+
+def _git_revision() -> str | None:
+    try:
+        root = Path(__file__).resolve().parents[2]
+        r = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10)
+        if r.returncode == 0:
+            dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                                   capture_output=True, text=True, timeout=10).stdout.strip()
+            return r.stdout.strip() + ("+dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return None
+
+
+def _config_record(cfg: EvalConfig, n_episodes: int) -> dict:
+    d = dataclasses.asdict(cfg)
+    d.pop("progress", None)
+    return {"config": d, "episodes": n_episodes, "versions": _versions(), "git_revision": _git_revision(),
+            "machine": {"cpus": os.cpu_count(), "node": platform.node()}, "api_key_set": bool(os.environ.get("OPENAI_API_KEY"))}
+
+
+def run_eval(cfg: EvalConfig, log=print) -> dict:
+    """Run (or resume) the evaluation ``cfg``; returns the summary. Writes everything under ``cfg.out``."""
+    from quarc.eval.progress import Progress
+
+    out = Path(cfg.out)
+    results_path = out / "results.jsonl"
+    ts, tasks = select_tasks(cfg)
+    keys = episode_keys(cfg, tasks)
+    if results_path.exists() and not cfg.resume:
+        raise QuarcError(f"{results_path} already exists: pass --resume to continue that run, or choose another --out")
+    if cfg.resume and (out / "config.json").exists():
+        old = json.loads((out / "config.json").read_text())["config"]
+        old_id = {k: old.get(k) for k in _IDENTITY}
+        if old_id != cfg.identity():
+            diff = [k for k in _IDENTITY if old_id.get(k) != cfg.identity().get(k)]
+            raise QuarcError(f"--resume: the run in {out} was made with other settings ({', '.join(diff)})")
+    out.mkdir(parents=True, exist_ok=True)
+    done_rows = read_results(results_path, repair=True)
+    done = {episode_id(r["planner"], r["task"], r["seed"]) for r in done_rows}
+    todo = [k for k in keys if episode_id(*k) not in done]
+    write_json_atomic(out / "config.json", _config_record(cfg, len(keys)))
+    if ts.invalid:
+        write_json_atomic(out / "invalid_tasks.json", [dataclasses.asdict(i) for i in ts.invalid])
+    progress = Progress(total=len(keys), done_rows=done_rows, enabled=cfg.progress, log=log)
+    cfg_dict = dataclasses.asdict(cfg)
+    rows = list(done_rows)
+    with ResultsWriter(results_path) as writer:
+        for row in _execute(cfg, cfg_dict, todo):
+            writer.write(row)
+            rows.append(row)
+            progress.update(row)
+    progress.close()
+    from quarc.eval.summary import write_outputs
+
+    return write_outputs(cfg, rows, out, log=log)
+
+
+def _execute(cfg: EvalConfig, cfg_dict: dict, todo):
+    """Yield result rows as episodes finish."""
+    if not todo:
+        return
+    if cfg.backend == "ray":
+        yield from _execute_ray(cfg, cfg_dict, todo)
+        return
+    if cfg.backend != "local":
+        raise QuarcError(f"unknown backend {cfg.backend!r} (local or ray)")
+    if cfg.workers <= 1:
+        for key in todo:
+            yield run_one(cfg_dict, key)
+        return
+    import multiprocessing as mp
+
+    with ProcessPoolExecutor(max_workers=cfg.workers, mp_context=mp.get_context("spawn")) as pool:
+        pending = {pool.submit(run_one, cfg_dict, k): k for k in todo}
+        try:
+            while pending:
+                finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+                for f in finished:
+                    pending.pop(f)
+                    yield f.result()
+        except BaseException:
+            for f in pending:
+                f.cancel()
+            raise
+
+
+def _execute_ray(cfg: EvalConfig, cfg_dict: dict, todo):
+    try:
+        import ray
+    except ImportError as e:
+        raise QuarcError("--backend ray needs the 'ray' package (pip install 'quarc[eval]')") from e
+    started = False
+    if not ray.is_initialized():
+        if cfg.ray_address:
+            ray.init(address=cfg.ray_address, log_to_driver=False)
+        else:
+            ray.init(num_cpus=max(1, cfg.workers), include_dashboard=False, log_to_driver=False,
+                     runtime_env={"env_vars": {"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}})
+        started = True
+    try:
+        remote = ray.remote(num_cpus=1)(run_one)
+        refs = [remote.remote(cfg_dict, k) for k in todo]
+        while refs:
+            ready, refs = ray.wait(refs, num_returns=1)
+            for r in ready:
+                yield ray.get(r)
+    finally:
+        if started:
+            ray.shutdown()

@@ -1,0 +1,48 @@
+"""What a finished (or resumed) run writes beside its results: summary, table, plots, report."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from quarc.eval.results import write_json_atomic
+from quarc.eval.table import markdown, success_table
+
+
+def summarise(rows, planners) -> dict:
+    table = success_table(rows, planners)
+    per = {}
+    for p in planners:
+        eps = [r for r in rows if r["planner"] == p]
+        steps = sum(r["steps"] for r in eps) or 1
+        costs = [r.get("cost_usd") for r in eps]
+        per[p] = {
+            "episodes": len(eps), "success": sum(bool(r["success"]) for r in eps),
+            "model_calls": sum(r["model_calls"] for r in eps), "tokens": sum(r["tokens"] for r in eps),
+            "calls_per_step": round(sum(r["model_calls"] for r in eps) / steps, 3),
+            "cost_usd": None if any(c is None for c in costs) and any(r["model_calls"] for r in eps)
+            else round(sum(c or 0.0 for c in costs), 6),
+            "discrepancies": sum(r.get("discrepancies", 0) for r in eps),
+            "replans": sum(r.get("replans", 0) for r in eps),
+            "infeasible_executed": sum(r.get("infeasible_executed", 0) for r in eps),
+            "errors": sum(1 for r in eps if r.get("error")),
+            "wall_s": round(sum(r.get("wall_s", 0.0) for r in eps), 2),
+        }
+    return {"table": table, "planners": per, "episodes": len(rows)}
+
+
+def write_outputs(cfg, rows, out: Path, log=print) -> dict:
+    planners = [p for p in cfg.planners if any(r["planner"] == p for r in rows)]
+    summary = summarise(rows, planners)
+    write_json_atomic(out / "summary.json", summary)
+    md = markdown(summary["table"]) if planners else "(no episodes)"
+    (out / "table.md").write_text(md + "\n")
+    try:
+        from quarc.eval.plots import plot_all
+
+        summary["plots"] = plot_all(summary["table"], rows, out)
+    except ImportError as e:  # matplotlib is an optional extra
+        log(f"plots skipped: {e}")
+    from quarc.eval.report import write_report
+
+    summary["report"] = str(write_report(out, rows, summary, cfg))
+    return summary

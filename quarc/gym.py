@@ -1,0 +1,144 @@
+"""A Gymnasium environment over QuARC tasks: skill actions, text-and-image observations.
+
+``import quarc.gym`` registers ``quarc/QuARC-v0``; without that import,
+``gymnasium.make("quarc.gym:quarc/QuARC-v0", task="obstacles/19")`` imports it itself.
+
+- action: ``Discrete(MAX_SKILLS)``, an index into the task's skill set in lettering order
+  (``A. scoop`` = 0 ...), padded; an index past the task's skills is a skill that does not exist
+  (it has no effect).
+- observation: ``{"text": the prompt-style scenario and the iterations so far}``, plus ``"image"``
+  (H x W x 3 uint8) when the world renders (MuJoCo).
+- reward: 1.0 when the episode ends and the judge says success, else 0.0. ``terminated`` when
+  DONE is chosen, ``truncated`` at the step limit (reference + 3).
+- info: ``predicates``, ``affordance`` of the action just taken (feasible, feedback),
+  ``effect``, ``skills``, and at the end ``verdict`` (success, reasons).
+"""
+
+from __future__ import annotations
+
+import string
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from quarc.tasks.model import Task
+from quarc.world.goal import goal_for
+from quarc.world.judge import EXTRA_STEPS, judge
+from quarc.world.predicates import evaluate
+from quarc.world.skills import DONE, skill_set
+
+MAX_BOWLS = 6
+MAX_SKILLS = 11 + MAX_BOWLS
+CHARSET = string.printable
+ENV_ID = "quarc/QuARC-v0"
+
+
+class QuarcEnv(gym.Env):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
+
+    def __init__(self, task: str | Task | None = None, tasks: str = "quarc", sim: str = "symbolic",
+                 physics: str = "fast", image_size: tuple[int, int] = (320, 180), render_mode: str | None = None,
+                 extra_steps: int = EXTRA_STEPS):
+        from quarc.tasks import load_tasks
+
+        self._suite = None if isinstance(task, Task) else load_tasks(tasks)
+        self._fixed = task if isinstance(task, Task) else (self._suite.get(task) if task else None)
+        self.sim, self.physics, self.image_size, self.extra_steps = sim, physics, tuple(image_size), extra_steps
+        self.render_mode = render_mode
+        self.action_space = spaces.Discrete(MAX_SKILLS)
+        obs = {"text": spaces.Text(max_length=8192, charset=CHARSET)}
+        self._renders = sim == "mujoco"
+        if self._renders:
+            w, h = self.image_size
+            obs["image"] = spaces.Box(0, 255, (h, w, 3), dtype=np.uint8)
+        self.observation_space = spaces.Dict(obs)
+        self.world = None
+        self.task = None
+
+    # --- helpers ---------------------------------------------------------------------------
+    def _text(self) -> str:
+        from quarc.planners.parsing import display, lettered
+
+        skills = skill_set(self.task.colors)
+        letters = dict(zip(skills, lettered(skills)))
+        lines = [f"Skill set: {lettered(skills)}", f"Initial object list: {self.task.object_list()}",
+                 f"Instruction: {self.task.instruction}"]
+        for i, s in enumerate(self.history, 1):
+            lines.append(f"Iteration {i}: Output: {letters.get(s, display(s))}")
+        text = "\n".join(lines)
+        return "".join(c if c in CHARSET else "?" for c in text)[:8192]
+
+    def _obs(self) -> dict:
+        o = {"text": self._text()}
+        if self._renders:
+            img = self.world.render(*self.image_size)
+            o["image"] = np.asarray(img, dtype=np.uint8)
+        return o
+
+    def _info(self) -> dict:
+        return {"task": self.task.id, "skills": list(skill_set(self.task.colors)),
+                "predicates": evaluate(self.world.state, self.world.layout), "step": len(self.history)}
+
+    # --- gym API ---------------------------------------------------------------------------
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        from quarc.world.symbolic import make_world
+
+        options = options or {}
+        if options.get("task"):
+            self.task = self._suite.get(options["task"]) if isinstance(options["task"], str) else options["task"]
+        elif self._fixed is not None:
+            self.task = self._fixed
+        else:
+            self.task = self._suite.tasks[int(self.np_random.integers(len(self._suite.tasks)))]
+        if len(self.task.bowls) > MAX_BOWLS:
+            raise ValueError(f"task {self.task.id} has more than {MAX_BOWLS} bowls")
+        if self.world is not None:
+            self.world.close()
+        self.world = make_world(self.sim, self.task, **({"physics": self.physics} if self.sim == "mujoco" else {}))
+        self.world.reset()
+        self.goal = goal_for(self.task, self.world.layout)
+        self.history: list[str] = []
+        self.limit = self.task.reference_steps + self.extra_steps
+        return self._obs(), self._info()
+
+    def step(self, action):
+        skills = skill_set(self.task.colors)
+        a = int(action)
+        skill = skills[a] if 0 <= a < len(skills) else f"<no skill {a}>"
+        info_extra: dict = {"skill": skill}
+        self.history.append(skill)
+        terminated = skill == DONE
+        if not terminated:
+            outcome = self.world.execute(skill)
+            info_extra["affordance"] = outcome.affordance.to_dict()
+            info_extra["feedback"] = outcome.affordance.feedback
+            info_extra["effect"] = outcome.effect
+        else:
+            info_extra["affordance"] = {"skill": DONE, "feasible": True, "failures": []}
+            info_extra["feedback"] = ""
+            info_extra["effect"] = "done"
+        truncated = not terminated and len(self.history) >= self.limit
+        reward = 0.0
+        info = {**self._info(), **info_extra}
+        if terminated or truncated:
+            v = judge(self.task, self.world.state, len(self.history), done=terminated, goal=self.goal,
+                      layout=self.world.layout, extra_steps=self.extra_steps)
+            info["verdict"] = v.to_dict()
+            reward = 1.0 if v.success else 0.0
+        return self._obs(), reward, terminated, truncated, info
+
+    def render(self):
+        if self.render_mode == "rgb_array" and self.world is not None:
+            return self.world.render(*self.image_size)
+        return None
+
+    def close(self):
+        if self.world is not None:
+            self.world.close()
+            self.world = None
+
+
+if ENV_ID not in gym.registry:
+    gym.register(id=ENV_ID, entry_point="quarc.gym:QuarcEnv")

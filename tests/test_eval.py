@@ -1,0 +1,156 @@
+"""The evaluation harness: outputs, streaming results, kill-and-resume, workers, Ray."""
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from quarc.eval.results import RESULT_KEYS, VOLATILE_KEYS, ResultsWriter, read_results
+from quarc.eval.runner import EvalConfig, run_eval
+
+
+def cfg(out, **kw):
+    base = dict(tasks="quarc", planners=["oracle", "reference"], sim="symbolic", image_size=None, out=str(out),
+                progress=False, cache="off")
+    base.update(kw)
+    return EvalConfig(**base)
+
+
+def stable(rows):
+    return sorted(({k: v for k, v in r.items() if k not in VOLATILE_KEYS} for r in rows),
+                  key=lambda r: (r["planner"], r["task"], r["seed"]))
+
+
+def test_outputs_of_a_run(tmp_path):
+    summary = run_eval(cfg(tmp_path, limit=2), log=lambda m: None)
+    rows = read_results(tmp_path / "results.jsonl")
+    assert len(rows) == 2 * 5 * 2
+    for r in rows:
+        assert set(RESULT_KEYS) <= set(r)
+        assert (tmp_path / r["trace"]).is_file()
+    conf = json.loads((tmp_path / "config.json").read_text())
+    assert conf["config"]["planners"] == ["oracle", "reference"] and "quarc" in conf["versions"]
+    assert "git_revision" in conf and conf["episodes"] == 20
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["table"]["oracle"]["Average"] == {"success": 10, "episodes": 10, "rate": 100.0}
+    table = (tmp_path / "table.md").read_text()
+    assert "| Collision Avoidance | 100.0 (2/2) | 100.0 (2/2) |" in table
+    for png in ("success_by_category.png", "calls_per_step.png"):
+        assert (tmp_path / png).read_bytes()[:4] == b"\x89PNG"
+    assert (tmp_path / "report.html").is_file() and summary["report"].endswith("report.html")
+    pages = list((tmp_path / "episodes").glob("*.html"))
+    assert len(pages) == 20
+
+
+def test_existing_results_need_resume(tmp_path):
+    run_eval(cfg(tmp_path, limit=1, planners=["oracle"]), log=lambda m: None)
+    from quarc.errors import QuarcError
+
+    with pytest.raises(QuarcError, match="--resume"):
+        run_eval(cfg(tmp_path, limit=1, planners=["oracle"]), log=lambda m: None)
+    with pytest.raises(QuarcError, match="other settings"):
+        run_eval(cfg(tmp_path, limit=2, planners=["oracle"], resume=True), log=lambda m: None)
+
+
+def test_torn_last_line_is_repaired_on_resume(tmp_path):
+    c = cfg(tmp_path, limit=1, planners=["oracle"])
+    run_eval(c, log=lambda m: None)
+    path = tmp_path / "results.jsonl"
+    full = read_results(path)
+    lines = path.read_text().splitlines(keepends=True)
+    path.write_text("".join(lines[:2]) + lines[2][: len(lines[2]) // 2])  # a kill in the middle of a write
+    assert len(read_results(path)) == 2
+    c.resume = True
+    run_eval(c, log=lambda m: None)
+    again = read_results(path)
+    assert stable(again) == stable(full) and len(again) == 5
+
+
+def _eval_cmd(out, extra=()):
+    return [sys.executable, "-m", "quarc", "eval", "--tasks", "quarc", "--planner", "oracle", "--planner", "reference",
+            "--sim", "symbolic", "--image-size", "none", "--seeds", "0", "1", "--out", str(out), "--quiet",
+            "--cache", "off", *extra]
+
+
+def test_kill_at_random_moments_then_resume(tmp_path):
+    ref_out, out = tmp_path / "whole", tmp_path / "killed"
+    subprocess.run(_eval_cmd(ref_out), check=True, capture_output=True, timeout=600)
+    reference = read_results(ref_out / "results.jsonl")
+    assert len(reference) == 600
+    rng = random.Random(1234)
+    first = True
+    kills = 0
+    for _ in range(6):
+        p = subprocess.Popen(_eval_cmd(out, () if first else ("--resume",)), stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL)
+        first = False
+        time.sleep(rng.uniform(0.8, 3.0))
+        if p.poll() is None:
+            p.send_signal(signal.SIGKILL)
+            kills += 1
+        p.wait(timeout=60)
+        rows = read_results(out / "results.jsonl")
+        ids = [(r["planner"], r["task"], r["seed"]) for r in rows]
+        assert len(ids) == len(set(ids)), "an episode was recorded twice"
+        if len(rows) == 600:
+            break
+    assert kills >= 1
+    subprocess.run(_eval_cmd(out, ("--resume",)), check=True, capture_output=True, timeout=600)
+    rows = read_results(out / "results.jsonl")
+    assert len(rows) == 600
+    assert stable(rows) == stable(reference)
+    assert (out / "report.html").is_file()
+
+
+def test_two_workers_give_the_same_results(tmp_path):
+    one = run_eval(cfg(tmp_path / "one", limit=2), log=lambda m: None)
+    two = run_eval(cfg(tmp_path / "two", limit=2, workers=2), log=lambda m: None)
+    assert one["table"] == two["table"]
+    assert stable(read_results(tmp_path / "one" / "results.jsonl")) == stable(read_results(tmp_path / "two" / "results.jsonl"))
+
+
+def test_ray_backend_on_a_local_instance(tmp_path):
+    pytest.importorskip("ray")
+    run_eval(cfg(tmp_path / "local", limit=1), log=lambda m: None)
+    run_eval(cfg(tmp_path / "ray", limit=1, backend="ray", workers=2), log=lambda m: None)
+    assert stable(read_results(tmp_path / "ray" / "results.jsonl")) == stable(read_results(tmp_path / "local" / "results.jsonl"))
+
+
+def test_progress_lines(capsys):
+    from quarc.eval.progress import Progress
+
+    class NotTTY:
+        def __init__(self):
+            self.text = ""
+
+        def isatty(self):
+            return False
+
+        def write(self, s):
+            self.text += s
+
+        def flush(self):
+            pass
+
+    s = NotTTY()
+    p = Progress(total=3, done_rows=[{"success": True, "model_calls": 2, "tokens": 10, "cost_usd": 0.01}], stream=s,
+                 log=lambda m: None)
+    p.update({"planner": "cot", "task": "a/1", "success": False, "model_calls": 3, "tokens": 5, "cost_usd": 0.02})
+    assert "[2/3] 1 left" in s.text and "success 1/2 (50.0%)" in s.text and "calls 5" in s.text
+    assert "tokens 15" in s.text and "$0.0300" in s.text and "ETA" in s.text and "FAIL" in s.text
+
+
+def test_results_writer_appends_whole_lines(tmp_path):
+    p = tmp_path / "r.jsonl"
+    with ResultsWriter(p) as w:
+        for i in range(3):
+            w.write({"task": f"t/{i}", "n": i})
+    assert [r["n"] for r in read_results(p)] == [0, 1, 2]
+    with open(p, "ab") as f:
+        f.write(b'{"task": "t/3", "n"')
+    assert len(read_results(p, repair=True)) == 3 and p.read_bytes().endswith(b"}\n")
