@@ -75,7 +75,8 @@ def write_report(out: Path, rows, summary: dict, cfg) -> Path:
         f"<td>{v['calls_per_step']}</td><td>{v['tokens']}</td><td>{_cost(v['cost_usd'])}</td>"
         f"<td>{v['discrepancies']}</td><td>{v['replans']}</td><td>{v['errors']}</td></tr>" for p, v in per.items())
     body = (
-        f"<h1>QuARC evaluation</h1><p>tasks <b>{escape(str(cfg.tasks))}</b>, model <b>{escape(str(cfg.model))}</b>, "
+        f"<h1>QuARC evaluation</h1><p>tasks <b>{escape(str(cfg.tasks))}</b>, "
+        f"model <b>{escape(str(cfg.model)) if any(r.get('model') for r in rows) else 'none (model-free planners)'}</b>, "
         f"world <b>{escape(cfg.sim)}</b>{' (' + escape(cfg.physics) + ')' if cfg.sim == 'mujoco' else ''}, "
         f"{summary['episodes']} episodes</p>"
         f"<h2>Success rate (%)</h2>{table_html(summary['table'])}"

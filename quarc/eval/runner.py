@@ -110,9 +110,9 @@ def _tasks_for(cfg: EvalConfig, seed: int):
 
 def _planner(cfg: EvalConfig, name: str, seed: int):
     from quarc.planners import create
-    from quarc.planners.registry import MODEL_FREE
+    from quarc.planners.registry import needs_model
 
-    if name in MODEL_FREE:
+    if not needs_model(name):
         return create(name), None
     model = _model_for(cfg)
     constrain = cfg.constrain if cfg.constrain is not None else (cfg.model == "local")

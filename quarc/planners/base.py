@@ -48,6 +48,7 @@ class Planner:
 
     name = "planner"
     uses_image = False
+    needs_model = False
 
     def reset(self, task: Task) -> None:
         """Start a new episode of ``task``. Model-based planners must not read ``task.answer``."""

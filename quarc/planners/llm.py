@@ -38,6 +38,7 @@ class ModelPlanner(Planner):
 
     name = "model-planner"
     mode = PromptMode("single", feedback=False, image=False)
+    needs_model = True
 
     def __init__(self, model=None, prompt_dir=None, temperature: float = 0.0, max_tokens: int | None = None,
                  parse_retries: int = 1, constrain: bool = False, **_ignored):

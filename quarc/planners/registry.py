@@ -17,8 +17,6 @@ _FACTORIES: dict[str, str | Callable] = {
     "cot-sc-sa": "quarc.planners.llm:CoTSCSAPlanner",
     "sc-sample": "quarc.planners.llm:SCSamplePlanner",
 }
-#: Planners that need no model.
-MODEL_FREE = ("reference", "oracle")
 _DESCRIPTIONS: dict[str, str] = {
     "reference": "replays the task's reference answer",
     "oracle": "searches the symbolic model for a shortest feasible plan that reaches the goal (privileged)",
@@ -56,12 +54,21 @@ def describe(name: str) -> str:
     return _DESCRIPTIONS.get(name, "")
 
 
-def create(name: str, **options):
+def factory(name: str) -> Callable:
     _load_plugins()
     if name not in _FACTORIES:
         raise UnknownNameError("planner", name, _FACTORIES)
-    factory = _FACTORIES[name]
-    if isinstance(factory, str):
-        mod, _, attr = factory.partition(":")
-        factory = getattr(import_module(mod), attr)
-    return factory(**options)
+    f = _FACTORIES[name]
+    if isinstance(f, str):
+        mod, _, attr = f.partition(":")
+        f = getattr(import_module(mod), attr)
+    return f
+
+
+def needs_model(name: str) -> bool:
+    """Whether the planner talks to a model (its class sets ``needs_model``)."""
+    return bool(getattr(factory(name), "needs_model", False))
+
+
+def create(name: str, **options):
+    return factory(name)(**options)

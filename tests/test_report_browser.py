@@ -1,0 +1,102 @@
+"""The HTML report, loaded in a real headless browser (Debian's chromium)."""
+
+import re
+import shutil
+import subprocess
+
+import pytest
+
+from quarc.eval.runner import EvalConfig, run_eval
+from quarc.planners import register
+from quarc.planners.scripted import ScriptedPlanner
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (.ci/run installs it)")
+
+
+class SkipThePull(ScriptedPlanner):
+    """The reference answer without its pull: the typical mistake of the Collision category."""
+
+    name = "skip-pull"
+
+    def reset(self, task):
+        a = list(task.answer)
+        if "pull_bowl_closer" in a:
+            i = a.index("pull_bowl_closer")
+            a = a[: i - 1] + a[i + 1:]
+        self.plan = a[:-1]
+        super().reset(task)
+
+
+def browse(url: str, tmp_path, screenshot=None) -> str:
+    args = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+            "--disable-background-networking", "--disable-component-update", "--disable-sync",
+            f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=10000", "--window-size=1280,2200"]
+    if screenshot:
+        args += [f"--screenshot={screenshot}"]
+    else:
+        args += ["--dump-dom"]
+    p = subprocess.run(args + [url], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr[-2000:]
+    return p.stdout
+
+
+def _sim_available() -> bool:
+    try:
+        import quarc.sim.world  # noqa: F401
+    except Exception:
+        return False
+    return True
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    register("skip-pull", SkipThePull, "test planner")
+    sim = "mujoco" if _sim_available() else "symbolic"
+    cfg = EvalConfig(tasks="quarc", planners=["oracle", "skip-pull"], categories=["obstacles"], limit=1,
+                     sim=sim, image_size=(320, 180), out=str(out), progress=False, cache="off")
+    try:
+        run_eval(cfg, log=lambda m: None)
+    finally:
+        from quarc.planners import registry
+
+        registry._FACTORIES.pop("skip-pull", None)
+    return out, sim
+
+
+def test_index_shows_the_table_and_the_episodes(run, tmp_path):
+    out, _ = run
+    dom = browse((out / "report.html").as_uri(), tmp_path)
+    assert "QuARC evaluation" in dom
+    table = re.search(r'<table id="results-table">(.*?)</table>', dom, re.S).group(1)
+    assert "Collision Avoidance" in table and "100.0%" in table and "0.0%" in table
+    assert dom.count('href="episodes/') == 2
+    assert 'data-images-loaded="2"' in dom  # both plots displayed
+
+
+def test_episode_page_shows_steps_images_and_reasons(run, tmp_path):
+    out, sim = run
+    page = next(p for p in (out / "episodes").glob("skip-pull__*.html"))
+    dom = browse(page.as_uri(), tmp_path)
+    assert "Verdict:" in dom and "failure" in dom
+    reasons = re.search(r'<ul id="reasons">(.*?)</ul>', dom, re.S).group(1)
+    assert "knocked over" in reasons
+    assert dom.count("<h3>Step ") >= 5 and "executed although infeasible" in dom
+    total = int(re.search(r'data-images-total="(\d+)"', dom).group(1))
+    loaded = int(re.search(r'data-images-loaded="(\d+)"', dom).group(1))
+    if sim == "mujoco":
+        assert total >= 6 and loaded == total
+    else:
+        assert total == loaded
+
+
+def test_screenshot_is_not_blank(run, tmp_path):
+    out, _ = run
+    shot = tmp_path / "shot.png"
+    browse((out / "report.html").as_uri(), tmp_path, screenshot=str(shot))
+    from PIL import Image
+
+    img = Image.open(shot).convert("L")
+    lo, hi = img.getextrema()
+    assert hi - lo > 100  # text and plots on a white page
