@@ -160,7 +160,7 @@ def cmd_planners(args) -> int:
 def cmd_demo(args) -> int:
     from quarc.eval.demo import run_demo
 
-    return run_demo(out=args.out)
+    return run_demo(out=args.out, model=args.model, sim=args.sim, resume=not args.fresh)
 
 
 #: Modules that add commands of their own; each has ``add_parsers(sub, bench_sub)`` and imports
@@ -225,6 +225,9 @@ def build_parser() -> argparse.ArgumentParser:
     q.set_defaults(func=cmd_planners)
     q = sub.add_parser("demo", help="run the offline demo")
     q.add_argument("--out", default="runs/demo", help="folder for the demo's results")
+    q.add_argument("--model", default="local", help="model for the closed-loop part (default: the embedded one)")
+    q.add_argument("--sim", choices=["mujoco", "symbolic"], help="world (default: mujoco when installed)")
+    q.add_argument("--fresh", action="store_true", help="start over instead of reusing runs/demo")
     q.set_defaults(func=cmd_demo)
     return p
 

@@ -132,8 +132,11 @@ class NaiveLLMPlanner(ModelPlanner):
     mode = PromptMode("single", feedback=False, image=False)
 
     def act(self, obs: Observation) -> Decision:
+        """One answer, one skill (with a description first for the CoT prompt)."""
         trace: dict = {"planner": self.name}
-        parsed = self.ask(obs, trace, "plan", "single")
+        parsed = self.ask(obs, trace, "plan", self.mode.output)
+        if parsed.description:
+            trace["description"] = parsed.description
         if not parsed.ok:
             trace["unparsed"] = True
             trace["policy"] = "the answer could not be read; the planner stops"
@@ -149,16 +152,6 @@ class NaiveMLLMPlanner(NaiveLLMPlanner):
 class CoTPlanner(NaiveLLMPlanner):
     name = "cot"
     mode = PromptMode("cot", feedback=False, image=True)
-
-    def act(self, obs: Observation) -> Decision:
-        trace: dict = {"planner": self.name}
-        parsed = self.ask(obs, trace, "plan", "cot")
-        trace["description"] = parsed.description
-        if not parsed.ok:
-            trace["unparsed"] = True
-            trace["policy"] = "the answer could not be read; the planner stops"
-            return self.finish(trace, DONE)
-        return self.finish(trace, parsed.skills[0])
 
 
 def _sequence_from(parsed: ParsedAnswer, step: int) -> list[str]:

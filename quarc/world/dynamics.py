@@ -97,6 +97,17 @@ def _spill_load(s: WorldState, where: str, cause: str) -> WorldState:
     return replace(s, load=None, spills=s.spills + (Spill(what, where, cause),))
 
 
+def _gripper_blocked(s: WorldState, tgt, preds) -> str | None:
+    """Why a skill that takes a bowl with the gripper cannot even start, if it cannot."""
+    if s.spoon == HAND:
+        return "the gripper holds the spoon and cannot take the rim"
+    if tgt is None:
+        return "the hand is not at a bowl"
+    if "reachable" in preds:
+        return f"the {tgt.color} bowl is out of reach"
+    return None
+
+
 def apply(s: WorldState, skill: str, layout: Layout = DEFAULT_LAYOUT) -> tuple[WorldState, Outcome]:
     """Execute ``skill`` (canonical name) in ``s``; return the next state and the outcome."""
     aff = check(s, skill, layout)
@@ -183,12 +194,9 @@ def apply(s: WorldState, skill: str, layout: Layout = DEFAULT_LAYOUT) -> tuple[W
         return out(s2, f"{ld.topping} from the {ld.source} bowl dropped into the {tgt.color} bowl")
 
     if skill == S.PULL_BOWL_CLOSER:
-        if s.spoon == HAND:
-            return nothing("the gripper holds the spoon and cannot take the rim")
-        if tgt is None:
-            return nothing("the hand is not at a bowl")
-        if "reachable" in preds:
-            return nothing(f"the {tgt.color} bowl is out of reach")
+        why = _gripper_blocked(s, tgt, preds)
+        if why:
+            return nothing(why)
         s2 = s.with_bowl(replace(tgt, x=layout.staging_xy[0], y=layout.staging_xy[1]))
         knocked = ()
         if "staging_free" in preds:
@@ -216,12 +224,9 @@ def apply(s: WorldState, skill: str, layout: Layout = DEFAULT_LAYOUT) -> tuple[W
         return out(replace(s2, door_open=True, hand_at=None), eff, spilled=bool(knocked), knocked=knocked)
 
     if skill == S.PUT_BOWL_INTO_DUMBWAITER:
-        if s.spoon == HAND:
-            return nothing("the gripper holds the spoon")
-        if tgt is None:
-            return nothing("the hand is not at a bowl")
-        if "reachable" in preds:
-            return nothing(f"the {tgt.color} bowl is out of reach")
+        why = _gripper_blocked(s, tgt, preds)
+        if why:
+            return nothing(why)
         if s.lift_started:
             return nothing("the dumbwaiter has already gone up")
         if s.dumbwaiter is not None:
