@@ -154,3 +154,33 @@ def test_results_writer_appends_whole_lines(tmp_path):
     with open(p, "ab") as f:
         f.write(b'{"task": "t/3", "n"')
     assert len(read_results(p, repair=True)) == 3 and p.read_bytes().endswith(b"}\n")
+
+
+class _Broken:
+    name = "broken"
+    needs_model = False
+    uses_image = False
+
+    def reset(self, task):
+        raise ConnectionError("model server at 127.0.0.1:9 refused the connection")
+
+
+def test_an_episode_that_cannot_run_is_recorded_and_the_run_goes_on(tmp_path):
+    from quarc.planners import registry
+
+    registry.register("broken", _Broken)
+    try:
+        c = cfg(tmp_path, limit=1, planners=["broken", "oracle"])
+        summary = run_eval(c, log=lambda m: None)
+        rows = read_results(tmp_path / "results.jsonl")
+        broken = [r for r in rows if r["planner"] == "broken"]
+        assert len(broken) == 5 and all(not r["success"] and "refused the connection" in r["error"] for r in broken)
+        assert summary["table"]["oracle"]["Average"]["success"] == 5
+        assert summary["planners"]["broken"]["errors"] == 5
+        # a resume keeps them; --retry-errors runs them again (still failing here), once each
+        c.resume, c.retry_errors = True, True
+        run_eval(c, log=lambda m: None)
+        rows = read_results(tmp_path / "results.jsonl")
+        assert len(rows) == 10 and sum(r["planner"] == "broken" for r in rows) == 5
+    finally:
+        registry._FACTORIES.pop("broken", None)

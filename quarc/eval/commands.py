@@ -28,6 +28,7 @@ def add_parsers(sub, bench_sub) -> None:
     e.add_argument("--ray-address", help="address of an existing Ray cluster (default: start a local one)")
     e.add_argument("--out", default="runs/eval", help="output folder")
     e.add_argument("--resume", action="store_true", help="continue an interrupted run in --out")
+    e.add_argument("--retry-errors", action="store_true", help="with --resume: rerun episodes that ended in an error")
     e.add_argument("--sim", default="mujoco", choices=["mujoco", "symbolic"])
     e.add_argument("--physics", default="fast", choices=["fast", "full"])
     e.add_argument("--image-size", default="960x540", help="observation image WxH, or none")
@@ -64,7 +65,7 @@ def config_from_args(args):
     return EvalConfig(
         tasks=args.tasks, planners=args.planners or ["cot-sc-sa"], model=args.model, base_url=args.base_url,
         categories=args.categories, task_ids=args.task_ids, limit=args.limit, seeds=args.seeds, workers=args.workers,
-        backend=args.backend, ray_address=args.ray_address, out=args.out, resume=args.resume, sim=args.sim,
+        backend=args.backend, ray_address=args.ray_address, out=args.out, resume=args.resume, retry_errors=args.retry_errors, sim=args.sim,
         physics=args.physics, image_size=_size(args.image_size), video=args.video, temperature=args.temperature,
         max_tokens=args.max_tokens, constrain={"auto": None, "on": True, "off": False}[args.constrain],
         cache=args.cache, cache_path=args.cache_path, max_replans=args.max_replans, samples=args.samples,

@@ -100,6 +100,9 @@ def _img(src: str | None, alt: str) -> str:
 
 
 def _write_episode(out: Path, row: dict, path: Path) -> None:
+    if not row.get("trace"):
+        path.write_text(_page(row["task"], f"<h1>{escape(row['task'])}</h1><p class=fail>{escape(row.get('error') or '')}</p>"))
+        return
     tp = out / row["trace"]
     try:
         tr = json.loads(tp.read_text())

@@ -42,6 +42,7 @@ class EvalConfig:
     ray_address: str | None = None  # an existing Ray cluster; None starts a local one
     out: str = "runs/eval"
     resume: bool = False
+    retry_errors: bool = False  # with resume: run again the episodes that ended in an error
     sim: str = "mujoco"  # "mujoco" or "symbolic"
     physics: str = "fast"
     image_size: tuple[int, int] | None = (960, 540)  # observation images; None: none
@@ -126,7 +127,27 @@ def _planner(cfg: EvalConfig, name: str, seed: int):
 
 
 def run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
-    """Run one episode and write its trace; returns the result row. Runs in a worker."""
+    """Run one episode and write its trace; returns the result row. Runs in a worker.
+
+    Whatever goes wrong around the episode (a model server that cannot be reached, a world that
+    cannot be built) becomes a failed row with the error, so that the run goes on.
+    """
+    try:
+        return _run_one(cfg_dict, key)
+    except Exception as e:  # noqa: BLE001 - recorded, not raised
+        cfg = EvalConfig(**cfg_dict)
+        planner_name, task_id, seed = key
+        from quarc.tasks.model import Category
+
+        cat = Category.parse(task_id.split("/")[0]).title if "/" in task_id else ""
+        msg = f"{type(e).__name__}: {e}"
+        return {"task": task_id, "category": cat, "planner": planner_name, "model": cfg.model, "seed": seed,
+                "success": False, "reasons": [f"the episode could not run: {msg}"], "steps": 0, "reference_steps": None,
+                "model_calls": 0, "tokens": 0, "cost_usd": None, "wall_s": 0.0, "trace": None, "plan": [],
+                "done": False, "error": msg, "calls_per_step": 0.0}
+
+
+def _run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
     cfg = EvalConfig(**cfg_dict)
     planner_name, task_id, seed = key
     eid = episode_id(planner_name, task_id, seed)
@@ -252,6 +273,11 @@ def run_eval(cfg: EvalConfig, log=print) -> dict:
             raise QuarcError(f"--resume: the run in {out} was made with other settings ({', '.join(diff)})")
     out.mkdir(parents=True, exist_ok=True)
     done_rows = read_results(results_path, repair=True)
+    if cfg.retry_errors and any(r.get("error") for r in done_rows):
+        done_rows = [r for r in done_rows if not r.get("error")]
+        tmp = results_path.with_suffix(".jsonl.tmp")
+        tmp.write_text("".join(json.dumps(r) + "\n" for r in done_rows))
+        os.replace(tmp, results_path)
     done = {episode_id(r["planner"], r["task"], r["seed"]) for r in done_rows}
     todo = [k for k in keys if episode_id(*k) not in done]
     write_json_atomic(out / "config.json", _config_record(cfg, len(keys)))
