@@ -218,3 +218,16 @@ def test_user_prompts_can_be_swapped(tmp_path, easy):
     p = create("naive-llm", model=model, prompt_dir=tmp_path)
     run_episode(easy, p)
     assert "ANSWER WITH Output" in model.calls[0][0][0].text
+
+
+@pytest.mark.parametrize("kind", ["single", "cot", "sequence"])
+def test_answer_grammars_compile_and_end_at_done(kind):
+    llama_cpp = pytest.importorskip("llama_cpp")
+    from quarc.planners.grammar import answer_grammar
+
+    g = answer_grammar(skill_set(["white", "blue"]), kind)
+    llama_cpp.LlamaGrammar.from_string(g, verbose=False)
+    assert "{" not in g  # bounded repetitions make llama.cpp's sampler crawl
+    if kind == "sequence":
+        step = next(line for line in g.splitlines() if line.startswith("step ::="))
+        assert "DONE" not in step and '"I. DONE"' in g

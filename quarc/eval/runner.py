@@ -94,9 +94,9 @@ _WORKER: dict = {}
 def _model_for(cfg: EvalConfig):
     key = ("model", cfg.model, cfg.base_url, cfg.cache, cfg.cache_path)
     if key not in _WORKER:
-        from quarc.models.registry import create as create_model
+        from quarc.models.registry import create_cached
 
-        _WORKER[key] = create_model(cfg.model, base_url=cfg.base_url, cache=cfg.cache, cache_path=cfg.cache_path)
+        _WORKER[key] = create_cached(cfg.model, cache=cfg.cache, cache_path=cfg.cache_path, base_url=cfg.base_url)
     return _WORKER[key]
 
 

@@ -1,7 +1,9 @@
 """GBNF grammars (llama.cpp) that force an answer into the planners' output format.
 
 Only the form is forced (``Output: <letter>. <skill>`` lines, a description line, a sequence that
-ends with DONE); which skill to choose is still the model's.
+ends with DONE); which skill to choose is still the model's. Bounded repetitions (``x{0,240}``)
+make llama.cpp's grammar sampler very slow, so the rules use open repetitions and the token
+budget bounds the length; a sequence ends at its first DONE.
 """
 
 from __future__ import annotations
@@ -9,30 +11,28 @@ from __future__ import annotations
 from quarc.planners.parsing import lettered
 
 
-def _skill_rule(skills) -> str:
-    alts = " | ".join('"' + s.replace('"', '\\"') + '"' for s in lettered(skills))
-    return f"skill ::= {alts}"
+def _alts(items) -> str:
+    return " | ".join('"' + s.replace('"', '\\"') + '"' for s in items)
 
 
-def _done_rule(skills) -> str:
-    done = next(s for s in lettered(skills) if s.endswith(". DONE"))
-    return f'done ::= "{done}"'
-
-
-def answer_grammar(skills, kind: str, step: int = 1, max_steps: int = 16) -> str:
+def answer_grammar(skills, kind: str, step: int = 1) -> str:
     """A grammar for ``kind`` in ("single", "cot", "sequence")."""
-    rules = [_skill_rule(skills), 'text ::= [^\\n]{1,240}']
+    names = lettered(skills)
+    done = [s for s in names if s.endswith(". DONE")]
+    rules = [f"skill ::= {_alts(names)}", 'text ::= [^\\n]+']
     if kind == "single":
         rules.insert(0, 'root ::= "Output: " skill')
     elif kind == "cot":
         rules.insert(0, 'root ::= "Description: " text "\\n" "Output: " skill')
     elif kind == "sequence":
-        rules.insert(0, 'root ::= "Description: " text "\\n" it{0,%d} last' % max_steps)
-        rules += [
-            'it ::= "Iteration " num ":\\n    Output: " skill "\\n"',
+        rules = [
+            'root ::= "Description: " text "\\n" it* last',
+            'it ::= "Iteration " num ":\\n    Output: " step "\\n"',
             'last ::= "Iteration " num ":\\n    Output: " done',
             'num ::= [1-9] [0-9]?',
-            _done_rule(skills),
+            f"step ::= {_alts([s for s in names if s not in done])}",
+            f"done ::= {_alts(done)}",
+            'text ::= [^\\n]+',
         ]
     else:
         raise ValueError(f"unknown answer kind {kind!r}")
