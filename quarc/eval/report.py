@@ -167,4 +167,6 @@ def _step_html(s: dict) -> str:
     if t.get("source") and not t.get("calls"):
         lines.append(f"<p><span class=tag>planner</span>{escape(json.dumps(t))}</p>")
     cls = "step infeasible" if infeasible else "step"
-    return f"<div class=\"{cls}\">{_img(s.get('image'), 'step ' + str(s['index']))}<div class=meta>{''.join(lines)}</div></div>"
+    img = _img(s.get("image"), f"the table before step {s['index']}")
+    return (f"<div class=\"{cls}\"><figure style=\"margin:0\">{img}<figcaption><small>before step {s['index']}</small>"
+            f"</figcaption></figure><div class=meta>{''.join(lines)}</div></div>")

@@ -191,7 +191,7 @@ def _row_and_trace(cfg: EvalConfig, ep, eid: str, seed: int, out: Path, wall: fl
     trace_rel = f"traces/{file_id(eid)}.json"
     trace = {
         "episode": eid, "task": ep.task.id, "category": ep.task.category.title, "instruction": ep.task.instruction,
-        "objects": ep.task.object_list(), "reference": list(ep.task.answer), "planner": ep.planner, "model": cfg.model,
+        "objects": ep.task.object_list(), "reference": list(ep.task.answer), "planner": ep.planner, "model": cfg.model if calls else None,
         "seed": seed, "verdict": ep.verdict.to_dict(), "done": ep.done, "error": ep.error, "error_trace": ep.error_trace,
         "steps": [s.to_dict() for s in ep.steps], "final_image": ep.final_image,
         "video": str(Path(video).relative_to(out)) if video and Path(video).exists() else None,
