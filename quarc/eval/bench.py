@@ -34,6 +34,33 @@ def reference_answers(task, planner_name: str):
     return answer
 
 
+class ReferenceFollower:
+    """A zero-latency model that answers every planner prompt with the task's reference step.
+
+    It finds the task by the instruction in the prompt (among ``tasks``) and answers in the
+    format the system prompt asks for. For benchmarks of the harness and tests of the plumbing.
+    """
+
+    name = "reference-follower"
+
+    def __init__(self, tasks):
+        from quarc.models.base import Capabilities
+
+        self.capabilities = Capabilities(vision=True, max_context=1_000_000)
+        self.tasks = list(tasks)
+        self.calls = 0
+
+    def complete(self, messages, params=None):
+        from quarc.models.base import Completion
+
+        self.calls += 1
+        user = messages[-1].text
+        task = next(t for t in self.tasks if f"Instruction: {t.instruction}\n" in user)
+        kind = "cot-sc" if "Plan the whole rest" in messages[0].text else "cot"
+        text = reference_answers(task, kind)(messages, params)
+        return Completion(text=text, model=self.name, prompt_tokens=len(user.split()), completion_tokens=len(text.split()))
+
+
 def bench_loop(sim="mujoco", physics="fast", image_size=(960, 540), planner="cot-sc-sa", tasks="quarc", episodes=5) -> dict:
     from quarc.eval.episode import run_episode
     from quarc.planners import create
