@@ -9,7 +9,7 @@ EXTRAS ?= test,sim,models,eval
 export CMAKE_ARGS ?= -DGGML_NATIVE=OFF -DGGML_AVX=ON -DGGML_AVX2=ON -DGGML_FMA=ON -DGGML_F16C=ON
 export MUJOCO_GL ?= egl
 
-.PHONY: demo test test-fast install clean
+.PHONY: demo test test-all test-slow install clean
 
 $(STAMP): pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -21,11 +21,16 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/quarc demo
 
+# The default selection: everything but the tests marked slow (well inside 30 minutes on 2 cores).
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
-
-test-fast: $(STAMP)
 	$(BIN)/python -m pytest -q -m "not slow"
+
+# Only the slow ones (the real demo, full-physics replays, ...), and everything.
+test-slow: $(STAMP)
+	$(BIN)/python -m pytest -q -m slow
+
+test-all: $(STAMP)
+	$(BIN)/python -m pytest -q
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache

@@ -171,9 +171,10 @@ def _run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
             return str(p.relative_to(out))
 
         video = None
-        if cfg.video and hasattr(world, "start_video"):
+        if cfg.video and hasattr(world, "record_video"):
             video = out / "videos" / f"{file_id(eid)}.mp4"
-            world.start_video(str(video))
+            video.parent.mkdir(parents=True, exist_ok=True)
+            world.record_video(str(video), size=(640, 360))
         ep = run_episode(task, planner, world, extra_steps=cfg.extra_steps,
                          image_size=tuple(cfg.image_size) if cfg.image_size else None, image_sink=sink)
         if video is not None and hasattr(world, "stop_video"):

@@ -1,0 +1,169 @@
+"""``quarc bench sim``: how fast the simulation runs, per physics mode.
+
+For each mode, the reference answers of ``per_category`` tasks of each category are executed in a
+:class:`~quarc.sim.world.MujocoWorld` (default: the first task of each category of the built-in
+suite), and then frames of the final scene are rendered at 1920x1080 and at 960x540:
+
+- ``real_time_factor``: simulated seconds per wall second over the executed skills (IK, physics,
+  reading the state; everything ``execute`` does);
+- ``ms_per_skill``: wall milliseconds per executed skill;
+- ``ms_per_frame_1080p`` / ``ms_per_frame_540p``: wall milliseconds per rendered frame (the
+  first frame of each size, which creates the GL context, is reported apart);
+
+with the number of tasks, skills and balls, the reference successes, the scene build time and a
+description of the machine.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import time
+
+
+def machine() -> dict:
+    cpu = ""
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    import mujoco
+
+    return {"nproc": os.cpu_count(), "cpu": cpu, "python": platform.python_version(), "mujoco": mujoco.__version__,
+            "MUJOCO_GL": os.environ.get("MUJOCO_GL", ""), "gl_renderer": _gl_renderer()}
+
+
+def _gl_renderer() -> str:
+    try:
+        from OpenGL import GL
+
+        r = GL.glGetString(GL.GL_RENDERER)
+        return r.decode() if r else ""
+    except Exception:  # no current context, or PyOpenGL missing
+        return ""
+
+
+def _frames(world, width: int, height: int, n: int) -> tuple[float, float]:
+    t0 = time.perf_counter()
+    world.render(width, height)
+    first = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for _ in range(n):
+        world.render(width, height)
+    return first * 1000, (time.perf_counter() - t0) * 1000 / max(1, n)
+
+
+def bench_mode(tasks, physics: str, frames: int = 10, log=None) -> dict:
+    from quarc.eval.episode import run_episode
+    from quarc.planners.scripted import ScriptedPlanner
+    from quarc.sim.world import MujocoWorld
+    from quarc.world.skills import DONE
+
+    sim_s = wall_s = 0.0
+    skills = ok = 0
+    balls = []
+    build = []
+    f1080 = f540 = first1080 = first540 = 0.0
+    gl = ""
+    for i, t in enumerate(tasks):
+        t0 = time.perf_counter()
+        w = MujocoWorld(t, physics=physics)
+        build.append(time.perf_counter() - t0)
+        plan = [s for s in t.answer if s != DONE]
+        ep = run_episode(t, ScriptedPlanner(plan), w, step_limit=len(plan) + 1)
+        ok += ep.verdict.success
+        sim_s += w.stats["sim_s"]
+        wall_s += w.stats["wall_s"]
+        skills += w.stats["skills"]
+        balls.append(w.sim.n_balls)
+        if i == 0:
+            first1080, f1080 = _frames(w, 1920, 1080, frames)
+            first540, f540 = _frames(w, 960, 540, frames)
+            gl = _gl_renderer()
+        w.close()
+        if log:
+            log(f"  {physics}: {t.id}: {'ok' if ep.verdict.success else 'FAILED'} ({w.stats['skills']} skills, "
+                f"{w.stats['sim_s']:.1f} s simulated in {w.stats['wall_s']:.1f} s)")
+    return {
+        "real_time_factor": round(sim_s / wall_s, 3) if wall_s else None,
+        "ms_per_skill": round(1000 * wall_s / max(1, skills), 1),
+        "ms_per_frame_1080p": round(f1080, 1),
+        "ms_per_frame_540p": round(f540, 1),
+        "ms_first_frame_1080p": round(first1080, 1),
+        "ms_first_frame_540p": round(first540, 1),
+        "tasks": len(tasks), "skills": skills, "reference_successes": ok,
+        "simulated_s": round(sim_s, 2), "wall_s": round(wall_s, 2),
+        "balls_mean": round(sum(balls) / max(1, len(balls)), 1),
+        "ms_scene_build": round(1000 * sum(build) / max(1, len(build)), 1),
+        "gl_renderer": gl,
+    }
+
+
+def replay_all(tasks, physics: str = "fast", image_size=(960, 540), log=None) -> dict:
+    """Every reference answer of ``tasks``, closed loop, with one ``image_size`` frame rendered
+    before every step (as a planner that looks at the scene would need): total wall time."""
+    from quarc.eval.episode import run_episode
+    from quarc.planners.scripted import ScriptedPlanner
+    from quarc.sim.world import MujocoWorld
+    from quarc.world.skills import DONE
+
+    t0 = time.perf_counter()
+    ok = steps = frames = 0
+    sim_s = 0.0
+    failed = []
+    for t in tasks:
+        w = MujocoWorld(t, physics=physics)
+        count = {"n": 0}
+        render = w.render
+
+        def counted(width=None, height=None, _r=render, _c=count):
+            _c["n"] += 1
+            return _r(width, height)
+
+        w.render = counted
+        plan = [s for s in t.answer if s != DONE]
+        ep = run_episode(t, ScriptedPlanner(plan), w, step_limit=len(plan) + 1, image_size=image_size)
+        ok += ep.verdict.success
+        if not ep.verdict.success:
+            failed.append(t.id)
+        steps += len(ep.steps)
+        frames += count["n"]
+        sim_s += w.stats["sim_s"]
+        w.close()
+        if log and len(failed) and failed[-1] == t.id:
+            log(f"  {t.id}: FAILED {ep.verdict.reasons}")
+    wall = time.perf_counter() - t0
+    return {"tasks": len(tasks), "reference_successes": ok, "failed": failed, "steps": steps, "frames": frames,
+            "frame_size": list(image_size), "wall_s": round(wall, 1), "simulated_s": round(sim_s, 1),
+            "ms_per_step": round(1000 * wall / max(1, steps), 1)}
+
+
+def bench_sim(tasks="quarc", per_category: int = 1, frames: int = 10, modes=("fast", "full"), log=None,
+              all_references=None) -> dict:
+    from quarc.tasks import load_tasks
+    from quarc.tasks.model import TABLE_ORDER
+
+    ts = load_tasks(tasks)
+    chosen = []
+    for cat in TABLE_ORDER:
+        chosen += [t for t in ts.tasks if t.category == cat][:per_category]
+    out = {}
+    for mode in modes:
+        if log:
+            log(f"bench sim: {mode} mode, {len(chosen)} tasks")
+        out[mode] = bench_mode(chosen, mode, frames, log)
+    if all_references:
+        every = load_tasks(all_references).tasks
+        if log:
+            log(f"bench sim: every reference of {all_references} in fast mode with a 960x540 frame per step")
+        block = out.setdefault("fast", {})
+        block["all_references"] = replay_all(every, "fast", (960, 540), log)
+        block["all_references"]["source"] = str(all_references)
+    out["machine"] = machine()
+    out["machine"]["gl_renderer"] = next((out[m]["gl_renderer"] for m in modes if out[m]["gl_renderer"]), "")
+    out["task_source"] = ts.source
+    return out

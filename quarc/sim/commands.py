@@ -1,0 +1,74 @@
+"""Commands of the simulation: ``quarc render`` and ``quarc bench sim``.
+
+Registered by :mod:`quarc.cli` through ``COMMAND_MODULES``; nothing heavy is imported here, the
+commands import MuJoCo when they run.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+
+def _plan(text: str | None) -> list[str] | None:
+    if text is None:
+        return None
+    t = text.strip()
+    if t.startswith("["):
+        return [str(s) for s in json.loads(t)]
+    return [s.strip() for s in t.split(",") if s.strip()]
+
+
+def cmd_render(args) -> int:
+    from quarc.sim.render_task import render_task
+
+    res = render_task(args.tasks, args.task, args.out, plan=_plan(args.plan), steps=args.steps, width=args.width,
+                      height=args.height, physics=args.physics, video=args.video, seed=args.seed)
+    for line in res["log"]:
+        print(line, file=sys.stderr)
+    print(f"wrote {res['image']}" + (f" and {res['video']}" if res.get("video") else ""), file=sys.stderr)
+    return 0
+
+
+def cmd_bench_sim(args) -> int:
+    from quarc.sim.bench import bench_sim
+
+    out = bench_sim(tasks=args.tasks, per_category=args.per_category, frames=args.frames,
+                    modes=tuple(args.modes.split(",")), log=lambda m: print(m, file=sys.stderr),
+                    all_references=args.all_references)
+    text = json.dumps(out, indent=2)
+    if args.json == "-":
+        print(text)
+    else:
+        p = Path(args.json)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(text + "\n", "utf-8")
+        print(f"wrote {p}", file=sys.stderr)
+    return 0
+
+
+def add_parsers(sub, bench_sub) -> None:
+    r = sub.add_parser("render", help="render a task's scene (initial, or after a plan) to a PNG, optionally a video")
+    r.add_argument("--tasks", default="quarc", help="suite name (quarc), task file or folder (default: quarc)")
+    r.add_argument("--seed", type=int, default=0, help="seed for positions given as [min, max] ranges")
+    r.add_argument("--task", required=True, help="task id, e.g. obstacles/19")
+    r.add_argument("--out", required=True, help="output PNG")
+    g = r.add_mutually_exclusive_group()
+    g.add_argument("--plan", help="skills to execute first: comma-separated or a JSON list")
+    g.add_argument("--steps", type=int, help="execute the first N steps of the reference answer first")
+    r.add_argument("--width", type=int, default=1920)
+    r.add_argument("--height", type=int, default=1080)
+    r.add_argument("--physics", default="fast", choices=["fast", "full"])
+    r.add_argument("--video", help="also record the executed steps into this mp4")
+    r.set_defaults(func=cmd_render)
+
+    b = bench_sub.add_parser("sim", help="simulation speed per physics mode: real-time factor, ms per skill, ms per frame")
+    b.add_argument("--json", required=True, help="output JSON path, or - for stdout")
+    b.add_argument("--tasks", default="quarc", help="task source (default: the built-in suite)")
+    b.add_argument("--per-category", type=int, default=1, help="reference answers replayed per category and mode")
+    b.add_argument("--frames", type=int, default=10, help="frames rendered per resolution")
+    b.add_argument("--modes", default="fast,full", help="physics modes, comma-separated")
+    b.add_argument("--all-references", metavar="SRC",
+                   help="also replay every reference answer of SRC in fast mode with a 960x540 frame per step")
+    b.set_defaults(func=cmd_bench_sim)

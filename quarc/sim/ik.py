@@ -1,0 +1,181 @@
+"""Damped-least-squares inverse kinematics of the Panda hand, and following a path with it.
+
+:class:`ArmIK` owns a small model of the arm alone (the same MJCF, mount and joint limits as the
+scene's arm), so that IK never touches the simulation's data. ``solve`` moves the
+``end_effector`` site to a pose (position in metres, orientation as a (w, x, y, z) quaternion)
+from a start configuration, clamping to the joint limits at every iteration and pulling gently
+towards a rest posture in the null space. ``follow`` samples a path of hand poses densely and
+solves each sample from the previous solution: a path is feasible when every sample converges.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from quarc.sim._mj import mujoco as _mujoco
+from quarc.sim.config import DEFAULT_CONFIG, SceneConfig
+from quarc.skills.frames import angle_between, slerp
+
+mujoco = _mujoco()
+
+ARM_JOINTS = tuple(f"robot:panda0_joint{i}" for i in range(1, 8))
+SITE = "end_effector"
+#: Rest posture (radians) with the hand pointing down; joint 1 is turned towards the target.
+REST = np.array([0.0, -0.26, 0.0, -2.43, 0.0, 0.60, 0.0])
+POS_TOL = 0.002  # m
+ANG_TOL = math.radians(1.5)
+LIMIT_MARGIN = 0.02  # rad kept clear of every joint limit
+DAMPING = 0.05
+SAMPLE_STEP = 0.01  # m between path samples
+SAMPLE_TURN = math.radians(4.0)
+
+
+@dataclass
+class IKResult:
+    q: np.ndarray
+    ok: bool
+    pos_err: float
+    ang_err: float
+    iterations: int
+
+
+def _rotvec(R: np.ndarray) -> tuple[np.ndarray, float]:
+    """Rotation vector (axis * angle) of the rotation matrix ``R``."""
+    c = max(-1.0, min(1.0, (np.trace(R) - 1.0) / 2.0))
+    ang = math.acos(c)
+    w = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    s = np.linalg.norm(w)
+    if ang < 1e-9:
+        return w, 0.0
+    if s < 1e-9:  # half a turn: axis from the diagonal
+        k = int(np.argmax(np.diag(R)))
+        axis = np.sqrt(np.maximum(0.0, (np.diag(R) + 1.0) / 2.0))
+        axis[k] = math.copysign(axis[k], 1.0)
+        return axis * ang, ang
+    return w / s * ang, ang
+
+
+def quat_to_mat(q) -> np.ndarray:
+    m = np.zeros(9)
+    mujoco.mju_quat2Mat(m, np.asarray(q, dtype=float))
+    return m.reshape(3, 3)
+
+
+class ArmIK:
+    """IK on a private model of the arm (built with the scene's own ``add_robot``)."""
+
+    def __init__(self, cfg: SceneConfig = DEFAULT_CONFIG):
+        from quarc.sim.pieces import add_robot, new_spec
+
+        spec = new_spec(cfg, "fast")
+        add_robot(spec, cfg)
+        self.cfg = cfg
+        self.model = spec.compile()
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self.qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in _prefixed(ARM_JOINTS)])
+        self.dadr = np.array([m.jnt_dofadr[m.joint(n).id] for n in _prefixed(ARM_JOINTS)])
+        rng = np.array([m.jnt_range[m.joint(n).id] for n in _prefixed(ARM_JOINTS)])
+        self.lo = rng[:, 0] + LIMIT_MARGIN
+        self.hi = rng[:, 1] - LIMIT_MARGIN
+        self.site = m.site(_prefixed((SITE,))[0]).id
+        self._jp = np.zeros((3, m.nv))
+        self._jr = np.zeros((3, m.nv))
+        self.solves = 0
+
+    # -- forward kinematics -----------------------------------------------------------------
+    def fk(self, q) -> tuple[np.ndarray, np.ndarray]:
+        d = self.data
+        d.qpos[self.qadr] = q
+        mujoco.mj_kinematics(self.model, d)
+        mujoco.mj_comPos(self.model, d)
+        return d.site_xpos[self.site].copy(), d.site_xmat[self.site].reshape(3, 3).copy()
+
+    def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
+        """Joint torques (N m) that move the bare arm along (q, qd, qdd), its joint damping
+        included (gravity is compensated on the arm's bodies)."""
+        m, d = self.model, self.data
+        d.qpos[self.qadr] = q
+        d.qvel[:] = 0.0
+        d.qacc[:] = 0.0
+        d.qvel[self.dadr] = qd
+        d.qacc[self.dadr] = qdd
+        mujoco.mj_inverse(m, d)
+        return d.qfrc_inverse[self.dadr].copy()
+
+    def rest(self, x: float, y: float) -> np.ndarray:
+        q = REST.copy()
+        q[0] = math.atan2(y, x)
+        return np.clip(q, self.lo, self.hi)
+
+    # -- inverse kinematics -----------------------------------------------------------------
+    def solve(self, q0, pos, quat, iters: int = 60, rest=None) -> IKResult:
+        self.solves += 1
+        q = np.clip(np.array(q0, dtype=float), self.lo, self.hi)
+        pt = np.asarray(pos, dtype=float)
+        Rt = quat_to_mat(quat)
+        rest = self.rest(pt[0], pt[1]) if rest is None else rest
+        eye6 = np.eye(6) * DAMPING ** 2
+        ep_n = ang = float("inf")
+        for it in range(iters + 1):
+            p, R = self.fk(q)
+            ep = pt - p
+            er, ang = _rotvec(Rt @ R.T)
+            ep_n = float(np.linalg.norm(ep))
+            if ep_n < POS_TOL and ang < ANG_TOL:
+                return IKResult(q, True, ep_n, ang, it)
+            if it == iters:
+                break
+            mujoco.mj_jacSite(self.model, self.data, self._jp, self._jr, self.site)
+            J = np.vstack([self._jp[:, self.dadr], self._jr[:, self.dadr]])
+            e = np.concatenate([ep, er])
+            n = np.linalg.norm(e)
+            if n > 0.1:
+                e *= 0.1 / n
+            far = ep_n > 0.01 or ang > 0.05
+            JJt = J @ J.T + (eye6 if far else eye6 * 0.04)
+            dq = J.T @ np.linalg.solve(JJt, e)
+            if far:  # pull towards the rest posture only while far from the target: the damped
+                # projector is not an exact null space and would leave a small task error
+                null = np.eye(7) - J.T @ np.linalg.solve(JJt, J)
+                dq += null @ (0.05 * (rest - q))
+            q = np.clip(q + dq, self.lo, self.hi)
+        return IKResult(q, False, ep_n, ang, iters)
+
+    def follow(self, poses, q0=None, stop_on_failure: bool = True):
+        """Solve densely along a polyline of hand poses ``[(pos, quat), ...]``.
+
+        Returns ``(ok, samples)`` where ``samples`` is a list of ``(segment_index, t, q)``; with
+        ``stop_on_failure`` the list ends at the first sample that does not converge.
+        """
+        first = poses[0]
+        q = self.rest(first[0][0], first[0][1]) if q0 is None else np.asarray(q0, dtype=float)
+        r = self.solve(q, first[0], first[1], iters=150)
+        samples = [(0, 1.0, r.q)]
+        ok = r.ok
+        if not ok and stop_on_failure:
+            return False, samples
+        q = r.q
+        for i in range(1, len(poses)):
+            (p0, q0_), (p1, q1_) = poses[i - 1], poses[i]
+            n = max(1, math.ceil(max(math.dist(p0, p1) / SAMPLE_STEP, angle_between(q0_, q1_) / SAMPLE_TURN)))
+            for k in range(1, n + 1):
+                t = k / n
+                p = tuple(a + (b - a) * t for a, b in zip(p0, p1))
+                r = self.solve(q, p, slerp(q0_, q1_, t), iters=40)
+                samples.append((i, t, r.q))
+                if not r.ok:
+                    ok = False
+                    if stop_on_failure:
+                        return False, samples
+                q = r.q
+        return ok, samples
+
+
+def _prefixed(names):
+    from quarc.sim.pieces import ROBOT_PREFIX
+
+    return tuple(ROBOT_PREFIX + n for n in names)

@@ -1,0 +1,285 @@
+"""The running simulation of one scene: MuJoCo data, welds, stepping, and the balls of ``fast``
+mode.
+
+In ``full`` mode every ball is a free body and physics moves it. In ``fast`` mode balls are
+mocap bodies without contacts: each is *anchored* to a bowl, to the spoon's tray or to the
+world, at a fixed offset in that frame, and follows its anchor after every physics step; the
+skills re-anchor balls when they scoop, pour or spill (:mod:`quarc.sim.food`). The arm, the
+spoon, the bowls, the door and the lift are simulated in both modes.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from quarc.sim._mj import mujoco as _mujoco
+from quarc.sim.scene import Scene
+from quarc.skills.frames import SPOON_IN_HAND
+
+mujoco = _mujoco()
+
+WORLD_ANCHOR = -1
+SPOON_ANCHOR = -2
+CONTROL_STEPS = 5  # physics steps per control tick (0.01 s at 500 Hz)
+BALL_SPEED_CAP = 0.45  # m/s, full mode (see Sim._cap_ball_speed)
+
+
+def _quat_mul(a, b) -> np.ndarray:
+    out = np.zeros(4)
+    mujoco.mju_mulQuat(out, np.asarray(a, float), np.asarray(b, float))
+    return out
+
+
+def _quat_inv(a) -> np.ndarray:
+    out = np.zeros(4)
+    mujoco.mju_negQuat(out, np.asarray(a, float))
+    return out
+
+
+def _quat_vec(q, v) -> np.ndarray:
+    out = np.zeros(3)
+    mujoco.mju_rotVecQuat(out, np.asarray(v, float), np.asarray(q, float))
+    return out
+
+
+class Sim:
+    def __init__(self, scene: Scene, home_q: np.ndarray):
+        self.scene = scene
+        self.m = scene.model
+        self.d = mujoco.MjData(self.m)
+        self.h = scene.handles
+        self.cfg = scene.cfg
+        self.fast = scene.physics == "fast"
+        n = len(scene.balls.topping)
+        self.n_balls = n
+        self.anchor = np.full(n, WORLD_ANCHOR, dtype=np.int32)
+        self.local = np.zeros((n, 3))
+        self.sim_time = 0.0  # simulated seconds since construction (not reset)
+        self.frame_hook = None  # called as hook(sim) every control tick (video)
+        self._home_q = np.asarray(home_q, float)
+        self._ball_lin = (self.h.ball_dadr[:, None] + np.arange(3)) if len(self.h.ball_dadr) else np.zeros((0, 3), int)
+        self._setup_initial()
+        self._initial = self._snapshot()
+
+    # -- setup, reset -------------------------------------------------------------------------
+    def _setup_initial(self) -> None:
+        m, d, h = self.m, self.d, self.h
+        mujoco.mj_resetData(m, d)
+        d.qpos[h.arm_qadr] = self._home_q
+        d.ctrl[h.arm_act] = self._home_q
+        d.qpos[h.finger_qadr] = 0.04
+        d.ctrl[h.finger_act] = 0.04
+        mujoco.mj_kinematics(m, d)
+        # the spoon in the holder (its body starts at the stored pose)
+        self.weld_to_world(h.weld_spoon_holder, h.spoon_body)
+        if self.fast:
+            self._anchor_initial_balls()
+        mujoco.mj_forward(m, d)
+
+    def _anchor_initial_balls(self) -> None:
+        """Fast mode: every ball is anchored to the bowl it starts in."""
+        d, h = self.d, self.h
+        origin = self.scene.balls.origin
+        idx = {b.color: k for k, b in enumerate(h.bowls)}
+        for i in range(self.n_balls):
+            k = idx[origin[i]]
+            self.anchor[i] = k
+            self.local[i] = self.to_local(h.bowls[k].body, d.mocap_pos[h.ball_mocap[i]])
+
+    def _snapshot(self):
+        d, m = self.d, self.m
+        return (d.qpos.copy(), d.qvel.copy(), d.act.copy(), d.ctrl.copy(), d.mocap_pos.copy(), d.mocap_quat.copy(),
+                d.eq_active.copy(), m.eq_data.copy(), self.anchor.copy(), self.local.copy())
+
+    def reset(self) -> None:
+        m, d = self.m, self.d
+        qpos, qvel, act, ctrl, mpos, mquat, eqa, eqd, anc, loc = self._initial
+        mujoco.mj_resetData(m, d)
+        d.qpos[:] = qpos
+        d.qvel[:] = qvel
+        d.act[:] = act
+        d.ctrl[:] = ctrl
+        d.mocap_pos[:] = mpos
+        d.mocap_quat[:] = mquat
+        d.eq_active[:] = eqa
+        m.eq_data[:] = eqd
+        self.anchor[:] = anc
+        self.local[:] = loc
+        mujoco.mj_forward(m, d)
+
+    # -- frames ---------------------------------------------------------------------------------
+    def body_pose(self, body: int) -> tuple[np.ndarray, np.ndarray]:
+        return self.d.xpos[body].copy(), self.d.xquat[body].copy()
+
+    def to_local(self, body: int, p) -> np.ndarray:
+        R = self.d.xmat[body].reshape(3, 3)
+        return R.T @ (np.asarray(p, float) - self.d.xpos[body])
+
+    def tray_frame(self) -> tuple[np.ndarray, np.ndarray]:
+        s = self.h.spoon_tray_site
+        return self.d.site_xpos[s].copy(), self.d.site_xmat[s].reshape(3, 3).copy()
+
+    def hand_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        s = self.h.ee_site
+        q = np.zeros(4)
+        mujoco.mju_mat2Quat(q, self.d.site_xmat[s])
+        return self.d.site_xpos[s].copy(), q
+
+    def arm_q(self) -> np.ndarray:
+        return self.d.qpos[self.h.arm_qadr].copy()
+
+    # -- welds ----------------------------------------------------------------------------------
+    def _set_weld(self, eq: int, relpos, relquat) -> None:
+        data = self.m.eq_data[eq]
+        data[0:3] = 0.0
+        data[3:6] = relpos
+        data[6:10] = relquat
+        data[10] = 1.0
+        self.d.eq_active[eq] = 1
+
+    def weld_current(self, eq: int, body1: int, body2: int) -> None:
+        """Activate weld ``eq`` holding ``body2`` where it is relative to ``body1``."""
+        p1, q1 = self.body_pose(body1)
+        p2, q2 = self.body_pose(body2)
+        qi = _quat_inv(q1)
+        self._set_weld(eq, _quat_vec(qi, p2 - p1), _quat_mul(qi, q2))
+
+    def weld_to_world(self, eq: int, body: int, pos=None, quat=None) -> None:
+        p, q = self.body_pose(body)
+        self._set_weld(eq, p if pos is None else pos, q if quat is None else quat)
+        self.wake(body)
+
+    def wake(self, body: int) -> None:
+        """Wake the sleeping island of ``body`` (writing -0.0 to a velocity wakes it and
+        changes nothing else)."""
+        m = self.m
+        n = m.body_dofnum[body]
+        if n:
+            a = m.body_dofadr[body]
+            if self.d.qvel[a] == 0.0:
+                self.d.qvel[a] = -0.0
+
+    def release(self, eq: int) -> None:
+        self.d.eq_active[eq] = 0
+
+    def welded(self, eq: int) -> bool:
+        return bool(self.d.eq_active[eq])
+
+    def spoon_in_hand_relpose(self) -> tuple[np.ndarray, np.ndarray]:
+        """The designed grip: the spoon frame ``grip_depth`` below the site, turned half a turn."""
+        m, h = self.m, self.h
+        sp, sq = m.site_pos[h.ee_site], m.site_quat[h.ee_site]
+        return sp + _quat_vec(sq, [0.0, 0.0, self.cfg.grip_depth]), _quat_mul(sq, SPOON_IN_HAND)
+
+    def attach_spoon(self) -> None:
+        h = self.h
+        pos, quat = self.spoon_in_hand_relpose()
+        self._set_weld(h.weld_spoon_hand, pos, quat)
+        self.release(h.weld_spoon_holder)
+
+    def stow_spoon(self, pos, quat) -> None:
+        h = self.h
+        self._set_weld(h.weld_spoon_holder, pos, quat)
+        self.release(h.weld_spoon_hand)
+
+    # -- stepping -------------------------------------------------------------------------------
+    def step(self, n: int = CONTROL_STEPS) -> None:
+        if self.fast or not self.n_balls:
+            mujoco.mj_step(self.m, self.d, nstep=n)
+        else:
+            for _ in range(n):
+                mujoco.mj_step(self.m, self.d)
+                self._cap_ball_speed()
+        self.sim_time += n * self.m.opt.timestep
+        if self.fast:
+            self.update_balls()
+
+    def _cap_ball_speed(self) -> None:
+        """Full mode: no ball moves faster than ``BALL_SPEED_CAP``. A ball squeezed between the
+        spoon and a bowl is pushed out by MuJoCo's soft contacts at the speed its penetration
+        implies (metres per second, enough to leave the bowl); real food gives way instead. The
+        cap is the same device as a physics engine's maximum depenetration velocity."""
+        v = self.d.qvel[self._ball_lin]
+        s = np.einsum("ij,ij->i", v, v)
+        fast = s > BALL_SPEED_CAP ** 2
+        if fast.any():
+            v[fast] *= (BALL_SPEED_CAP / np.sqrt(s[fast]))[:, None]
+            self.d.qvel[self._ball_lin] = v
+
+    def update_balls(self) -> None:
+        """Fast mode: put every anchored ball where its anchor now is."""
+        if not self.fast or not self.n_balls:
+            return
+        d, h = self.d, self.h
+        out = d.mocap_pos
+        for k, b in enumerate(h.bowls):
+            sel = np.flatnonzero(self.anchor == k)
+            if sel.size:
+                R = d.xmat[b.body].reshape(3, 3)
+                out[h.ball_mocap[sel]] = self.local[sel] @ R.T + d.xpos[b.body]
+        sel = np.flatnonzero(self.anchor == SPOON_ANCHOR)
+        if sel.size:
+            p, R = self.tray_frame()
+            out[h.ball_mocap[sel]] = self.local[sel] @ R.T + p
+
+    def settle(self, seconds: float) -> None:
+        for _ in range(max(1, round(seconds / (CONTROL_STEPS * self.m.opt.timestep)))):
+            self.step()
+            if self.frame_hook:
+                self.frame_hook(self)
+
+    def forward(self) -> None:
+        mujoco.mj_forward(self.m, self.d)
+
+    # -- balls ------------------------------------------------------------------------------------
+    def ball_positions(self) -> np.ndarray:
+        if not self.n_balls:
+            return np.zeros((0, 3))
+        if self.fast:
+            return self.d.mocap_pos[self.h.ball_mocap].copy()
+        return self.d.qpos[self.h.ball_qadr[:, None] + np.arange(3)].copy()
+
+    def place_ball(self, i: int, world_pos, anchor: int, vel=None) -> None:
+        """Move ball ``i`` to ``world_pos`` and anchor it (fast mode) or teleport it (full mode)."""
+        h = self.h
+        p = np.asarray(world_pos, float)
+        if self.fast:
+            self.anchor[i] = anchor
+            if anchor >= 0:
+                self.local[i] = self.to_local(h.bowls[anchor].body, p)
+            elif anchor == SPOON_ANCHOR:
+                tp, R = self.tray_frame()
+                self.local[i] = R.T @ (p - tp)
+            else:
+                self.local[i] = p
+            self.d.mocap_pos[h.ball_mocap[i]] = p
+        else:
+            a = h.ball_qadr[i]
+            self.d.qpos[a:a + 3] = p
+            self.d.qpos[a + 3:a + 7] = (1, 0, 0, 0)
+            v = h.ball_dadr[i]
+            self.d.qvel[v:v + 6] = 0.0
+            if vel is not None:
+                self.d.qvel[v:v + 3] = vel
+
+    # -- contacts ---------------------------------------------------------------------------------
+    def contacts(self) -> np.ndarray:
+        """(ncon, 2) geom ids of the current contacts."""
+        n = self.d.ncon
+        if n == 0:
+            return np.zeros((0, 2), dtype=np.int32)
+        return np.asarray(self.d.contact.geom[:n], dtype=np.int32)
+
+    # -- bowls ------------------------------------------------------------------------------------
+    def bowl_tilt(self, k: int) -> float:
+        """Angle in radians between the bowl's axis and the vertical."""
+        R = self.d.xmat[self.h.bowls[k].body].reshape(3, 3)
+        return math.acos(max(-1.0, min(1.0, R[2, 2])))
+
+    def door_angle(self) -> float:
+        return float(self.d.qpos[self.h.door_qadr])
+
+    def lift_height(self) -> float:
+        return float(self.d.qpos[self.h.lift_qadr])

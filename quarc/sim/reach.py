@@ -1,0 +1,213 @@
+"""Reachability and blocking from the robot's geometry: :class:`IKLayout`, the MuJoCo world's
+:class:`~quarc.world.layout.Layout`.
+
+- ``reachable(skill, x, y)``: the skill's own waypoint path for a bowl at (x, y) (the modules
+  of :mod:`quarc.skills`) is followed by damped-least-squares IK on the Panda within its joint
+  limits; reachable when every sample converges (2 mm, 1.5 degrees).
+- ``blocks_holder(x, y)``: the spoon's tray and neck, at the poses they pass through while
+  ``grasp_spoon`` slides the spoon out of the pocket and lifts it (and ``put_spoon_back`` brings
+  it in), would touch a bowl standing at (x, y) (exact distances between the spoon's and the
+  bowl's collision geoms, ``mj_geomDistance``).
+- ``blocks_door(x, y)``: the door leaf and handle, at every angle they pass through while
+  opening (3 degree steps), would touch a bowl at (x, y).
+
+Answers are cached by skill and position rounded to a millimetre; the engine is built once per
+process and shared by every world. The calibration (spoon, paths, mount) that puts these
+boundaries where the v1 answers need them is in ``docs/WORLD.md``, section "MuJoCo".
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from quarc.sim._mj import mujoco as _mujoco
+from quarc.sim.config import DEFAULT_CONFIG, SceneConfig
+from quarc.sim.ik import ArmIK
+from quarc.skills import drop_food, grasp_spoon, move_to_bowl, pull_bowl_closer, put_bowl_into_dumbwaiter, scoop, stir
+from quarc.skills.frames import SPOON_IN_HAND, add, qmul, rotate, slerp
+from quarc.skills.path import SkillPath, hand_pose
+from quarc.world.layout import Layout
+
+mujoco = _mujoco()
+
+MARGIN = 0.001  # geoms closer than this count as touching
+
+
+def skill_path(cfg: SceneConfig, skill: str, x: float, y: float) -> SkillPath | None:
+    """The path ``skill`` follows for a bowl at (x, y), or None for skills that need no bowl."""
+    if skill.startswith("move_to_"):
+        return move_to_bowl.path(cfg, x, y, spoon=False)
+    f = {
+        "scoop": scoop.path, "stir": stir.path, "drop_food": drop_food.path,
+        "pull_bowl_closer": pull_bowl_closer.path, "put_bowl_into_dumbwaiter": put_bowl_into_dumbwaiter.path,
+    }.get(skill)
+    return f(cfg, x, y) if f else None
+
+
+class ReachEngine:
+    """IK along skill paths and the swept-geometry probes, with caches."""
+
+    def __init__(self, cfg: SceneConfig = DEFAULT_CONFIG):
+        self.cfg = cfg
+        self.ik = ArmIK(cfg)
+        self._reach: dict = {}
+        self._holder: dict = {}
+        self._door: dict = {}
+        self._probe = None
+        self.tray_offset = (cfg.spoon.tray_x, 0.0, -cfg.spoon.tray_z)
+
+    # -- reach ------------------------------------------------------------------------------------
+    def path_feasible(self, path: SkillPath) -> bool:
+        poses = [hand_pose(w, self.cfg.grip_depth, self.tray_offset) for w in path.waypoints if w.check]
+        if not poses:
+            return True
+        ok, _ = self.ik.follow([(p.pos, p.quat) for p in poses])
+        return ok
+
+    def reachable(self, skill: str, x: float, y: float) -> bool:
+        kind = "move" if skill.startswith("move_to_") else skill
+        key = (kind, round(x, 3), round(y, 3))
+        if key not in self._reach:
+            path = skill_path(self.cfg, skill, key[1], key[2])
+            self._reach[key] = True if path is None else self.path_feasible(path)
+        return self._reach[key]
+
+    # -- swept geometry ---------------------------------------------------------------------------
+    def _probe_model(self):
+        if self._probe is None:
+            self._probe = _Probe(self.cfg)
+        return self._probe
+
+    def holder_blocked(self, x: float, y: float) -> bool:
+        key = (round(x, 3), round(y, 3))
+        if key not in self._holder:
+            self._holder[key] = self._probe_model().spoon_hits(key[0], key[1])
+        return self._holder[key]
+
+    def door_blocked(self, x: float, y: float) -> bool:
+        key = (round(x, 3), round(y, 3))
+        if key not in self._door:
+            self._door[key] = self._probe_model().door_hits(key[0], key[1])
+        return self._door[key]
+
+
+class _Probe:
+    """A model with the spoon, the door and one bowl, posed by hand to measure distances."""
+
+    def __init__(self, cfg: SceneConfig):
+        from quarc.sim import pieces as P
+        from quarc.sim.scene import stored_spoon_pose
+
+        self.cfg = cfg
+        spec = P.new_spec(cfg, "fast")
+        pos, quat = stored_spoon_pose(cfg)
+        P.add_holder_and_spoon(spec, cfg, pos, quat)
+        P.add_bowl(spec, cfg, "probe", 0.0, 0.0, "grey")
+        P.add_dumbwaiter(spec, cfg)
+        m = spec.compile()
+        self.m, self.d = m, mujoco.MjData(m)
+        body = lambda n: m.body(n).id  # noqa: E731
+        self.spoon_q = m.jnt_qposadr[m.joint("spoon_free").id]
+        self.bowl_q = m.jnt_qposadr[m.joint("bowl_probe_free").id]
+        self.door_q = m.jnt_qposadr[m.joint("door_hinge").id]
+        geoms = lambda b: [g for g in range(m.ngeom) if m.geom_bodyid[g] == b and m.geom_contype[g]]  # noqa: E731
+        self.spoon_geoms = geoms(body("spoon"))
+        self.bowl_geoms = geoms(body("bowl_probe"))
+        self.door_geoms = geoms(body("door"))
+        self._fromto = np.zeros(6)
+        self.spoon_poses = self._holder_sweep()
+
+    def _holder_sweep(self):
+        """Spoon poses (pos, quat) along the low part of grasp_spoon: slide out, then lift."""
+        cfg = self.cfg
+        wps = {w.label: w for w in grasp_spoon.path(cfg).waypoints}
+        off = (cfg.spoon.tray_x, 0.0, -cfg.spoon.tray_z)
+        hp = [hand_pose(wps[k], cfg.grip_depth, off) for k in ("close", "slide", "lift")]
+        out = []
+        for (a, b), n in (((hp[0], hp[1]), 24), ((hp[1], hp[2]), 20)):
+            for i in range(n + 1):
+                t = i / n
+                p = tuple(u + (v - u) * t for u, v in zip(a.pos, b.pos))
+                q = slerp(a.quat, b.quat, t)
+                sq = qmul(q, SPOON_IN_HAND)
+                sp = add(p, rotate(q, (0.0, 0.0, cfg.grip_depth)))
+                if sp[2] - cfg.spoon.tray_z > cfg.table_top + cfg.bowl.height + 0.01:
+                    break  # the tray is above every rim from here on
+                out.append((sp, sq))
+        return out
+
+    def _place_bowl(self, x, y):
+        self.d.qpos[self.bowl_q:self.bowl_q + 7] = (x, y, self.cfg.table_top, 1, 0, 0, 0)
+
+    def _touch(self, geoms_a, geoms_b) -> bool:
+        m, d = self.m, self.d
+        for ga in geoms_a:
+            for gb in geoms_b:
+                if np.linalg.norm(d.geom_xpos[ga] - d.geom_xpos[gb]) > m.geom_rbound[ga] + m.geom_rbound[gb] + MARGIN:
+                    continue
+                if mujoco.mj_geomDistance(m, d, ga, gb, 0.05, self._fromto) < MARGIN:
+                    return True
+        return False
+
+    def spoon_hits(self, x: float, y: float) -> bool:
+        hx, hy = self.cfg.holder_xy
+        if math.hypot(x - hx, y - hy) > 0.35:
+            return False
+        self._place_bowl(x, y)
+        for pos, quat in self.spoon_poses:
+            self.d.qpos[self.spoon_q:self.spoon_q + 7] = (*pos, *quat)
+            mujoco.mj_kinematics(self.m, self.d)
+            if self._touch(self.spoon_geoms, self.bowl_geoms):
+                return True
+        return False
+
+    def door_hits(self, x: float, y: float) -> bool:
+        hx, hy = self.cfg.hinge_xy
+        if math.hypot(x - hx, y - hy) > self.cfg.door_width + 0.2:
+            return False
+        self._place_bowl(x, y)
+        n = 30
+        for i in range(n + 1):
+            self.d.qpos[self.door_q] = self.cfg.door_open_angle * i / n
+            mujoco.mj_kinematics(self.m, self.d)
+            if self._touch(self.door_geoms, self.bowl_geoms):
+                return True
+        return False
+
+
+_ENGINES: dict[int, tuple[SceneConfig, ReachEngine]] = {}
+
+
+def engine(cfg: SceneConfig = DEFAULT_CONFIG) -> ReachEngine:
+    """The process-wide engine of ``cfg`` (built on first use)."""
+    hit = _ENGINES.get(id(cfg))
+    if hit is None or hit[0] is not cfg:
+        hit = _ENGINES[id(cfg)] = (cfg, ReachEngine(cfg))
+    return hit[1]
+
+
+@dataclass(frozen=True)
+class IKLayout(Layout):
+    """The layout of the MuJoCo world: furniture as in :class:`Layout`, checks from geometry."""
+
+    cfg: SceneConfig = field(default=DEFAULT_CONFIG, compare=False, repr=False)
+
+    @property
+    def engine(self) -> ReachEngine:
+        return engine(self.cfg)
+
+    def reachable(self, skill: str, x: float, y: float) -> bool:
+        return self.engine.reachable(skill, x, y)
+
+    def blocks_holder(self, x: float, y: float) -> bool:
+        return self.engine.holder_blocked(x, y)
+
+    def blocks_door(self, x: float, y: float) -> bool:
+        return self.engine.door_blocked(x, y)
+
+
+def ik_layout(cfg: SceneConfig = DEFAULT_CONFIG) -> IKLayout:
+    return IKLayout(cfg=cfg)

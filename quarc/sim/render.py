@@ -1,0 +1,133 @@
+"""Headless images of the scene from the paper's camera, and episode videos.
+
+Rendering uses MuJoCo's offscreen OpenGL renderer on the backend chosen by
+:mod:`quarc.sim._mj` (EGL, else OSMesa). The scene is lit by a headlight and one directional
+light without shadows and rendered without multisampling: on a CPU (Mesa llvmpipe) shadows and
+antialiasing cost 3-5x per frame (``docs/PERFORMANCE.md``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quarc.errors import QuarcError
+from quarc.sim._mj import backend_note
+from quarc.sim._mj import mujoco as _mujoco
+
+mujoco = _mujoco()
+
+
+class RenderError(QuarcError):
+    """No headless OpenGL backend could be used."""
+
+
+def _gl_context_class():
+    """The GL context of the headless backend: ``MUJOCO_GL`` when set to egl or osmesa, else EGL.
+
+    Chosen here rather than by :mod:`mujoco` at import time, so that rendering works even when
+    ``mujoco`` was imported before :mod:`quarc.sim` without ``MUJOCO_GL``."""
+    import os
+
+    want = os.environ.get("MUJOCO_GL", "").strip().lower()
+    errors = []
+    for name in ([want] if want in ("egl", "osmesa") else []) + ["egl", "osmesa"]:
+        try:
+            if name == "egl":
+                from mujoco.egl import GLContext
+            else:
+                from mujoco.osmesa import GLContext
+            return GLContext, name
+        except Exception as e:  # backend library missing or PYOPENGL_PLATFORM set otherwise
+            errors.append(f"{name}: {type(e).__name__}: {e}")
+    note = backend_note() or ""
+    raise RenderError("no headless OpenGL backend could be loaded (" + "; ".join(errors) + "). " + note)
+
+
+class Renderer:
+    """Renders one model's fixed camera at any size up to the model's offscreen buffer, with one
+    GL context (MuJoCo's offscreen framebuffer is sized by ``<visual><global offwidth/offheight>``)."""
+
+    def __init__(self, model, camera: int):
+        self.model, self.camera = model, camera
+        self._ctx = None
+        self._con = None
+
+    def _setup(self) -> None:
+        g = self.model.vis.global_
+        cls, name = _gl_context_class()
+        try:
+            self._ctx = cls(g.offwidth, g.offheight)
+            self._ctx.make_current()
+            self._con = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_100.value)
+        except Exception as e:  # the GL context could not be made
+            note = backend_note() or ""
+            raise RenderError(f"cannot render headless with {name} ({type(e).__name__}: {e}). {note}".strip()) from e
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._con)
+        self._scene = mujoco.MjvScene(self.model, maxgeom=max(1000, 2 * self.model.ngeom))
+        self._opt = mujoco.MjvOption()
+        self._pert = mujoco.MjvPerturb()
+        self._cam = mujoco.MjvCamera()
+        self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self._cam.fixedcamid = self.camera
+
+    def render(self, data, width: int, height: int) -> np.ndarray:
+        """An (height, width, 3) uint8 RGB image."""
+        width, height = int(width), int(height)
+        g = self.model.vis.global_
+        if width > g.offwidth or height > g.offheight or width < 1 or height < 1:
+            raise RenderError(f"{width}x{height} does not fit the scene's offscreen buffer ({g.offwidth}x{g.offheight}); "
+                              "build the world with width/height at least that large")
+        if self._ctx is None:
+            self._setup()
+        self._ctx.make_current()
+        mujoco.mjv_updateScene(self.model, data, self._opt, self._pert, self._cam, mujoco.mjtCatBit.mjCAT_ALL.value,
+                               self._scene)
+        rect = mujoco.MjrRect(0, 0, width, height)
+        mujoco.mjr_render(rect, self._scene, self._con)
+        out = np.empty((height, width, 3), dtype=np.uint8)
+        mujoco.mjr_readPixels(out, None, rect, self._con)
+        return np.flipud(out).copy()
+
+    def close(self) -> None:
+        if self._ctx is not None:
+            try:
+                self._ctx.make_current()
+                self._con.free()
+            except Exception:  # the context may already be gone at interpreter exit
+                pass
+            self._ctx.free()
+            self._ctx = self._con = None
+
+
+class VideoWriter:
+    """An mp4 of an episode (imageio with its bundled ffmpeg), one frame every 1/fps s of
+    simulated time."""
+
+    def __init__(self, path, fps: int = 25, size: tuple[int, int] = (960, 540)):
+        import imageio.v2 as imageio
+
+        self.path, self.fps, self.size = str(path), fps, size
+        self._w = imageio.get_writer(self.path, fps=fps, codec="libx264", quality=6, macro_block_size=2,
+                                     ffmpeg_log_level="error")
+        self.frames = 0
+
+    def add(self, rgb: np.ndarray) -> None:
+        self._w.append_data(rgb)
+        self.frames += 1
+
+    def close(self) -> None:
+        if self._w is not None:
+            self._w.close()
+            self._w = None
+
+
+def project(model, data, camera: int, point, width: int, height: int) -> tuple[float, float]:
+    """Pixel (column, row from the top) where the world ``point`` appears in a ``width`` x
+    ``height`` image of ``camera`` (MuJoCo cameras look along their -z axis, +y up)."""
+    import math
+
+    pos = data.cam_xpos[camera]
+    R = data.cam_xmat[camera].reshape(3, 3)
+    p = R.T @ (np.asarray(point, float) - pos)
+    f = (height / 2) / math.tan(math.radians(model.cam_fovy[camera]) / 2)
+    return width / 2 + f * p[0] / -p[2], height / 2 - f * p[1] / -p[2]

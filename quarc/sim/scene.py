@@ -1,0 +1,106 @@
+"""A task's scene, assembled from the pieces of :mod:`quarc.sim.pieces` and compiled once.
+
+:func:`build_scene` is the only place that knows the whole layout: table, arm, holder and
+spoon, one bowl per container of the task (coloured by its ``colorcode``, tofu bowls with
+tofu pudding), the balls of every topping (``ball_count(amount)`` balls in a centred pile,
+coloured by the topping's ``colorcode``), the dumbwaiter, the camera, and the welds the
+skills switch on and off.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from quarc.sim._mj import mujoco as _mujoco
+from quarc.sim.config import DEFAULT_CONFIG, SceneConfig, ball_count
+from quarc.sim.handles import Handles, resolve
+from quarc.sim.piles import pile
+from quarc.sim import pieces as P
+from quarc.skills import grasp_spoon as _grasp
+from quarc.skills.frames import level_spoon, rotate
+from quarc.tasks.model import Bowl, Task
+
+mujoco = _mujoco()
+
+
+@dataclass(frozen=True)
+class BallInfo:
+    """Static facts about each ball, by index: its topping and the bowl it started in."""
+
+    topping: tuple[str, ...]
+    origin: tuple[str, ...]
+
+
+@dataclass
+class Scene:
+    model: "mujoco.MjModel"
+    handles: Handles
+    balls: BallInfo
+    bowls: tuple[Bowl, ...]
+    physics: str
+    cfg: SceneConfig
+
+
+def stored_spoon_pose(cfg: SceneConfig) -> tuple[tuple[float, float, float], list[float]]:
+    """The spoon frame's pose when it stands in the holder."""
+    q = level_spoon(_grasp.STORED_HEADING)
+    tray = _grasp.stored_tray(cfg)
+    off = rotate(q, (cfg.spoon.tray_x, 0.0, -cfg.spoon.tray_z))
+    return (tray[0] - off[0], tray[1] - off[1], tray[2] - off[2]), list(q)
+
+
+def scene_spec(bowls, cfg: SceneConfig = DEFAULT_CONFIG, physics: str = "fast", robot: bool = True,
+               dumbwaiter: bool = True, holder: bool = True):
+    """The :class:`mujoco.MjSpec` of a scene with ``bowls`` (task :class:`Bowl` objects).
+
+    Returns ``(spec, ball_topping, ball_origin)``. The optional parts make tiny scenes for tests
+    (a table and one bowl; the robot alone)."""
+    spec = P.new_spec(cfg, physics)
+    P.add_table(spec, cfg)
+    if robot:
+        P.add_robot(spec, cfg)
+    pos, quat = stored_spoon_pose(cfg)
+    if holder:
+        P.add_holder_and_spoon(spec, cfg, pos, quat)
+    topping: list[str] = []
+    origin: list[str] = []
+    n = 0
+    for b in bowls:
+        P.add_bowl(spec, cfg, b.color, b.x, b.y, b.colorcode, tofu=b.tofu)
+        if b.tofu:
+            continue
+        counts = [(t, ball_count(t.amount)) for t in b.toppings if t.amount > 0]
+        slots = pile(cfg.bowl, cfg.ball_radius, sum(c for _, c in counts))
+        k = 0
+        for t, c in counts:
+            world = [(b.x + sx, b.y + sy, cfg.table_top + sz) for sx, sy, sz in slots[k:k + c]]
+            n = P.add_balls(spec, cfg, n, world, t.colorcode, physics)
+            topping += [t.name] * c
+            origin += [b.color] * c
+            k += c
+    if dumbwaiter:
+        P.add_dumbwaiter(spec, cfg)
+    P.add_tofu_piece(spec, cfg)
+    P.add_camera(spec, cfg)
+    if robot and holder:
+        hand = P.ROBOT_PREFIX + "panda0_link7"
+        P.add_weld(spec, "spoon_in_hand", hand, "spoon")
+        P.add_weld(spec, "spoon_in_holder", "spoon")
+        for b in bowls:
+            P.add_weld(spec, f"bowl_{b.color}_in_hand", hand, f"bowl_{b.color}")
+            P.add_weld(spec, f"bowl_{b.color}_fixed", f"bowl_{b.color}")
+        if dumbwaiter:
+            P.add_weld(spec, "door_in_hand", hand, "door")
+    return spec, tuple(topping), tuple(origin)
+
+
+def build_scene(task: Task, physics: str = "fast", cfg: SceneConfig = DEFAULT_CONFIG) -> Scene:
+    """Compile the scene of ``task`` for ``physics`` (``fast`` or ``full``)."""
+    if physics not in ("fast", "full"):
+        from quarc.errors import UnknownNameError
+
+        raise UnknownNameError("physics mode", physics, ["fast", "full"])
+    spec, topping, origin = scene_spec(task.bowls, cfg, physics)
+    model = spec.compile()
+    handles = resolve(model, tuple((b.color, b.tofu) for b in task.bowls), len(topping), physics)
+    return Scene(model, handles, BallInfo(topping, origin), task.bowls, physics, cfg)

@@ -1,0 +1,118 @@
+"""``drop_food``: tip the food on the spoon into the bowl the hand is at.
+
+The spoon points towards the robot turned 75 degrees about the vertical (``HEADING``), comes
+above the bowl still tipped up as it is carried, levels with the tray centre over the bowl
+centre, then turns 65 degrees tip down about the tray centre and is shaken; the food slides
+out of the open tip, which stays within 3 cm of the bowl centre. The heading sets how far the
+pour reaches: the hand must hold a steep, sideways tilt above the bowl (the drop reaches
+about 0.79 m, see ``docs/WORLD.md``).
+"""
+
+from __future__ import annotations
+
+import math
+
+from quarc.sim.config import SceneConfig
+from quarc.skills.common import SCOOP_TILT, SAFE_HEIGHT, carry_quat, towards_robot, tray_wp
+from quarc.skills.frames import add, level_spoon, rotate, tilt_spoon
+from quarc.skills.path import SkillPath
+
+HEADING = math.radians(75)  # from "towards the robot", counter-clockwise seen from above
+PIVOT = 0.0  # where along the tray the spoon turns: 0 its centre, 1 its tip
+START = SCOOP_TILT  # still tipped up when it arrives above the bowl: nothing rolls out on the way
+POUR = math.radians(65)
+SHAKE = math.radians(8)
+ABOVE_RIM = 0.015  # tray floor above the rim at full pour
+RETREAT = 0.10  # afterwards the tray goes up and this much towards the robot
+
+
+def heading(x: float, y: float) -> float:
+    return towards_robot(x, y) + HEADING
+
+
+def _pivot(cfg: SceneConfig) -> tuple[float, float, float]:
+    """The point the spoon turns about while pouring, from the tray centre, in the spoon frame:
+    the middle of the tray's open tip, so the food leaves from one spot above the bowl."""
+    return (PIVOT * cfg.spoon.tray_length / 2, 0.0, 0.0)
+
+
+def tray_at(cfg: SceneConfig, x: float, y: float, angle: float):
+    """Tray pose when tipped ``angle``: the tip stays above the bowl centre (x, y)."""
+    level = level_spoon(heading(x, y))
+    P = (x, y, cfg.table_top + cfg.bowl.height + cfg.bowl.wall_lift + ABOVE_RIM)
+    back = tuple(-c for c in _pivot(cfg))
+    q = tilt_spoon(level, angle)
+    return add(P, rotate(q, back)), q
+
+
+def path(cfg: SceneConfig, x: float, y: float, color: str | None = None) -> SkillPath:
+    pa, qa = tray_at(cfg, x, y, START)
+    p0, q0 = tray_at(cfg, x, y, 0.0)
+    h = heading(x, y)
+    lift = cfg.table_top + SAFE_HEIGHT - cfg.grip_depth - cfg.spoon.tray_z
+    wps = [tray_wp((pa[0], pa[1], pa[2] + 0.02), qa, 0.6, label="above", check=False),
+           tray_wp(p0, q0, 0.5, label="level")]
+    for a, dur, ev, lab in ((POUR * 0.5, 0.5, None, "tip"), (POUR, 0.5, "pour", "pour"),
+                            (POUR - SHAKE, 0.2, None, "shake"), (POUR + SHAKE, 0.25, None, "shake"),
+                            (POUR, 0.2, None, "shake")):
+        p, q = tray_at(cfg, x, y, a)
+        wps.append(tray_wp(p, q, dur, event=ev, label=lab))
+    wps.append(tray_wp((p0[0], p0[1], p0[2] + 0.02), q0, 0.5, label="back", check=False))
+    n = math.hypot(p0[0], p0[1]) or 1.0
+    back = (p0[0] - p0[0] / n * RETREAT, p0[1] - p0[1] / n * RETREAT, lift)
+    wps.append(tray_wp(back, carry_quat(towards_robot(x, y)), 0.6, label="retreat", check=False))
+    return SkillPath("drop_food", tuple(wps), target=color)
+
+
+def table_path(cfg: SceneConfig, x: float, y: float, z: float) -> SkillPath:
+    """Tipping the spoon where it is (no bowl at hand): the food falls onto whatever is below."""
+    h = towards_robot(x, y)
+    level = level_spoon(h)
+    wps = (
+        tray_wp((x, y, z), level, 0.4, label="level"),
+        tray_wp((x, y, z), tilt_spoon(level, POUR), 0.6, event="dump", label="pour"),
+        tray_wp((x, y, z), carry_quat(h), 0.5, label="back", check=False),
+    )
+    return SkillPath("drop_food", wps)
+
+
+SHORT = 0.12  # an unreachable drop pours this far short of the bowl centre, towards the robot
+
+
+def run(w, aff, skill):
+    from quarc.skills.common import nothing, radial
+    from quarc.world import predicates as P
+    from quarc.world.state import HAND
+
+    s = w.state
+    preds = {f.predicate for f in aff.failures}
+    if s.spoon != HAND or s.load is None:
+        return nothing("there is no food on the spoon")
+    ld = s.load
+    before = w.spoon_load()
+    tofu = w.tofu.source if w.tofu.on_spoon() else None
+    tgt = P.target(s)
+    if tgt is None:
+        p, _ = w.sim.tray_frame()
+        w.context("on the table", "food was dropped where there is no bowl")
+        w.follow(table_path(w.cfg, float(p[0]), float(p[1]), float(p[2])))
+        into = w.record_transfers(before, tofu)
+        w.context("on the table", "it fell off the spoon")
+        if into:
+            return f"the food fell into the {', '.join(into)} bowl below the spoon", False
+        return "the food fell onto the table", False
+    x, y = w.bowl_xy(tgt.color)
+    if "reachable" in preds:
+        u, _ = radial(x, y)
+        w.context(f"short of the {tgt.color} bowl", f"the {tgt.color} bowl was too far")
+        w.follow(path(w.cfg, x - u[0] * SHORT, y - u[1] * SHORT, tgt.color), target=tgt.color)
+        w.record_transfers(before, tofu)
+        w.context("on the table", "it fell off the spoon")
+        return f"the food landed short of the {tgt.color} bowl", False
+    w.context("on the table", f"it missed the {tgt.color} bowl")
+    w.follow(path(w.cfg, x, y, tgt.color), target=tgt.color)
+    into = w.record_transfers(before, tofu)
+    w.context("on the table", "it fell off the spoon")
+    if tgt.color not in into:
+        return f"the food missed the {tgt.color} bowl", False
+    return f"{ld.topping} from the {ld.source} bowl dropped into the {tgt.color} bowl", False

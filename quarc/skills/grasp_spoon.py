@@ -1,0 +1,66 @@
+"""``grasp_spoon``: take the spoon out of the tool holder.
+
+The spoon stands in a pocket open towards the table (+y), its tray on the pocket's floor and
+its grip 12 cm above the table. The hand comes down onto the grip, closes, slides the spoon
+``holder_slide`` out of the pocket along +y at pocket height, then lifts it and turns it into
+the carrying pose. The slide is the low, swept part: a bowl standing where the tray and the
+neck pass (towards the table from the holder) is hit (:func:`quarc.sim.reach.IKLayout.blocks_holder`).
+"""
+
+from __future__ import annotations
+
+import math
+
+from quarc.sim.config import SceneConfig
+from quarc.skills.common import SAFE_HEIGHT, carry_quat, hand_wp, towards_robot, tray_wp
+from quarc.skills.path import CLOSED, OPEN, SkillPath
+
+STORED_HEADING = -math.pi / 2  # the stored spoon's tray points to -y, away from the table
+HAND_YAW = math.pi / 2  # the hand's +x is the spoon's -x
+HOLDER_FLOOR = 0.008  # the pocket's floor thickness
+
+
+def stored_tray(cfg: SceneConfig) -> tuple[float, float, float]:
+    """The tray floor centre of the stored spoon."""
+    hx, hy = cfg.holder_xy
+    return (hx, hy, cfg.table_top + HOLDER_FLOOR + cfg.spoon.thickness)
+
+
+def grasp_hand(cfg: SceneConfig, slide: float = 0.0, lift: float = 0.0) -> tuple[float, float, float]:
+    """The hand position holding the stored spoon, moved ``slide`` along +y and ``lift`` up."""
+    tx, ty, tz = stored_tray(cfg)
+    return (tx, ty + cfg.spoon.tray_x + slide, tz + cfg.spoon.tray_z + cfg.grip_depth + lift)
+
+
+def path(cfg: SceneConfig) -> SkillPath:
+    g = grasp_hand(cfg)
+    s = grasp_hand(cfg, cfg.holder_slide)
+    safe = cfg.table_top + SAFE_HEIGHT
+    up = (s[0], s[1], safe)
+    ready = (s[0] + 0.02, s[1] + 0.06, safe)
+    wps = (
+        hand_wp((g[0], g[1], safe), HAND_YAW, 0.7, gripper=OPEN, label="hover"),
+        hand_wp(g, HAND_YAW, 0.6, label="descend"),
+        hand_wp(g, HAND_YAW, 0.4, gripper=CLOSED, event="attach_spoon", label="close"),
+        hand_wp(s, HAND_YAW, 0.6, label="slide"),
+        hand_wp(up, HAND_YAW, 0.5, label="lift"),
+        tray_wp(_tray_under(cfg, ready), carry_quat(towards_robot(*ready[:2])), 0.6, label="ready", check=False),
+    )
+    return SkillPath("grasp_spoon", wps)
+
+
+def _tray_under(cfg: SceneConfig, hand: tuple[float, float, float]) -> tuple[float, float, float]:
+    """A tray position roughly below a hand position (for the carrying pose)."""
+    return (hand[0] - 0.04, hand[1] - 0.02, hand[2] - cfg.grip_depth - cfg.spoon.tray_z)
+
+
+def run(w, aff, skill):
+    from quarc.skills.common import knocked_words, nothing
+    from quarc.world.state import HAND
+
+    if w.state.spoon == HAND:
+        return nothing("the spoon is already in the gripper")
+    w.follow(path(w.cfg), strike=("knock", "the arm hit it on the way to the tool holder"))
+    w.hand_at = None
+    hit = knocked_words(w)
+    return "the spoon is in the gripper" + (f"; the arm knocked over the {hit} bowl" if hit else ""), False

@@ -1,0 +1,80 @@
+"""A skill's plan as plain data: end-effector waypoints with timing, gripper targets and events.
+
+A :class:`SkillPath` is what a skill module returns; :mod:`quarc.skills.executor` turns it into
+joint targets with inverse kinematics and runs it in physics, and :mod:`quarc.sim.reach` asks
+whether the arm can follow it at all. Nothing here imports MuJoCo or NumPy, so paths are easy to
+assert on in tests.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from quarc.skills.frames import Quat, Vec, qconj, qmul, rotate, add, SPOON_IN_HAND
+
+HAND = "hand"  # the Panda's end_effector site
+TRAY = "tray"  # the centre of the spoon tray's floor (the spoon is in the hand)
+
+OPEN = 0.04  # finger opening, metres per finger
+CLOSED = 0.006  # fingers closed on a 12 mm grip, bar or wall (they touch nothing: welds hold)
+
+#: Events a waypoint can trigger when it is reached (the executor and the world handle them).
+EVENTS = (
+    "attach_spoon",  # weld the spoon to the hand
+    "stow_spoon",  # weld the spoon to the tool holder, release it from the hand
+    "attach_bowl",  # weld the target bowl to the hand
+    "release_bowl",  # release the bowl
+    "attach_door",  # the fingers hold the door handle
+    "release_door",
+    "capture",  # fast mode: the balls under the tray ride on it
+    "pour",  # fast mode: the balls on the tray fall into the bowl below
+    "dump",  # fast mode: the balls on the tray fall onto the table below
+    "press",  # the call button is pressed: the lift starts
+    "contact_rim",  # a scoop that cannot reach: the spoon meets the near rim
+)
+
+
+@dataclass(frozen=True)
+class Pose:
+    pos: Vec
+    quat: Quat  # orientation of the tool frame in the world, (w, x, y, z)
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    pose: Pose
+    tool: str = HAND  # which frame ``pose`` places: HAND or TRAY
+    duration: float = 0.5  # seconds to get here from the previous waypoint
+    gripper: float | None = None  # finger target (OPEN ... CLOSED) during this segment
+    event: str | None = None  # one of EVENTS, fired on arrival
+    label: str = ""
+    check: bool = True  # part of the reachability check (False for e.g. the final retreat)
+
+
+@dataclass(frozen=True)
+class SkillPath:
+    skill: str
+    waypoints: tuple[Waypoint, ...]
+    target: str | None = None  # the bowl the skill works on, if any
+    notes: tuple[str, ...] = field(default=())
+
+    @property
+    def duration(self) -> float:
+        return sum(w.duration for w in self.waypoints)
+
+    def events(self) -> tuple[str, ...]:
+        return tuple(w.event for w in self.waypoints if w.event)
+
+    def labels(self) -> tuple[str, ...]:
+        return tuple(w.label for w in self.waypoints)
+
+
+def hand_pose(wp: Waypoint, grip_depth: float, tray_offset: Vec) -> Pose:
+    """The hand pose that puts ``wp.tool`` at ``wp.pose`` (the spoon held as designed)."""
+    if wp.tool == HAND:
+        return wp.pose
+    q_spoon = wp.pose.quat
+    p_spoon = add(wp.pose.pos, rotate(q_spoon, tuple(-c for c in tray_offset)))
+    q_hand = qmul(q_spoon, qconj(SPOON_IN_HAND))
+    p_hand = add(p_spoon, rotate(q_hand, (0.0, 0.0, -grip_depth)))
+    return Pose(p_hand, q_hand)

@@ -1,0 +1,112 @@
+"""``scoop``: take a spoonful from the bowl the hand is at.
+
+The tray points at the robot, enters the pile on the far side of the bowl centre, sweeps
+towards the robot just above the floor, tilts tip up about the bottom of its back wall (so
+nothing is pressed into the floor), waits for the load to settle and lifts slowly: what the
+tray cannot hold falls back into the bowl while the tray is still inside it. The reach of this path (the
+hand is ``tray_x`` farther out than the tray, close to the table) is what makes far bowls
+unreachable for scooping.
+"""
+
+from __future__ import annotations
+
+from quarc.sim.config import SceneConfig
+from quarc.skills.common import CARRY_TILT, SCOOP_TILT, SAFE_HEIGHT, carry_quat, radial, towards_robot, tray_wp
+from quarc.skills.frames import add, level_spoon, rotate, tilt_spoon
+from quarc.skills.path import SkillPath
+
+ENTRY = 0.005  # tray centre this far beyond the bowl centre when it dips in
+EXIT = -0.012  # ... and this far when the sweep ends (towards the robot; the tip stays 1.2 cm clear of the wall)
+CLEARANCE = 0.004  # tray floor top above the bowl's floor top while sweeping
+TILT_TIME = 0.6
+
+
+def tipped_about_back(cfg: SceneConfig, p, level, angle: float):
+    """The tray at ``p`` (level, orientation ``level``) turned ``angle`` about the bottom edge
+    of its back wall, which stays where it is (nothing is pushed into the floor)."""
+    sp = cfg.spoon
+    edge = (-sp.tray_length / 2, 0.0, -sp.thickness)
+    pivot = add(p, rotate(level, edge))
+    q = tilt_spoon(level, angle)
+    return add(pivot, rotate(q, tuple(-c for c in edge))), q
+
+
+def path(cfg: SceneConfig, x: float, y: float, color: str | None = None) -> SkillPath:
+    u, _ = radial(x, y)
+    h = towards_robot(x, y)
+    level = level_spoon(h)
+    floor = cfg.table_top + cfg.bowl.base + cfg.bowl.wall_lift + CLEARANCE
+    above = cfg.table_top + cfg.bowl.height + 0.03
+    e = (x + u[0] * ENTRY, y + u[1] * ENTRY)
+    s = (x + u[0] * EXIT, y + u[1] * EXIT)
+    lift = cfg.table_top + SAFE_HEIGHT - cfg.grip_depth - cfg.spoon.tray_z
+    pt, qt = tipped_about_back(cfg, (*s, floor), level, SCOOP_TILT)
+    pc, qc = tipped_about_back(cfg, (pt[0], pt[1], above), level, CARRY_TILT)
+    wps = (
+        tray_wp((*e, above), level, 0.5, label="above"),
+        tray_wp((*e, floor), level, 0.6, label="dip"),
+        tray_wp((*s, floor), level, 0.7, event="capture", label="sweep"),
+        tray_wp(pt, qt, TILT_TIME, label="tilt"),
+        tray_wp(pt, qt, 0.4, label="settle"),
+        tray_wp((pt[0], pt[1], above), qt, 1.0, label="lift"),  # slowly: what the tray cannot hold falls back in
+        tray_wp((pc[0], pc[1], above + (pc[2] - pt[2])), qc, 0.6, label="carry", check=False),
+        tray_wp((pc[0], pc[1], lift), qc, 0.5, label="retreat", check=False),
+    )
+    return SkillPath("scoop", wps, target=color)
+
+
+def far_path(cfg: SceneConfig, x: float, y: float, color: str | None = None) -> SkillPath:
+    """What the arm does when the bowl is out of reach: the tray comes down towards the bowl's
+    near rim as far as the arm allows, catches it (``contact_rim``: food is flicked out onto the
+    table) and lifts away."""
+    u, _ = radial(x, y)
+    h = towards_robot(x, y)
+    level = level_spoon(h)
+    rim = cfg.table_top + cfg.bowl.height + cfg.bowl.wall_lift
+    r = cfg.bowl.rim_radius
+    near = (x - u[0] * r, y - u[1] * r)
+    lift = cfg.table_top + SAFE_HEIGHT - cfg.grip_depth - cfg.spoon.tray_z
+    wps = (
+        tray_wp((*near, rim + 0.04), level, 0.5, label="above"),
+        tray_wp((*near, rim + 0.006), level, 0.4, event="contact_rim", label="rim"),
+        tray_wp((near[0] - u[0] * 0.04, near[1] - u[1] * 0.04, rim + 0.05), carry_quat(h), 0.4, label="flick"),
+        tray_wp((near[0] - u[0] * 0.06, near[1] - u[1] * 0.06, lift), carry_quat(h), 0.4, label="retreat"),
+    )
+    return SkillPath("scoop", wps, target=color)
+
+
+def far(w, c: str) -> tuple[str, bool]:
+    """The bowl is out of reach: the spoon meets its near rim and flicks food out."""
+    x, y = w.bowl_xy(c)
+    w.context(f"on the table in front of the {c} bowl", f"the {c} bowl was too far; the spoon caught its rim")
+    w.follow(far_path(w.cfg, x, y, c), target=c)
+    w.context("on the table", "it fell off the spoon")
+    return f"the spoon could not reach into the {c} bowl and flicked food onto the table", False
+
+
+def run(w, aff, skill):
+    from quarc.skills.common import nothing
+    from quarc.world import predicates as P
+    from quarc.world.state import HAND
+
+    s = w.state
+    preds = {f.predicate for f in aff.failures}
+    tgt = P.target(s)
+    if s.spoon != HAND:
+        return nothing("the gripper is not holding the spoon")
+    if tgt is None:
+        return nothing("the hand is not at a bowl")
+    if s.load is not None:
+        return nothing("the spoon is already full")
+    if not tgt.has_food:
+        return nothing(f"the {tgt.color} bowl is empty")
+    if "reachable" in preds:
+        return far(w, tgt.color)
+    x, y = w.bowl_xy(tgt.color)
+    w.context("on the table", f"it fell off the spoon while scooping from the {tgt.color} bowl")
+    w.follow(path(w.cfg, x, y, tgt.color), target=tgt.color)
+    w.context("on the table", "it fell off the spoon")
+    ld = w.state.load
+    if ld is None:
+        return f"the spoon came up empty from the {tgt.color} bowl", False
+    return f"the spoon holds {ld.topping} from the {tgt.color} bowl", False

@@ -1,0 +1,121 @@
+"""The MuJoCo world behind the world interface: protocol, reset, determinism, images, video."""
+
+import numpy as np
+import pytest
+
+pytest.importorskip("mujoco")
+
+from helpers import bowl, task  # noqa: E402
+
+from quarc.world.interface import World  # noqa: E402
+
+PLAN = ["grasp_spoon", "move_to_red_bowl", "scoop", "move_to_blue_bowl", "drop_food", "put_spoon_back"]
+
+
+def two_bowls(amount_blue=0):
+    return task([bowl("red", 0.42, -0.10, "mung beans", 1600), bowl("blue", 0.45, 0.12, "mung beans", amount_blue)
+                 if amount_blue else bowl("blue", 0.45, 0.12)], ["DONE"])
+
+
+def final_state(physics, plan=PLAN, t=None):
+    from quarc.sim.world import MujocoWorld
+
+    w = MujocoWorld(t or two_bowls(), physics)
+    for s in plan:
+        w.execute(s)
+    s = w.state
+    w.close()
+    return s
+
+
+def test_the_world_implements_the_interface_and_resets():
+    from quarc.sim.world import MujocoWorld
+
+    w = MujocoWorld(two_bowls(), "fast")
+    assert isinstance(w, World) and w.layout.__class__.__name__ == "IKLayout"
+    s0 = w.state
+    w.execute("grasp_spoon")
+    assert w.state != s0
+    assert w.reset() == s0
+    assert w.check("scoop").feasible is False
+    w.close()
+
+
+def test_same_task_and_plan_same_final_state_fast():
+    a, b = final_state("fast"), final_state("fast")
+    assert a == b and a.transfers and not a.spills
+
+
+def test_same_task_and_plan_same_final_state_full():
+    plan = ["grasp_spoon", "move_to_red_bowl", "scoop", "move_to_blue_bowl", "drop_food"]
+    a, b = final_state("full", plan), final_state("full", plan)
+    assert a == b and a.transfers and not a.spills
+
+
+def test_rendering_does_not_change_the_physics():
+    from quarc.sim.world import MujocoWorld
+
+    w = MujocoWorld(two_bowls(), "fast")
+    for s in PLAN:
+        w.render(160, 90)
+        w.execute(s)
+    assert w.state == final_state("fast")
+    w.close()
+
+
+def _project(w, point, width, height):
+    from quarc.sim.render import project
+
+    return project(w.sim.m, w.sim.d, w.scene.handles.camera, point, width, height)
+
+
+def test_render_shows_the_bowl_colours_and_which_bowl_is_fuller():
+    from quarc.sim.colors import rgba
+    from quarc.sim.world import MujocoWorld
+
+    t = task([bowl("red", 0.42, -0.12, "mung beans", 1600), bowl("blue", 0.45, 0.15, "mung beans", 200)], ["DONE"])
+    t = t.__class__(t.id, t.category, t.instruction, t.answer,
+                    tuple(b.__class__(b.color, "royalblue" if b.color == "blue" else "firebrick", b.x, b.y, b.tofu, b.toppings)
+                          for b in t.bowls))
+    w = MujocoWorld(t, "fast")
+    img = w.render(960, 540)
+    assert img.shape == (540, 960, 3) and img.dtype == np.uint8
+    # the inside of each bowl's far wall (it faces the camera) shows the bowl's colour
+    def chroma(c):
+        c = np.asarray(c, float)
+        return c / c.sum()
+
+    colours = {"red": "firebrick", "blue": "royalblue"}
+    for b in t.bowls:
+        u, v = _project(w, (b.x - 0.055, b.y, w.cfg.table_top + 0.045), 960, 540)
+        seen = chroma(img[int(v) - 1:int(v) + 2, int(u) - 1:int(u) + 2].reshape(-1, 3).mean(axis=0) + 1)
+        d = {c: np.abs(seen - chroma(np.array(rgba(n)[:3]) * 255 + 1)).max() for c, n in colours.items()}
+        assert d[b.color] < 0.08 and d[b.color] == min(d.values()), (b.color, seen, d)
+
+    # more ball-coloured pixels in the fuller bowl (grey balls: the task helper's topping colour)
+    ball = np.array(rgba("grey")[:3]) * 255
+
+    def ball_pixels(b):
+        u, v = _project(w, (b.x, b.y, w.cfg.table_top + 0.02), 960, 540)
+        r = 30
+        win = img[int(v) - r:int(v) + r, int(u) - r:int(u) + r].astype(float)
+        return int((np.abs(win - ball).max(axis=2) < 40).sum())
+
+    full, less = ball_pixels(t.bowls[0]), ball_pixels(t.bowls[1])
+    assert full > 2 * less > 0, (full, less)
+    assert w.render().shape == (1080, 1920, 3)  # the paper's size by default
+    w.close()
+
+
+def test_video_of_an_episode(tmp_path):
+    from quarc.sim.world import MujocoWorld
+
+    out = tmp_path / "ep.mp4"
+    w = MujocoWorld(two_bowls(), "fast", video=str(out), video_fps=10, video_size=(320, 180))
+    w.execute("grasp_spoon")
+    assert w.stop_video() == str(out)
+    w.close()
+    import imageio.v2 as imageio
+
+    r = imageio.get_reader(str(out))
+    assert r.count_frames() >= 20 and r.get_data(0).shape == (180, 320, 3)
