@@ -211,7 +211,7 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("replay", help="execute plans on tasks and judge them")
     tasks_arg(r)
     r.add_argument("--plans", default="reference", help="'reference' or a JSONL file of {task, plan}")
-    r.add_argument("--sim", default="symbolic", choices=["symbolic", "mujoco"], help="world to execute in")
+    r.add_argument("--sim", default="mujoco", choices=["symbolic", "mujoco"], help="world to execute in (default: mujoco)")
     r.add_argument("--physics", default="fast", choices=["fast", "full"], help="MuJoCo physics mode")
     r.add_argument("--task", action="append", help="only this task id (repeatable)")
     r.add_argument("--json", default="-", help="output JSONL path, or - for stdout (default)")

@@ -69,6 +69,9 @@ def test_mujoco_world_missing_is_a_clean_error(capsys):
     err = capsys.readouterr().err
     if code != 0:
         assert code == 2 and "MuJoCo" in err
+    else:  # the simulation is installed: mujoco is the default world
+        assert main(["replay", "--task", "general_easy/1"]) == 0
+        assert "in the mujoco world: 1 succeeded" in capsys.readouterr().err
 
 
 def test_tasks_list_and_show(v1_path, capsys):

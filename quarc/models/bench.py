@@ -99,11 +99,14 @@ def format_quality(model, prompts: list[dict], constrained: bool, max_tokens: in
     rows = []
     for pr in prompts:
         params = GenerationParams(0.0, max_tokens or pr["max_tokens"], 0, (), pr["constraint"] if constrained else None)
+        cpu0 = time.process_time()
         c = model.complete(pr["messages"], params)
+        cpu = time.process_time() - cpu0
         ok, skill = _first_skill(c.text, pr)
         feasible = bool(skill) and (skill == DONE or pr["obs"].check(skill).feasible)
         rows.append({"task": pr["task"], "step": pr["step"], "parsed": ok, "skill": skill, "feasible": feasible,
                      "matches_reference": skill == pr["reference"], "latency_s": round(c.latency_s, 3),
+                     "cpu_s": round(cpu, 3),
                      "prompt_tokens": c.prompt_tokens, "completion_tokens": c.completion_tokens,
                      "raw_head": c.text[:120]})
     n = len(rows) or 1
@@ -116,6 +119,7 @@ def format_quality(model, prompts: list[dict], constrained: bool, max_tokens: in
         "reference_match_rate": round(sum(r["matches_reference"] for r in rows) / n, 3),
         "mean_latency_s": round(statistics.mean(lat), 3) if lat else None,
         "median_latency_s": round(statistics.median(lat), 3) if lat else None,
+        "median_cpu_s": round(statistics.median(r["cpu_s"] for r in rows), 3) if rows else None,
         "completion_tokens_per_s": round(toks / sum(lat), 2) if sum(lat) else None,
         "mean_prompt_tokens": round(statistics.mean(r["prompt_tokens"] for r in rows), 1) if rows else None,
         "rows": rows,

@@ -167,10 +167,11 @@ class OpenAICompatModel:
 
     def check(self, timeout: float = 10.0) -> list[str]:
         """The server's model ids (GET /models); :class:`ModelUnavailable` when it cannot be reached."""
+        client = self.client()
         import openai
 
         try:
-            page = self.client().with_options(timeout=timeout).models.list()
+            page = client.with_options(timeout=timeout).models.list()
             return [m.id for m in page.data]
         except openai.AuthenticationError as e:
             raise self._auth_error(e) from None
@@ -238,11 +239,12 @@ class OpenAICompatModel:
                                 f"${self._key_env}")
 
     def _attempt(self, body: dict):
+        client = self.client()  # ModelUnavailable when the openai package is missing
         import openai
 
         url = public_url(self.base_url)
         try:
-            return self.client().chat.completions.create(**body)
+            return client.chat.completions.create(**body)
         except openai.APITimeoutError:
             raise Retryable(f"no answer from {url} within {self.timeout:g} s", kind="timeout") from None
         except openai.APIConnectionError as e:

@@ -64,7 +64,7 @@ def bench_mode(tasks, physics: str, frames: int = 10, log=None) -> dict:
     from quarc.world.skills import DONE
 
     sim_s = wall_s = 0.0
-    skills = ok = 0
+    skills = ok = warnings = 0
     balls = []
     build = []
     f1080 = f540 = first1080 = first540 = 0.0
@@ -80,6 +80,7 @@ def bench_mode(tasks, physics: str, frames: int = 10, log=None) -> dict:
         wall_s += w.stats["wall_s"]
         skills += w.stats["skills"]
         balls.append(w.sim.n_balls)
+        warnings += w.stats["mujoco_warnings"]
         if i == 0:
             first1080, f1080 = _frames(w, 1920, 1080, frames)
             first540, f540 = _frames(w, 960, 540, frames)
@@ -99,6 +100,7 @@ def bench_mode(tasks, physics: str, frames: int = 10, log=None) -> dict:
         "simulated_s": round(sim_s, 2), "wall_s": round(wall_s, 2),
         "balls_mean": round(sum(balls) / max(1, len(balls)), 1),
         "ms_scene_build": round(1000 * sum(build) / max(1, len(build)), 1),
+        "mujoco_warnings": warnings,
         "gl_renderer": gl,
     }
 

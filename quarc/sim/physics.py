@@ -56,6 +56,7 @@ class Sim:
         self.n_balls = n
         self.anchor = np.full(n, WORLD_ANCHOR, dtype=np.int32)
         self.local = np.zeros((n, 3))
+        self._groups = None
         self.sim_time = 0.0  # simulated seconds since construction (not reset)
         self.frame_hook = None  # called as hook(sim) every control tick (video)
         self._home_q = np.asarray(home_q, float)
@@ -107,6 +108,7 @@ class Sim:
         m.eq_data[:] = eqd
         self.anchor[:] = anc
         self.local[:] = loc
+        self._groups = None
         mujoco.mj_forward(m, d)
 
     # -- frames ---------------------------------------------------------------------------------
@@ -208,21 +210,33 @@ class Sim:
             v[fast] *= (BALL_SPEED_CAP / np.sqrt(s[fast]))[:, None]
             self.d.qvel[self._ball_lin] = v
 
+    def _anchor_groups(self):
+        """(body or None for the tray, ball indices, their mocap ids) per moving anchor."""
+        if self._groups is None:
+            h = self.h
+            groups = []
+            for k, b in enumerate(h.bowls):
+                sel = np.flatnonzero(self.anchor == k)
+                if sel.size:
+                    groups.append((b.body, sel, h.ball_mocap[sel]))
+            sel = np.flatnonzero(self.anchor == SPOON_ANCHOR)
+            if sel.size:
+                groups.append((None, sel, h.ball_mocap[sel]))
+            self._groups = groups
+        return self._groups
+
     def update_balls(self) -> None:
         """Fast mode: put every anchored ball where its anchor now is."""
         if not self.fast or not self.n_balls:
             return
-        d, h = self.d, self.h
+        d = self.d
         out = d.mocap_pos
-        for k, b in enumerate(h.bowls):
-            sel = np.flatnonzero(self.anchor == k)
-            if sel.size:
-                R = d.xmat[b.body].reshape(3, 3)
-                out[h.ball_mocap[sel]] = self.local[sel] @ R.T + d.xpos[b.body]
-        sel = np.flatnonzero(self.anchor == SPOON_ANCHOR)
-        if sel.size:
-            p, R = self.tray_frame()
-            out[h.ball_mocap[sel]] = self.local[sel] @ R.T + p
+        for body, sel, mocap in self._anchor_groups():
+            if body is None:
+                p, R = self.tray_frame()
+            else:
+                p, R = d.xpos[body], d.xmat[body].reshape(3, 3)
+            out[mocap] = self.local[sel] @ R.T + p
 
     def settle(self, seconds: float) -> None:
         for _ in range(max(1, round(seconds / (CONTROL_STEPS * self.m.opt.timestep)))):
@@ -246,6 +260,7 @@ class Sim:
         h = self.h
         p = np.asarray(world_pos, float)
         if self.fast:
+            self._groups = None
             self.anchor[i] = anchor
             if anchor >= 0:
                 self.local[i] = self.to_local(h.bowls[anchor].body, p)

@@ -82,7 +82,7 @@ class MujocoWorld:
         self._renderer: Renderer | None = None
         self._video: VideoWriter | None = None
         self._video_next = 0.0
-        self.stats = {"skills": 0, "sim_s": 0.0, "wall_s": 0.0}
+        self.stats = {"skills": 0, "sim_s": 0.0, "wall_s": 0.0, "mujoco_warnings": 0}
         self.reset()
         if video:
             self.record_video(video, video_fps, video_size)
@@ -137,6 +137,7 @@ class MujocoWorld:
         knocked = tuple(c for c in s1.knocked if c not in s0.knocked)
         spilled = len(s1.spills) > len(s0.spills)
         self.stats["skills"] += 1
+        self.stats["mujoco_warnings"] = int(sum(w.number for w in self.sim.d.warning))
         self.stats["sim_s"] += self.sim.sim_time - sim_t0
         self.stats["wall_s"] += time.perf_counter() - t0
         return Outcome(skill, aff, effect, no_effect=no_effect, spilled=spilled, knocked=knocked)
