@@ -40,7 +40,6 @@ def planner_prompts(n: int = 20, planner: str = "cot-sc-sa", max_steps_in: int =
     from quarc.planners import create
     from quarc.planners.base import Observation
     from quarc.planners.prompts import render_user
-    from quarc.planners.scripted import ReferencePlanner  # noqa: F401 - the registry needs no model for it
     from quarc.tasks import load_tasks
     from quarc.world.skills import skill_set
     from quarc.world.symbolic import SymbolicWorld
