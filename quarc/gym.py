@@ -98,7 +98,7 @@ class QuarcEnv(gym.Env):
             self.world.close()
         self.world = make_world(self.sim, self.task, **({"physics": self.physics} if self.sim == "mujoco" else {}))
         self.world.reset()
-        self.goal = goal_for(self.task, self.world.layout)
+        self.goal = goal_for(self.task)  # from the symbolic model, whatever the world
         self.history: list[str] = []
         self.limit = self.task.reference_steps + self.extra_steps
         return self._obs(), self._info()

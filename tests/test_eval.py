@@ -184,3 +184,51 @@ def test_an_episode_that_cannot_run_is_recorded_and_the_run_goes_on(tmp_path):
         assert len(rows) == 10 and sum(r["planner"] == "broken" for r in rows) == 5
     finally:
         registry._FACTORIES.pop("broken", None)
+
+
+def _eval_args(*argv):
+    from quarc.cli import build_parser
+
+    return build_parser().parse_args(["eval", *argv])
+
+
+def test_backend_options_reach_the_model_and_only_answer_changing_ones_are_identity():
+    from quarc.eval.commands import config_from_args
+    from quarc.eval.runner import _model_for
+
+    args = _eval_args("--model", "served-model", "--base-url", "http://127.0.0.1:9/v1", "--timeout", "3",
+                      "--max-retries", "0", "--api-key-env", "MY_LAB_KEY", "--model-option", "vision=false",
+                      "--cache", "off")
+    c = config_from_args(args)
+    assert c.model_options == {"timeout": 3.0, "max_retries": 0, "key_env": "MY_LAB_KEY", "vision": False}
+    m = _model_for(c)
+    info = m.describe() if hasattr(m, "describe") else {}
+    assert m.timeout == 3.0 and m.policy.max_retries == 0, info
+    slower = config_from_args(_eval_args("--model", "served-model", "--base-url", "http://127.0.0.1:9/v1",
+                                         "--timeout", "60", "--model-option", "vision=false", "--cache", "off"))
+    assert slower.identity() == c.identity()  # how requests are made is not what the run is
+    seeing = config_from_args(_eval_args("--model", "served-model", "--base-url", "http://127.0.0.1:9/v1",
+                                         "--cache", "off"))
+    assert seeing.identity()["model_options"] == {} != c.identity()["model_options"]
+
+
+def test_eval_against_a_dead_server_records_failures_and_ends(tmp_path, capsys):
+    import socket
+
+    from quarc.cli import main
+
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()  # nothing listens there now
+    out = tmp_path / "run"
+    rc = main(["eval", "--planner", "naive-llm", "--planner", "oracle", "--model", "served-model", "--base-url",
+               f"http://127.0.0.1:{port}/v1", "--max-retries", "0", "--timeout", "2", "--cache", "off",
+               "--categories", "general_easy", "--limit", "1", "--sim", "symbolic", "--image-size", "none",
+               "--out", str(out), "--quiet"])
+    assert rc == 0
+    rows = {r["planner"]: r for r in read_results(out / "results.jsonl")}
+    assert rows["oracle"]["success"] and not rows["naive-llm"]["success"]
+    assert "127.0.0.1" in rows["naive-llm"]["error"] or "connect" in rows["naive-llm"]["error"].lower()
+    conf = json.loads((out / "config.json").read_text())["config"]
+    assert conf["model_options"]["max_retries"] == 0

@@ -46,10 +46,19 @@ def test_same_task_and_plan_same_final_state_fast():
     assert a == b and a.transfers and not a.spills
 
 
-def test_same_task_and_plan_same_final_state_full():
+def test_same_task_and_plan_same_final_state_full_after_reset():
+    from quarc.sim.world import MujocoWorld
+
+    w = MujocoWorld(two_bowls(), "full")
     plan = ["grasp_spoon", "move_to_red_bowl", "scoop", "move_to_blue_bowl", "drop_food"]
-    a, b = final_state("full", plan), final_state("full", plan)
-    assert a == b and a.transfers and not a.spills
+    finals = []
+    for _ in range(2):
+        w.reset()
+        for s in plan:
+            w.execute(s)
+        finals.append(w.state)
+    w.close()
+    assert finals[0] == finals[1] and finals[0].transfers and not finals[0].spills
 
 
 def test_rendering_does_not_change_the_physics():
@@ -119,3 +128,26 @@ def test_video_of_an_episode(tmp_path):
 
     r = imageio.get_reader(str(out))
     assert r.count_frames() >= 20 and r.get_data(0).shape == (180, 320, 3)
+
+
+def test_the_goal_is_the_tasks_not_what_the_arm_can_do():
+    """A reference step the Panda cannot do (lifting a bowl 0.33 m from its base) fails the
+    episode in MuJoCo: the goal comes from the symbolic model, not from the world at hand."""
+    from quarc.eval.episode import run_episode
+    from quarc.planners.scripted import ScriptedPlanner
+    from quarc.sim.world import MujocoWorld
+    from quarc.world.symbolic import SymbolicWorld
+
+    answer = ["open_dumbwaiter", "move_to_white_bowl", "put_bowl_into_dumbwaiter", "close_dumbwaiter",
+              "start_dumbwaiter", "DONE"]
+    t = task([bowl("white", 0.33, 0.0), bowl("red", 0.60, -0.20, "mung beans")], answer,
+             instruction="Send the white bowl up in the dumbwaiter.")
+    plan = answer[:-1]
+    sym = run_episode(t, ScriptedPlanner(plan), SymbolicWorld(t), step_limit=len(answer))
+    assert sym.verdict.success
+    w = MujocoWorld(t, "fast")
+    ep = run_episode(t, ScriptedPlanner(plan), w, step_limit=len(answer))
+    w.close()
+    assert not ep.verdict.success
+    assert any("dumbwaiter" in r for r in ep.verdict.reasons), ep.verdict.reasons
+    assert any(s.outcome and s.outcome.no_effect for s in ep.steps)

@@ -84,7 +84,7 @@ def bench_loop(sim="mujoco", physics="fast", image_size=(960, 540), planner="cot
         ep = run_episode(task, p, world, image_size=image_size)
         wall += time.perf_counter() - t0
         tj = time.perf_counter()
-        judge(task, world.state, len(ep.steps), goal=goal_for(task, world.layout), layout=world.layout)
+        judge(task, world.state, len(ep.steps), goal=goal_for(task), layout=world.layout)
         judge_s += time.perf_counter() - tj
         world.close()
         n_steps += len(ep.steps)

@@ -14,11 +14,12 @@ def _size(text: str) -> tuple[int, int] | None:
 
 
 def add_parsers(sub, bench_sub) -> None:
+    from quarc.models.commands import add_model_arguments
+
     e = sub.add_parser("eval", help="evaluate planners and models on a suite (results, table, report)")
     e.add_argument("--tasks", default="quarc", help="suite name (quarc), task file or folder")
     e.add_argument("--planner", action="append", dest="planners", help="planner name (repeatable; default cot-sc-sa)")
-    e.add_argument("--model", default="local", help="local (embedded Gemma, offline), an OpenAI-compatible model name, or replay:FILE")
-    e.add_argument("--base-url", help="OpenAI-compatible server URL, e.g. http://127.0.0.1:8000/v1 (key from OPENAI_API_KEY)")
+    add_model_arguments(e, default="local", cache_default="readwrite")
     e.add_argument("--categories", nargs="+", default=[], help="category keys or names (default: all)")
     e.add_argument("--task", action="append", dest="task_ids", default=[], help="only this task id (repeatable)")
     e.add_argument("--limit", type=int, help="at most N tasks per category")
@@ -37,8 +38,6 @@ def add_parsers(sub, bench_sub) -> None:
     e.add_argument("--max-tokens", type=int)
     e.add_argument("--constrain", choices=["auto", "on", "off"], default="auto",
                    help="grammar-constrained answers (auto: on for the embedded model)")
-    e.add_argument("--cache", default="readwrite", choices=["off", "read", "write", "readwrite"])
-    e.add_argument("--cache-path", default=".quarc-cache/models.sqlite")
     e.add_argument("--max-replans", type=int, default=5)
     e.add_argument("--samples", type=int, default=5, help="samples per step of sc-sample")
     e.add_argument("--quiet", action="store_true", help="no progress lines")
@@ -59,16 +58,31 @@ def add_parsers(sub, bench_sub) -> None:
     b.set_defaults(func=cmd_bench_loop)
 
 
+def _default_cache_path() -> str:
+    from quarc.models.cache import default_cache_path
+
+    return str(default_cache_path())
+
+
+def _model_options(args) -> dict:
+    from quarc.models.commands import model_options
+
+    opts = model_options(args)
+    opts.pop("base_url", None)  # a field of its own in the config
+    return {k: v for k, v in opts.items() if v is not None}
+
+
 def config_from_args(args):
     from quarc.eval.runner import EvalConfig
 
     return EvalConfig(
         tasks=args.tasks, planners=args.planners or ["cot-sc-sa"], model=args.model, base_url=args.base_url,
+        model_options=_model_options(args),
         categories=args.categories, task_ids=args.task_ids, limit=args.limit, seeds=args.seeds, workers=args.workers,
         backend=args.backend, ray_address=args.ray_address, out=args.out, resume=args.resume, retry_errors=args.retry_errors, sim=args.sim,
         physics=args.physics, image_size=_size(args.image_size), video=args.video, temperature=args.temperature,
         max_tokens=args.max_tokens, constrain={"auto": None, "on": True, "off": False}[args.constrain],
-        cache=args.cache, cache_path=args.cache_path, max_replans=args.max_replans, samples=args.samples,
+        cache=args.cache, cache_path=args.cache_path or _default_cache_path(), max_replans=args.max_replans, samples=args.samples,
         progress=not args.quiet,
     )
 

@@ -1,8 +1,11 @@
 """``make demo``: the whole loop offline, with no key and no network.
 
 1. The paper's method (``cot-sc-sa``) and a baseline (``naive-llm``) on one task of each category
-   of the built-in suite, closed loop, on the embedded model (Gemma 3 270M, text only: a tiny
-   model, expect it to plan badly; the point is the loop, the traces and the judge).
+   of the built-in suite (the one with the shortest reference answer, to keep the demo short),
+   closed loop, on the embedded model (Gemma 3 270M, text only: a tiny model, expect it to plan
+   badly; the point is the loop, the traces and the judge). Answers are capped at
+   ``DEMO_MAX_TOKENS`` tokens: a full-sequence answer then holds the next five or so steps,
+   which is what the vote and the buffer use first.
 2. The ``oracle`` on the whole built-in suite.
 It prints both tables and the paths of the reports.
 """
@@ -15,6 +18,23 @@ from pathlib import Path
 
 from quarc.eval.runner import EvalConfig, run_eval
 from quarc.eval.table import markdown
+
+#: token budget per answer in the demo (a full sequence of 14 steps takes about 250 tokens)
+DEMO_MAX_TOKENS = 96
+
+
+def demo_tasks(source: str = "quarc") -> list[str]:
+    """One task id per category: the shortest reference answer, the first such task on ties."""
+    from quarc.tasks import load_tasks
+    from quarc.tasks.model import TABLE_ORDER
+
+    ts = load_tasks(source)
+    picked = []
+    for cat in TABLE_ORDER:
+        tasks = [t for t in ts.tasks if t.category == cat]
+        if tasks:
+            picked.append(min(tasks, key=lambda t: len(t.answer)).id)
+    return picked
 
 
 def _sim() -> str:
@@ -35,7 +55,8 @@ def run_demo(out: str | Path = "runs/demo", model: str = "local", planners=("cot
     print(f"quarc demo: {', '.join(planners)} on one task per category (model {model}), "
           f"then the oracle on all 150 tasks; world: {sim}\n", flush=True)
     common = dict(tasks="quarc", sim=sim, physics="fast", cache="readwrite", cache_path=str(out / "cache.sqlite"))
-    model_cfg = EvalConfig(planners=list(planners), model=model, limit=1, out=str(out / "model"), max_replans=2,
+    model_cfg = EvalConfig(planners=list(planners), model=model, task_ids=demo_tasks(), out=str(out / "model"),
+                           max_replans=2, max_tokens=DEMO_MAX_TOKENS,
                            resume=resume and (out / "model" / "results.jsonl").exists(), image_size=(960, 540),
                            **common)
     s1 = run_eval(model_cfg, log=log)

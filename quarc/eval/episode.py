@@ -90,7 +90,7 @@ def run_episode(
     """
     world = world or SymbolicWorld(task)
     limit = step_limit if step_limit is not None else task.reference_steps + extra_steps
-    goal = goal_for(task, world.layout)
+    goal = goal_for(task)  # the task's meaning, from the symbolic model; the world decides only what is achieved
     t0 = time.perf_counter()
     world.reset()
     planner.reset(task)

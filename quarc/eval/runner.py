@@ -24,7 +24,11 @@ from quarc.eval.results import ResultsWriter, episode_id, file_id, read_results,
 
 #: Fields that decide which episodes a run holds; a resumed run must match them.
 _IDENTITY = ("tasks", "planners", "model", "base_url", "categories", "task_ids", "limit", "seeds", "sim", "physics",
-             "temperature", "max_tokens", "constrain", "max_replans", "samples", "extra_steps", "image_size")
+             "temperature", "max_tokens", "constrain", "max_replans", "samples", "extra_steps", "image_size",
+             "model_options")
+
+#: Backend options that change how a request is made, not what it answers: not part of a run's identity.
+_TRANSPORT_OPTIONS = ("timeout", "max_retries", "key_env", "base_url")
 
 
 @dataclass
@@ -33,6 +37,7 @@ class EvalConfig:
     planners: list[str] = field(default_factory=lambda: ["cot-sc-sa"])
     model: str = "local"  # "local" (embedded Gemma), an OpenAI-compatible model name, "replay:FILE", ...
     base_url: str | None = None  # OpenAI-compatible server; the key comes from OPENAI_API_KEY, never from here
+    model_options: dict = field(default_factory=dict)  # backend options (timeout, max_retries, key_env, vision, ...)
     categories: list[str] = field(default_factory=list)  # empty: all five
     task_ids: list[str] = field(default_factory=list)  # empty: all
     limit: int | None = None  # at most this many tasks per category
@@ -59,6 +64,8 @@ class EvalConfig:
 
     def identity(self) -> dict:
         d = dataclasses.asdict(self)
+        d["model_options"] = {k: v for k, v in sorted((d.get("model_options") or {}).items())
+                              if k not in _TRANSPORT_OPTIONS and v is not None}
         return {k: (list(d[k]) if isinstance(d[k], tuple) else d[k]) for k in _IDENTITY}
 
 
@@ -92,11 +99,14 @@ _WORKER: dict = {}
 
 
 def _model_for(cfg: EvalConfig):
-    key = ("model", cfg.model, cfg.base_url, cfg.cache, cfg.cache_path)
+    opts = {k: v for k, v in (cfg.model_options or {}).items() if v is not None}
+    if cfg.base_url:
+        opts["base_url"] = cfg.base_url
+    key = ("model", cfg.model, json.dumps(opts, sort_keys=True, default=str), cfg.cache, cfg.cache_path)
     if key not in _WORKER:
         from quarc.models.registry import create_cached
 
-        _WORKER[key] = create_cached(cfg.model, cache=cfg.cache, cache_path=cfg.cache_path, base_url=cfg.base_url)
+        _WORKER[key] = create_cached(cfg.model, cache=cfg.cache, cache_path=cfg.cache_path, **opts)
     return _WORKER[key]
 
 
@@ -253,7 +263,7 @@ def _config_record(cfg: EvalConfig, n_episodes: int) -> dict:
     d = dataclasses.asdict(cfg)
     d.pop("progress", None)
     return {"config": d, "episodes": n_episodes, "versions": _versions(), "git_revision": _git_revision(),
-            "machine": {"cpus": os.cpu_count(), "node": platform.node()}, "api_key_set": bool(os.environ.get("OPENAI_API_KEY"))}
+            "machine": {"cpus": os.cpu_count(), "node": platform.node()}, "api_key_set": bool(os.environ.get((cfg.model_options or {}).get("key_env") or "OPENAI_API_KEY"))}
 
 
 def run_eval(cfg: EvalConfig, log=print) -> dict:
@@ -268,7 +278,10 @@ def run_eval(cfg: EvalConfig, log=print) -> dict:
         raise QuarcError(f"{results_path} already exists: pass --resume to continue that run, or choose another --out")
     if cfg.resume and (out / "config.json").exists():
         old = json.loads((out / "config.json").read_text())["config"]
-        old_id = {k: old.get(k) for k in _IDENTITY}
+        names = {f.name for f in dataclasses.fields(EvalConfig)}
+        old_cfg = EvalConfig(**{k: v for k, v in old.items() if k in names})
+        old_cfg.model_options = old.get("model_options") or {}
+        old_id = old_cfg.identity()
         if old_id != cfg.identity():
             diff = [k for k in _IDENTITY if old_id.get(k) != cfg.identity().get(k)]
             raise QuarcError(f"--resume: the run in {out} was made with other settings ({', '.join(diff)})")

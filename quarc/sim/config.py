@@ -34,9 +34,9 @@ def ball_count(amount: int) -> int:
 class BowlGeometry:
     floor_radius: float = 0.052  # inner radius at the floor
     rim_radius: float = 0.070  # outer radius at the rim (the Layout's bowl radius)
-    height: float = 0.055  # rim above the bowl's base
+    height: float = 0.062  # rim above the bowl's underside
     wall: float = 0.004  # wall thickness
-    base: float = 0.006  # base thickness (floor top above the table)
+    base: float = 0.012  # base thickness (floor top above the table): thick enough that a ball pressed into it by the spoon is pushed back up, not through
     segments: int = 16  # wall pieces around the circle
     wall_lift: float = 0.0015  # walls start this far above the base's underside (4 table contacts, not 64)
     mass: float = 0.25
@@ -58,8 +58,8 @@ class SpoonGeometry:
     the tray, +z up when the tray is level. A cranked ladle: a short flat grip, a steep neck and
     a tray with walls on three sides, open at the tip."""
 
-    tray_x: float = 0.028  # tray floor centre, forward of the grip
-    tray_z: float = 0.110  # tray floor top, below the grip
+    tray_x: float = 0.028  # tray floor centre, forward of the grip (calibrated: sets the scoop's reach)
+    tray_z: float = 0.110  # tray floor top, below the grip (the neck clears a bowl's rim)
     tray_length: float = 0.060
     tray_width: float = 0.044
     tray_wall: float = 0.026  # wall height (back and sides)
@@ -76,7 +76,8 @@ class SceneConfig:
     table_x: tuple[float, float] = (0.12, 0.94)
     table_y: tuple[float, float] = (-0.55, 0.466)
     table_thickness: float = 0.04
-    # robot: link0 of the Panda at (0, 0, mount_z), facing +x, on a pedestal
+    # robot: link0 of the Panda at (0, 0, mount_z), facing +x, on a pedestal; level with the
+    # table top, where a hand pointing down reaches farthest
     mount_z: float = 0.45
     # hand: the Panda's ``end_effector`` site is 5 cm above the fingertips; the spoon's grip
     # sits 4.5 cm below the site, between the finger pads
@@ -88,7 +89,7 @@ class SceneConfig:
     # tool holder: a pocket, open towards +y, holding the spoon's tray; the spoon slides out
     # along +y (``holder_slide``) before it is lifted
     holder_size: tuple[float, float, float] = (0.072, 0.076, 0.034)  # x, y, z outer
-    holder_slide: float = 0.049
+    holder_slide: float = 0.049  # calibrated: sets how far from the holder a bowl is in the way
     # dumbwaiter: a lift shaft beside the table; its opening is at table height, the door on
     # the front face (y = 0.47) is hinged at its +x edge and swings towards the robot
     cabinet_x: tuple[float, float] = (0.33, 0.67)

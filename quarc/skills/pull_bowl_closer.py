@@ -1,7 +1,7 @@
 """``pull_bowl_closer``: take the bowl the hand is at by its near rim and bring it to the
 staging spot in front of the robot.
 
-The fingers straddle the near wall, close, lift the bowl 7 cm (clear of the other bowls' rims),
+The fingers straddle the near wall, close, lift the bowl 8 cm (clear of the other bowls' rims),
 carry it so that its centre ends on the staging spot, set it down and let go.
 """
 
@@ -11,7 +11,7 @@ from quarc.sim.config import SceneConfig
 from quarc.skills.common import SAFE_HEIGHT, hand_wp, rim_grasp, travel_time
 from quarc.skills.path import CLOSED, OPEN, SkillPath
 
-LIFT = 0.07
+LIFT = 0.08  # the carried bowl clears every other rim by 1.6 cm
 
 
 def path(cfg: SceneConfig, x: float, y: float, color: str | None = None,

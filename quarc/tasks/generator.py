@@ -379,6 +379,30 @@ _MAKERS = {
 }
 
 
+#: The Panda's hand, pointing down, cannot take the near rim of a bowl whose centre is closer than
+#: 0.361 m to the robot's base (IK along the ``pull_bowl_closer`` / ``put_bowl_into_dumbwaiter``
+#: paths, measured at five bearings; docs/WORLD.md). The symbolic world keeps v1's reach, which
+#: allows closer bowls; generated references only pull or lift bowls that the arm can take.
+MIN_HANDLED_RADIUS = 0.37
+
+
+def _handled_too_close(task: Task) -> str | None:
+    from quarc.world.dynamics import apply
+    from quarc.world.skills import DONE
+    from quarc.world.state import initial_state
+
+    s = initial_state(task)
+    for skill in task.answer:
+        if skill == DONE:
+            break
+        if skill in ("pull_bowl_closer", "put_bowl_into_dumbwaiter"):
+            b = s.bowl(s.hand_at) if s.hand_at else None
+            if b is not None and math.hypot(b.x, b.y) < MIN_HANDLED_RADIUS:
+                return f"{skill} at the {b.color} bowl, {math.hypot(b.x, b.y):.3f} m from the base"
+        s, _ = apply(s, skill)
+    return None
+
+
 def _verify(task: Task, draft: Draft, layout: Layout) -> None:
     from quarc.eval.replay import replay
     from quarc.planners.oracle import search
@@ -388,6 +412,9 @@ def _verify(task: Task, draft: Draft, layout: Layout) -> None:
     ep, _ = replay(task, task.answer)
     if not ep.verdict.success:
         raise Reject(f"reference fails: {ep.verdict.reasons}")
+    close = _handled_too_close(task)
+    if close:
+        raise Reject(f"the arm cannot take that bowl: {close}")
     goal = goal_for(task, layout)
     plan = search(initial_state(task), goal, task.colors, task.reference_steps, layout)
     if plan is None or len(plan) > task.reference_steps:

@@ -91,8 +91,14 @@ def judge(
     layout: Layout = DEFAULT_LAYOUT,
     extra_steps: int = EXTRA_STEPS,
 ) -> Verdict:
-    """Judge a finished episode. ``steps`` counts every executed skill, DONE included."""
-    goal = goal or goal_for(task, layout)
+    """Judge a finished episode. ``steps`` counts every executed skill, DONE included.
+
+    The goal is what the reference answer achieves in the symbolic model with the task's own
+    geometry, in every world: a physical world (``layout``, accepted for the callers' sake)
+    decides what a plan achieves, never what the task asks for. Deriving the goal in the world
+    at hand would let a reference step the robot cannot do shrink the goal to what it can.
+    """
+    goal = goal or goal_for(task)
     ref = task.reference_steps
     reasons = effect_failures(goal, final)
     if not done:
