@@ -263,6 +263,7 @@ class CoTSCSAPlanner(CoTSCPlanner):
             if skill is None:
                 trace["unparsed"] = True
                 trace["policy"] = "the answer could not be read and the buffer is empty; the planner stops"
+                trace["replans"] = replans
                 return self.finish(trace, DONE)
             aff = obs.check(skill) if skill != DONE else None
             trace["affordance"].append(aff.to_dict() if aff is not None else {"skill": DONE, "feasible": True, "failures": []})
