@@ -42,7 +42,6 @@ _TURN, _END = "<start_of_turn>", "<end_of_turn>"
 _LLAMAS: dict[tuple[str, int], object] = {}
 _LOCKS: dict[tuple[str, int], threading.Lock] = {}
 _LOAD_LOCK = threading.Lock()
-_EXIT_HOOK = False
 
 
 def model_dir() -> Path:
@@ -126,7 +125,6 @@ def _passive_openmp() -> None:
 
 def load_llama(path: str | Path, n_ctx: int = DEFAULT_N_CTX, n_threads: int | None = None, seed: int = 0):
     """The process-wide ``Llama`` for ``(path, n_ctx)``, loaded on first use, and its lock."""
-    global _EXIT_HOOK
     key = (str(path), int(n_ctx))
     with _LOAD_LOCK:
         if key not in _LLAMAS:
@@ -144,12 +142,6 @@ def load_llama(path: str | Path, n_ctx: int = DEFAULT_N_CTX, n_threads: int | No
             except (ValueError, RuntimeError, OSError) as e:
                 raise ModelUnavailable(f"llama.cpp could not load {path}: {e}") from None
             _LOCKS[key] = threading.Lock()
-            if not _EXIT_HOOK:
-                _EXIT_HOOK = True
-                # Free the models while the interpreter is whole. Left to llama-cpp-python's own
-                # ``__del__`` during shutdown, after its module globals are gone, the end of a
-                # ``make demo`` printed "Exception ignored in: Llama.__del__ ... TypeError".
-                atexit.register(unload_all)
         return _LLAMAS[key], _LOCKS[key]
 
 
@@ -162,6 +154,12 @@ def unload_all() -> None:
                 close()
         _LLAMAS.clear()
         _LOCKS.clear()
+
+
+# Free the models while the interpreter is whole. Left to llama-cpp-python's own ``__del__``
+# during shutdown, after its module globals are gone, the end of a ``make demo`` printed
+# "Exception ignored in: Llama.__del__ ... TypeError". Nothing loaded, nothing to do.
+atexit.register(unload_all)
 
 
 _GOOD_GRAMMARS: dict[str, bool] = {}
