@@ -151,3 +151,17 @@ def test_the_goal_is_the_tasks_not_what_the_arm_can_do():
     assert not ep.verdict.success
     assert any("dumbwaiter" in r for r in ep.verdict.reasons), ep.verdict.reasons
     assert any(s.outcome and s.outcome.no_effect for s in ep.steps)
+
+
+def test_full_physics_pull_keeps_every_ball_in_the_carried_bowl(v1):
+    """A ball at rest on the pile fell asleep while the carried bowl paused, stayed in the air when
+    the bowl was lowered and counted as a spill (v1 obstacles/7 and /9 in full physics)."""
+    from quarc.sim.world import MujocoWorld
+
+    w = MujocoWorld(v1.get("obstacles/7"), "full", 320, 180)
+    for s in ("move_to_purple_bowl", "pull_bowl_closer"):
+        w.execute(s)
+    s = w.state
+    w.close()
+    assert not s.spills, s.spills
+    assert s.bowl("purple").contents == (("bubble", 133),)

@@ -163,6 +163,16 @@ class Sim:
             if self.d.qvel[a] == 0.0:
                 self.d.qvel[a] = -0.0
 
+    def wake_balls(self, idx) -> None:
+        """Full mode: wake the balls ``idx`` (see :meth:`wake`). A ball at rest in a carried
+        bowl may fall asleep while the bowl pauses; when the bowl is then lowered its support
+        moves away without touching it and it would stay in the air."""
+        if self.fast or not len(idx):
+            return
+        a = self.h.ball_dadr[np.asarray(idx, dtype=np.int64)]
+        v = self.d.qvel[a]
+        self.d.qvel[a[v == 0.0]] = -0.0
+
     def release(self, eq: int) -> None:
         self.d.eq_active[eq] = 0
 

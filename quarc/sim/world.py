@@ -97,6 +97,7 @@ class MujocoWorld:
         self.ledger = Ledger(last_bowl=list(self.scene.balls.origin))
         self.hand_at: str | None = None
         self._carried: set[int] = set()
+        self._carried_balls = np.zeros(0, dtype=np.int64)  # full mode: the balls in the carried bowls
         self._exempt: set[int] = set()
         self._strike: tuple[str, str] | None = None  # (policy, cause) while a path runs
         self._toppling: dict[int, tuple] = {}
@@ -331,6 +332,8 @@ class MujocoWorld:
             sim.d.ctrl[self.scene.handles.lift_act] = self.cfg.lift_travel * f * f * (3 - 2 * f)
             if f < 1.0:
                 sim.wake(self.scene.handles.lift_body)
+        if self._carried and len(self._carried_balls):
+            sim.wake_balls(self._carried_balls)
         self.tofu.update()
         if self._video is not None and sim.sim_time + 1e-9 >= self._video_next:
             self._video.add(self.render(*self._video.size))
@@ -380,9 +383,11 @@ class MujocoWorld:
         elif ev == "attach_bowl" and k is not None:
             sim.weld_current(h.bowls[k].weld, h.hand_body, h.bowls[k].body)
             self._carried.add(k)
+            self._carried_balls = np.flatnonzero(np.isin(self.containers(), list(self._carried)))
         elif ev == "release_bowl" and k is not None:
             sim.release(h.bowls[k].weld)
             self._carried.discard(k)
+            self._carried_balls = np.flatnonzero(np.isin(self.containers(), list(self._carried)))
         elif ev == "attach_door":
             sim.weld_current(h.weld_door_hand, h.hand_body, h.door_body)
         elif ev == "release_door":
