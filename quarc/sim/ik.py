@@ -31,6 +31,9 @@ LIMIT_MARGIN = 0.02  # rad kept clear of every joint limit
 DAMPING = 0.05
 SAMPLE_STEP = 0.01  # m between path samples
 SAMPLE_TURN = math.radians(4.0)
+_DAMP_FAR = np.eye(6) * DAMPING ** 2
+_DAMP_NEAR = _DAMP_FAR * 0.04
+_EYE7 = np.eye(7)
 
 
 @dataclass
@@ -44,12 +47,13 @@ class IKResult:
 
 def _rotvec(R: np.ndarray) -> tuple[np.ndarray, float]:
     """Rotation vector (axis * angle) of the rotation matrix ``R``."""
-    c = max(-1.0, min(1.0, (np.trace(R) - 1.0) / 2.0))
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+    c = max(-1.0, min(1.0, (r00 + r11 + r22 - 1.0) / 2.0))
     ang = math.acos(c)
-    w = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    s = np.linalg.norm(w)
+    w = np.array([0.5 * (r21 - r12), 0.5 * (r02 - r20), 0.5 * (r10 - r01)])
     if ang < 1e-9:
         return w, 0.0
+    s = math.sqrt(w.dot(w))
     if s < 1e-9:  # half a turn: axis from the diagonal
         k = int(np.argmax(np.diag(R)))
         axis = np.sqrt(np.maximum(0.0, (np.diag(R) + 1.0) / 2.0))
@@ -85,14 +89,27 @@ class ArmIK:
         self._jp = np.zeros((3, m.nv))
         self._jr = np.zeros((3, m.nv))
         self.solves = 0
+        self._at = None  # the configuration the private data's kinematics are at
+        self._at_pose = None
 
     # -- forward kinematics -----------------------------------------------------------------
     def fk(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """Site position and orientation at ``q``; leaves the private data's kinematics (and
+        the Jacobians') at ``q``. Repeated calls at the same ``q`` are answered from memory."""
         d = self.data
+        q = np.asarray(q, dtype=float)
+        if self._at == q.tobytes():
+            return self._at_pose[0].copy(), self._at_pose[1].copy()
         d.qpos[self.qadr] = q
         mujoco.mj_kinematics(self.model, d)
         mujoco.mj_comPos(self.model, d)
-        return d.site_xpos[self.site].copy(), d.site_xmat[self.site].reshape(3, 3).copy()
+        self._remember(q)
+        return self._at_pose[0].copy(), self._at_pose[1].copy()
+
+    def _remember(self, q) -> None:
+        d = self.data
+        self._at = np.asarray(q, dtype=float).tobytes()
+        self._at_pose = (d.site_xpos[self.site].copy(), d.site_xmat[self.site].reshape(3, 3).copy())
 
     def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
         """Joint torques (N m) that move the bare arm along (q, qd, qdd), its joint damping
@@ -103,28 +120,29 @@ class ArmIK:
         d.qacc[:] = 0.0
         d.qvel[self.dadr] = qd
         d.qacc[self.dadr] = qdd
-        mujoco.mj_inverse(m, d)
+        mujoco.mj_inverse(m, d)  # runs the kinematics at q
+        self._remember(q)
         return d.qfrc_inverse[self.dadr].copy()
 
     def rest(self, x: float, y: float) -> np.ndarray:
         q = REST.copy()
         q[0] = math.atan2(y, x)
-        return np.clip(q, self.lo, self.hi)
+        return np.minimum(np.maximum(q, self.lo), self.hi)
 
     # -- inverse kinematics -----------------------------------------------------------------
     def solve(self, q0, pos, quat, iters: int = 60, rest=None) -> IKResult:
         self.solves += 1
-        q = np.clip(np.array(q0, dtype=float), self.lo, self.hi)
+        lo, hi = self.lo, self.hi
+        q = np.minimum(np.maximum(np.array(q0, dtype=float), lo), hi)  # np.clip, without its overhead
         pt = np.asarray(pos, dtype=float)
         Rt = quat_to_mat(quat)
         rest = self.rest(pt[0], pt[1]) if rest is None else rest
-        eye6 = np.eye(6) * DAMPING ** 2
         ep_n = ang = float("inf")
         for it in range(iters + 1):
             p, R = self.fk(q)
             ep = pt - p
             er, ang = _rotvec(Rt @ R.T)
-            ep_n = float(np.linalg.norm(ep))
+            ep_n = math.sqrt(ep.dot(ep))
             if ep_n < POS_TOL and ang < ANG_TOL:
                 return IKResult(q, True, ep_n, ang, it)
             if it == iters:
@@ -132,17 +150,17 @@ class ArmIK:
             mujoco.mj_jacSite(self.model, self.data, self._jp, self._jr, self.site)
             J = np.vstack([self._jp[:, self.dadr], self._jr[:, self.dadr]])
             e = np.concatenate([ep, er])
-            n = np.linalg.norm(e)
+            n = math.sqrt(e.dot(e))
             if n > 0.1:
                 e *= 0.1 / n
             far = ep_n > 0.01 or ang > 0.05
-            JJt = J @ J.T + (eye6 if far else eye6 * 0.04)
+            JJt = J @ J.T + (_DAMP_FAR if far else _DAMP_NEAR)
             dq = J.T @ np.linalg.solve(JJt, e)
             if far:  # pull towards the rest posture only while far from the target: the damped
                 # projector is not an exact null space and would leave a small task error
-                null = np.eye(7) - J.T @ np.linalg.solve(JJt, J)
+                null = _EYE7 - J.T @ np.linalg.solve(JJt, J)
                 dq += null @ (0.05 * (rest - q))
-            q = np.clip(q + dq, self.lo, self.hi)
+            q = np.minimum(np.maximum(q + dq, lo), hi)
         return IKResult(q, False, ep_n, ang, iters)
 
     def follow(self, poses, q0=None, stop_on_failure: bool = True):

@@ -221,17 +221,18 @@ class Sim:
             self.d.qvel[self._ball_lin] = v
 
     def _anchor_groups(self):
-        """(body or None for the tray, ball indices, their mocap ids) per moving anchor."""
+        """[body or None for the tray, ball indices, their mocap ids, the anchor's pose when
+        they were last placed] per moving anchor."""
         if self._groups is None:
             h = self.h
             groups = []
             for k, b in enumerate(h.bowls):
                 sel = np.flatnonzero(self.anchor == k)
                 if sel.size:
-                    groups.append((b.body, sel, h.ball_mocap[sel]))
+                    groups.append([b.body, sel, h.ball_mocap[sel], None])
             sel = np.flatnonzero(self.anchor == SPOON_ANCHOR)
             if sel.size:
-                groups.append((None, sel, h.ball_mocap[sel]))
+                groups.append([None, sel, h.ball_mocap[sel], None])
             self._groups = groups
         return self._groups
 
@@ -241,12 +242,17 @@ class Sim:
             return
         d = self.d
         out = d.mocap_pos
-        for body, sel, mocap in self._anchor_groups():
+        for g in self._anchor_groups():
+            body, sel, mocap, last = g
             if body is None:
                 p, R = self.tray_frame()
             else:
                 p, R = d.xpos[body], d.xmat[body].reshape(3, 3)
+            key = p.tobytes() + R.tobytes()
+            if key == last:
+                continue  # the anchor has not moved: its balls are where they were put
             out[mocap] = self.local[sel] @ R.T + p
+            g[3] = key
 
     def settle(self, seconds: float) -> None:
         for _ in range(max(1, round(seconds / (CONTROL_STEPS * self.m.opt.timestep)))):

@@ -146,7 +146,7 @@ class Executor:
             qd = (r.q - self.q_des) / CONTROL_DT
             qdd = (qd - self.qd_des) / CONTROL_DT
             self.q_des, self.qd_des = r.q, qd
-            d.ctrl[h.arm_act] = np.clip(r.q, self.lo, self.hi)
+            d.ctrl[h.arm_act] = np.minimum(np.maximum(r.q, self.lo), self.hi)
             d.qfrc_applied[h.arm_dadr] = self.ik.inverse_dynamics(r.q, qd, qdd)
             d.ctrl[h.finger_act] = self.gripper
             sim.step()
