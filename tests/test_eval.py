@@ -232,3 +232,21 @@ def test_eval_against_a_dead_server_records_failures_and_ends(tmp_path, capsys):
     assert "127.0.0.1" in rows["naive-llm"]["error"] or "connect" in rows["naive-llm"]["error"].lower()
     conf = json.loads((out / "config.json").read_text())["config"]
     assert conf["model_options"]["max_retries"] == 0
+
+
+def test_a_worker_gives_its_embedded_model_a_share_of_the_cpus(monkeypatch):
+    import os
+
+    from quarc.eval.runner import _init_worker
+    from quarc.models.local import THREADS_ENV, cpu_count
+
+    cpus = len(os.sched_getaffinity(0))
+    monkeypatch.delenv(THREADS_ENV, raising=False)
+    _init_worker(2)
+    assert cpu_count() == max(1, cpus // 2)
+    monkeypatch.delenv(THREADS_ENV, raising=False)
+    _init_worker(4 * cpus)
+    assert cpu_count() == 1
+    monkeypatch.setenv(THREADS_ENV, "3")  # the user's choice stands
+    _init_worker(2)
+    assert cpu_count() == 3

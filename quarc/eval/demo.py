@@ -6,6 +6,9 @@
    badly; the point is the loop, the traces and the judge). Answers are capped at
    ``DEMO_MAX_TOKENS`` tokens: a full-sequence answer then holds the next five or so steps,
    which is what the vote and the buffer use first.
+   The episodes run in ``workers`` processes, each with its share of the CPUs for llama.cpp:
+   two one-thread models keep two cores busier than one two-thread model, whose threads wait
+   for each other at every layer and idle while the episode simulates and renders.
 2. The ``oracle`` on the whole built-in suite.
 It prints both tables and the paths of the reports.
 """
@@ -56,7 +59,7 @@ def run_demo(out: str | Path = "runs/demo", model: str = "local", planners=("cot
           f"then the oracle on all 150 tasks; world: {sim}\n", flush=True)
     common = dict(tasks="quarc", sim=sim, physics="fast", cache="readwrite", cache_path=str(out / "cache.sqlite"))
     model_cfg = EvalConfig(planners=list(planners), model=model, task_ids=demo_tasks(), out=str(out / "model"),
-                           max_replans=2, max_tokens=DEMO_MAX_TOKENS,
+                           max_replans=2, max_tokens=DEMO_MAX_TOKENS, workers=workers,
                            resume=resume and (out / "model" / "results.jsonl").exists(), image_size=(960, 540),
                            **common)
     s1 = run_eval(model_cfg, log=log)

@@ -311,6 +311,20 @@ def run_eval(cfg: EvalConfig, log=print) -> dict:
     return write_outputs(cfg, rows, out, log=log)
 
 
+def _init_worker(workers: int) -> None:
+    """A worker process of the local pool: an embedded model in it gets its share of the CPUs
+    (``$QUARC_THREADS``, unless set), so that the workers' llama.cpp threads do not outnumber
+    the cores."""
+    from quarc.models.local import THREADS_ENV
+
+    if not os.environ.get(THREADS_ENV):
+        try:
+            cpus = len(os.sched_getaffinity(0))
+        except (AttributeError, OSError):
+            cpus = os.cpu_count() or 1
+        os.environ[THREADS_ENV] = str(max(1, cpus // max(1, workers)))
+
+
 def _execute(cfg: EvalConfig, cfg_dict: dict, todo):
     """Yield result rows as episodes finish."""
     if not todo:
@@ -326,7 +340,8 @@ def _execute(cfg: EvalConfig, cfg_dict: dict, todo):
         return
     import multiprocessing as mp
 
-    with ProcessPoolExecutor(max_workers=cfg.workers, mp_context=mp.get_context("spawn")) as pool:
+    with ProcessPoolExecutor(max_workers=cfg.workers, mp_context=mp.get_context("spawn"),
+                             initializer=_init_worker, initargs=(cfg.workers,)) as pool:
         pending = {pool.submit(run_one, cfg_dict, k): k for k in todo}
         try:
             while pending:
