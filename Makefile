@@ -23,7 +23,7 @@ demo: $(STAMP)
 
 # The default selection: everything but the tests marked slow (well inside 30 minutes on 2 cores).
 test: $(STAMP)
-	$(BIN)/python -m pytest -q -m "not slow"
+	$(BIN)/python -m pytest -q -m "not slow" --durations=15
 
 # Only the slow ones (the real demo, full-physics replays, ...), and everything.
 test-slow: $(STAMP)
