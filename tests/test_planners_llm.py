@@ -139,7 +139,6 @@ def test_cot_sc_sa_replan_bound(far):
     assert not ep.verdict.success
 
 
-
 def test_cot_sc_sa_counts_a_replan_whose_answer_cannot_be_read(far):
     bad = ["grasp_spoon", "move_to_white_bowl", "scoop", "DONE"]
     model = ScriptedModel([seq(far, 1, bad), seq(far, 2, bad[1:]), seq(far, 3, bad[2:]), "???", "!!!"])
@@ -148,6 +147,7 @@ def test_cot_sc_sa_counts_a_replan_whose_answer_cannot_be_read(far):
     assert last.skill == "DONE" and last.trace["unparsed"] and last.trace["buffer_cleared"] == 1
     assert last.trace["affordance"][0]["feasible"] is False
     assert last.trace["replans"] == 1
+
 
 def test_parse_failure_is_recorded_and_re_asked(easy):
     model = ScriptedModel(["I think the robot should do something nice.", "still no format",])

@@ -315,14 +315,10 @@ def _init_worker(workers: int) -> None:
     """A worker process of the local pool: an embedded model in it gets its share of the CPUs
     (``$QUARC_THREADS``, unless set), so that the workers' llama.cpp threads do not outnumber
     the cores."""
-    from quarc.models.local import THREADS_ENV
+    from quarc.models.local import THREADS_ENV, cpu_count
 
     if not os.environ.get(THREADS_ENV):
-        try:
-            cpus = len(os.sched_getaffinity(0))
-        except (AttributeError, OSError):
-            cpus = os.cpu_count() or 1
-        os.environ[THREADS_ENV] = str(max(1, cpus // max(1, workers)))
+        os.environ[THREADS_ENV] = str(max(1, cpu_count() // max(1, workers)))
 
 
 def _execute(cfg: EvalConfig, cfg_dict: dict, todo):

@@ -305,6 +305,11 @@ class MujocoWorld:
         if self.tofu.anchor == k:
             self.tofu.to_table(c[:2] + a[:2] * 0.15)
 
+    def _note_carried_balls(self, where: np.ndarray) -> None:
+        """Remember which balls (``where``: their containers now) lie in the carried bowls: the
+        tick keeps them awake in ``full`` mode."""
+        self._carried_balls = np.flatnonzero(np.isin(where, list(self._carried)))
+
     # -- per control tick ---------------------------------------------------------------------------------
     def _tick(self):
         sim = self.sim
@@ -383,11 +388,11 @@ class MujocoWorld:
         elif ev == "attach_bowl" and k is not None:
             sim.weld_current(h.bowls[k].weld, h.hand_body, h.bowls[k].body)
             self._carried.add(k)
-            self._carried_balls = np.flatnonzero(np.isin(self.containers(), list(self._carried)))
+            self._note_carried_balls(self.containers())
         elif ev == "release_bowl" and k is not None:
             sim.release(h.bowls[k].weld)
             self._carried.discard(k)
-            self._carried_balls = np.flatnonzero(np.isin(self.containers(), list(self._carried)))
+            self._note_carried_balls(self.containers())
         elif ev == "attach_door":
             sim.weld_current(h.weld_door_hand, h.hand_body, h.door_body)
         elif ev == "release_door":
