@@ -39,6 +39,28 @@ def test_drop_reaches_farther_than_scoop(layout, deg):
     assert not layout.reachable("drop_food", *at(0.82, deg))
 
 
+def test_the_drop_is_approached_within_reach_wherever_it_pours(layout):
+    """The pose the spoon arrives in above the bowl is not part of the reach check; it must be
+    reachable wherever the pour is (tipped up at 15 degrees it was not, from 0.76 m on)."""
+    from quarc.skills import drop_food
+    from quarc.skills.path import hand_pose
+
+    eng = layout.engine
+    cfg = eng.cfg
+    off = (cfg.spoon.tray_x, 0.0, -cfg.spoon.tray_z)
+    checked = 0
+    for deg in (-30, 0, 25):
+        for r in (0.70, 0.755, 0.77, 0.785):
+            x, y = at(r, deg)
+            assert layout.reachable("drop_food", x, y)
+            hp = hand_pose(drop_food.path(cfg, x, y).waypoints[0], cfg.grip_depth, off)
+            res = eng.ik.solve(eng.ik.rest(hp.pos[0], hp.pos[1]), hp.pos, hp.quat, iters=400)
+            assert res.ok, (deg, r, res.pos_err)
+            checked += 1
+    assert checked == 12
+    assert drop_food.approach(*at(0.70, 0))[0] == drop_food.START  # near bowls: tipped up as before
+
+
 def test_the_hand_alone_reaches_every_bowl_it_moves_to(layout):
     for skill in ("move_to_red_bowl", "pull_bowl_closer", "put_bowl_into_dumbwaiter"):
         assert layout.reachable(skill, *at(0.80, 15))

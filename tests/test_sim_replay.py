@@ -39,6 +39,17 @@ def test_one_reference_per_category_succeeds_full(v1):
     _check(v1, sample(v1, 1), "full")
 
 
+def test_full_physics_second_scoop_far_drop_and_sleeping_ball(builtin):
+    """Three mechanisms that failed in full physics until 2026-12-16: the second scoop from a
+    pulled bowl of 100 balls (it came up empty), the drop into a tofu bowl 0.767 m out (a ball
+    was thrown off the spoon on the way, the hand was out of reach above the bowl), and a ball
+    that fell asleep on the tray while the spoon paused above a full bowl and stayed in the air
+    when the spoon moved down (``spatial_relationship/13``)."""
+    for tid in ("distance/14", "spatial_relationship/14", "spatial_relationship/13"):
+        r = run(builtin.get(tid), builtin.get(tid).answer, "full")
+        assert r["success"], (tid, r["reasons"])
+
+
 @pytest.mark.skipif(not os.environ.get("QUARC_SIM_FULL_ALL"), reason="about an hour on 2 cores; set QUARC_SIM_FULL_ALL=1")
 def test_every_reference_succeeds_full(v1, builtin):
     _check(v1, v1.tasks, "full")

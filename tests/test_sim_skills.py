@@ -150,3 +150,28 @@ def test_infeasible_skills_without_a_physical_outcome_do_nothing():
     o = w.execute("open_dumbwaiter")
     assert o.no_effect and "spoon" in o.effect and not w.state.door_open
     assert w.state.door_ops == ("close", "open")  # every attempt is recorded
+
+
+def test_the_arm_is_commanded_smoothly_along_a_turning_path():
+    """Every control sample of a slow turn moves the commanded joints a little: the IK does not
+    sit inside its tolerance for a few samples and then jump (the jumps, through the
+    computed-torque feed-forward, shook balls off the spoon on the way to a far bowl)."""
+    import numpy as np
+
+    from quarc.sim.world import MujocoWorld
+    from quarc.skills.common import carry_quat, towards_robot, tray_wp
+    from quarc.skills.path import SkillPath
+
+    w = MujocoWorld(table(), "fast")
+    w.execute("grasp_spoon")
+    w.execute("move_to_red_bowl")
+    ex = w.executor
+    p, _ = w.sim.tray_frame()
+    h = towards_robot(float(p[0]), float(p[1]))
+    turn = SkillPath("turn", (tray_wp(tuple(float(c) for c in p), carry_quat(h + math.radians(75)), 1.5),))
+    qs = []
+    ex.run(turn, tick=lambda: qs.append(ex.q_des.copy()), transit=False, smooth=True)
+    steps = np.abs(np.diff(np.array(qs), axis=0)).max(axis=1)
+    middle = steps[len(steps) // 4: 3 * len(steps) // 4]  # min-jerk timing: the fast half
+    assert len(middle) > 40 and middle.min() > 0.0
+    assert middle.max() < 1.5 * np.median(middle)

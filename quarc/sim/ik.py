@@ -130,7 +130,7 @@ class ArmIK:
         return np.minimum(np.maximum(q, self.lo), self.hi)
 
     # -- inverse kinematics -----------------------------------------------------------------
-    def solve(self, q0, pos, quat, iters: int = 60, rest=None) -> IKResult:
+    def solve(self, q0, pos, quat, iters: int = 60, rest=None, min_iters: int = 0) -> IKResult:
         self.solves += 1
         lo, hi = self.lo, self.hi
         q = np.minimum(np.maximum(np.array(q0, dtype=float), lo), hi)  # np.clip, without its overhead
@@ -143,7 +143,7 @@ class ArmIK:
             ep = pt - p
             er, ang = _rotvec(Rt @ R.T)
             ep_n = math.sqrt(ep.dot(ep))
-            if ep_n < POS_TOL and ang < ANG_TOL:
+            if ep_n < POS_TOL and ang < ANG_TOL and it >= min_iters:
                 return IKResult(q, True, ep_n, ang, it)
             if it == iters:
                 break

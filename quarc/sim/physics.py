@@ -173,6 +173,15 @@ class Sim:
         v = self.d.qvel[a]
         self.d.qvel[a[v == 0.0]] = -0.0
 
+    def wake_balls_near(self, p, radius: float) -> None:
+        """Full mode: wake the balls within ``radius`` of the point ``p``: those on the spoon's
+        tray (see :meth:`wake_balls`). A ball at rest on the tray falls asleep while the spoon
+        pauses; when the spoon then moves down it would stay in the air."""
+        if self.fast or not self.n_balls:
+            return
+        d = self.ball_positions() - p
+        self.wake_balls(np.flatnonzero(np.einsum("ij,ij->i", d, d) < radius * radius))
+
     def release(self, eq: int) -> None:
         self.d.eq_active[eq] = 0
 

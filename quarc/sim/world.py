@@ -45,6 +45,7 @@ HOME_HAND = (0.33, -0.05, 0.30)  # hand position at the start (x, y, height abov
 TOPPLE_TIME = 0.4  # s for a struck bowl to fall over
 TOPPLE_ANGLE = math.radians(100)
 SETTLE = {"fast": 0.1, "full": 0.5}  # s of settling after each skill
+TRAY_REACH = 0.06  # m: full mode keeps the balls this close to the tray centre awake (the tray's corners are 4.5 cm out)
 CAREFUL = 2.0  # transits take this much longer while the spoon carries food
 
 
@@ -199,9 +200,10 @@ class MujocoWorld:
                 r = r2 or r
             return r
 
-        slow = CAREFUL if self.state.load is not None else 1.0
+        food = self.state.load is not None
+        slow = CAREFUL if food else 1.0
         try:
-            run = self.executor.run(path, on_event=handle, tick=self._tick, slow=slow)
+            run = self.executor.run(path, on_event=handle, tick=self._tick, slow=slow, smooth=food)
             if run.aborted:  # the arm backs off upwards
                 from quarc.skills.common import SAFE_HEIGHT, hand_wp
                 from quarc.skills.path import SkillPath
@@ -339,6 +341,8 @@ class MujocoWorld:
                 sim.wake(self.scene.handles.lift_body)
         if self._carried and len(self._carried_balls):
             sim.wake_balls(self._carried_balls)
+        if not sim.fast and sim.welded(self.scene.handles.weld_spoon_hand):
+            sim.wake_balls_near(sim.d.site_xpos[self.scene.handles.spoon_tray_site], TRAY_REACH)
         self.tofu.update()
         if self._video is not None and sim.sim_time + 1e-9 >= self._video_next:
             self._video.add(self.render(*self._video.size))

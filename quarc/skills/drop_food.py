@@ -1,8 +1,9 @@
 """``drop_food``: tip the food on the spoon into the bowl the hand is at.
 
 The spoon points towards the robot turned 75 degrees about the vertical (``HEADING``), comes
-above the bowl still tipped up as it is carried, levels with the tray centre over the bowl
-centre, then turns 65 degrees tip down about the tray centre and is shaken; the food slides
+above the bowl still tipped up as it is carried (less so, and lower, above a bowl near the end of
+the drop's reach, where the stretched arm cannot hold the tipped spoon), levels with the tray
+centre over the bowl centre, then turns 65 degrees tip down about the tray centre and is shaken; the food slides
 out of the open tip, which stays within 3 cm of the bowl centre. The heading sets how far the
 pour reaches: the hand must hold a steep, sideways tilt above the bowl (the drop reaches
 about 0.79 m, see ``docs/WORLD.md``).
@@ -20,6 +21,11 @@ from quarc.skills.path import SkillPath
 HEADING = math.radians(75)  # from "towards the robot", counter-clockwise seen from above
 PIVOT = 0.0  # where along the tray the spoon turns: 0 its centre, 1 its tip
 START = SCOOP_TILT  # still tipped up when it arrives above the bowl: nothing rolls out on the way
+START_HEIGHT = 0.02  # ... and this much above where it levels
+#: Bowls this far from the robot base (m) and beyond are approached level and 1 cm above: with
+#: the spoon tipped up the hand was out of reach above bowls from 0.76 m on, though the pour
+#: itself reaches 0.79 m. In between, tilt and height shrink linearly from ``START_NEAR`` on.
+START_NEAR, START_FAR = 0.75, 0.79
 POUR = math.radians(65)
 SHAKE = math.radians(8)
 ABOVE_RIM = 0.015  # tray floor above the rim at full pour
@@ -45,12 +51,19 @@ def tray_at(cfg: SceneConfig, x: float, y: float, angle: float):
     return add(P, rotate(q, back)), q
 
 
+def approach(x: float, y: float) -> tuple[float, float]:
+    """Tilt and height above the levelled pose with which the spoon arrives above (x, y)."""
+    f = min(1.0, max(0.0, (math.hypot(x, y) - START_NEAR) / (START_FAR - START_NEAR)))
+    return START * (1.0 - f), START_HEIGHT - 0.01 * f
+
+
 def path(cfg: SceneConfig, x: float, y: float, color: str | None = None) -> SkillPath:
-    pa, qa = tray_at(cfg, x, y, START)
+    tilt, dz = approach(x, y)
+    pa, qa = tray_at(cfg, x, y, tilt)
     p0, q0 = tray_at(cfg, x, y, 0.0)
     h = heading(x, y)
     lift = cfg.table_top + SAFE_HEIGHT - cfg.grip_depth - cfg.spoon.tray_z
-    wps = [tray_wp((pa[0], pa[1], pa[2] + 0.02), qa, 0.6, label="above", check=False),
+    wps = [tray_wp((pa[0], pa[1], pa[2] + dz), qa, 0.6, label="above", check=False),
            tray_wp(p0, q0, 0.5, label="level")]
     for a, dur, ev, lab in ((POUR * 0.5, 0.5, None, "tip"), (POUR, 0.5, "pour", "pour"),
                             (POUR - SHAKE, 0.2, None, "shake"), (POUR + SHAKE, 0.25, None, "shake"),

@@ -53,6 +53,7 @@ class Executor:
 
     def reset(self) -> None:
         self.slow = 1.0
+        self.min_iters = 0
         q = self.sim.arm_q()
         self.q_des = q
         self.qd_des = np.zeros(7)
@@ -89,11 +90,17 @@ class Executor:
         return max(0.25, math.dist(a.pos, b.pos) / LINEAR_SPEED, angle_between(a.quat, b.quat) / ANGULAR_SPEED)
 
     # -- running ------------------------------------------------------------------------------------
-    def run(self, path: SkillPath, on_event=None, tick=None, transit: bool = True, slow: float = 1.0) -> Run:
+    def run(self, path: SkillPath, on_event=None, tick=None, transit: bool = True, slow: float = 1.0,
+            smooth: bool = False) -> Run:
         """Execute ``path``; ``slow`` > 1 stretches the transit and lowers the joint speed limit
-        (the world passes 2 while the spoon carries food)."""
+        (the world passes 2 while the spoon carries food). ``smooth`` (also passed while the spoon
+        carries food) refines the IK at every sample, so the commanded joints move at every
+        sample: otherwise a sample whose pose is already within the IK tolerance keeps the
+        previous joints and the next one makes up for it, a small joint step burst that the
+        computed-torque feed-forward turns into a jolt of the hand."""
         run = Run()
         self.slow = slow
+        self.min_iters = 1 if smooth else 0
         wps = path.waypoints
         if not wps:
             return run
@@ -137,7 +144,7 @@ class Executor:
             s = _minjerk(k / n)
             p = tuple(x + (y - x) * s for x, y in zip(a.pos, b.pos))
             q = slerp(a.quat, b.quat, s)
-            r = self.ik.solve(self.q_des, p, q, iters=25)
+            r = self.ik.solve(self.q_des, p, q, iters=25, min_iters=self.min_iters)
             if not r.ok:
                 run.tracked = False
                 if r.pos_err > STALL:  # out of reach: the arm stops at the edge of its reach

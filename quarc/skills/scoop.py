@@ -16,9 +16,10 @@ from quarc.skills.frames import add, level_spoon, rotate, tilt_spoon
 from quarc.skills.path import SkillPath
 
 ENTRY = 0.005  # tray centre this far beyond the bowl centre when it dips in
-EXIT = -0.012  # ... and this far when the sweep ends (towards the robot; the tip stays 1.2 cm clear of the wall)
+EXIT = -0.020  # ... and this far when the sweep ends (towards the robot: the tip's corners meet the near wall)
 CLEARANCE = 0.004  # tray floor top above the bowl's floor top while sweeping
 TILT_TIME = 0.6
+SWEEP_TIME = 0.7
 
 
 def tipped_about_back(cfg: SceneConfig, p, level, angle: float):
@@ -45,7 +46,7 @@ def path(cfg: SceneConfig, x: float, y: float, color: str | None = None) -> Skil
     wps = (
         tray_wp((*e, above), level, 0.5, label="above"),
         tray_wp((*e, floor), level, 0.6, label="dip"),
-        tray_wp((*s, floor), level, 0.7, event="capture", label="sweep"),
+        tray_wp((*s, floor), level, SWEEP_TIME, event="capture", label="sweep"),
         tray_wp(pt, qt, TILT_TIME, label="tilt"),
         tray_wp(pt, qt, 0.4, label="settle"),
         tray_wp((pt[0], pt[1], above), qt, 1.0, label="lift"),  # slowly: what the tray cannot hold falls back in
