@@ -47,13 +47,12 @@ def test_the_drop_is_approached_within_reach_wherever_it_pours(layout):
 
     eng = layout.engine
     cfg = eng.cfg
-    off = (cfg.spoon.tray_x, 0.0, -cfg.spoon.tray_z)
     checked = 0
     for deg in (-30, 0, 25):
         for r in (0.70, 0.755, 0.77, 0.785):
             x, y = at(r, deg)
             assert layout.reachable("drop_food", x, y)
-            hp = hand_pose(drop_food.path(cfg, x, y).waypoints[0], cfg.grip_depth, off)
+            hp = hand_pose(drop_food.path(cfg, x, y).waypoints[0], cfg.grip_depth, eng.tray_offset)
             res = eng.ik.solve(eng.ik.rest(hp.pos[0], hp.pos[1]), hp.pos, hp.quat, iters=400)
             assert res.ok, (deg, r, res.pos_err)
             checked += 1

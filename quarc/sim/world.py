@@ -341,7 +341,7 @@ class MujocoWorld:
                 sim.wake(self.scene.handles.lift_body)
         if self._carried and len(self._carried_balls):
             sim.wake_balls(self._carried_balls)
-        if not sim.fast and sim.welded(self.scene.handles.weld_spoon_hand):
+        if sim.welded(self.scene.handles.weld_spoon_hand):  # acts in full mode only
             sim.wake_balls_near(sim.d.site_xpos[self.scene.handles.spoon_tray_site], TRAY_REACH)
         self.tofu.update()
         if self._video is not None and sim.sim_time + 1e-9 >= self._video_next:

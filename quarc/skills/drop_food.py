@@ -22,6 +22,7 @@ HEADING = math.radians(75)  # from "towards the robot", counter-clockwise seen f
 PIVOT = 0.0  # where along the tray the spoon turns: 0 its centre, 1 its tip
 START = SCOOP_TILT  # still tipped up when it arrives above the bowl: nothing rolls out on the way
 START_HEIGHT = 0.02  # ... and this much above where it levels
+START_HEIGHT_FAR = 0.01  # ... but only this much, and level, above a bowl ``START_FAR`` out
 #: Bowls this far from the robot base (m) and beyond are approached level and 1 cm above: with
 #: the spoon tipped up the hand was out of reach above bowls from 0.76 m on, though the pour
 #: itself reaches 0.79 m. In between, tilt and height shrink linearly from ``START_NEAR`` on.
@@ -54,7 +55,7 @@ def tray_at(cfg: SceneConfig, x: float, y: float, angle: float):
 def approach(x: float, y: float) -> tuple[float, float]:
     """Tilt and height above the levelled pose with which the spoon arrives above (x, y)."""
     f = min(1.0, max(0.0, (math.hypot(x, y) - START_NEAR) / (START_FAR - START_NEAR)))
-    return START * (1.0 - f), START_HEIGHT - 0.01 * f
+    return START * (1.0 - f), START_HEIGHT + (START_HEIGHT_FAR - START_HEIGHT) * f
 
 
 def path(cfg: SceneConfig, x: float, y: float, color: str | None = None) -> SkillPath:
