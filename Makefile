@@ -21,8 +21,10 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/quarc demo
 
-# The default selection: everything but the tests marked slow (well inside 30 minutes on 2 cores).
+# The import-linter contract of the layers (pyproject.toml), then the default selection:
+# everything but the tests marked slow (well inside 30 minutes on 2 cores).
 test: $(STAMP)
+	$(BIN)/lint-imports
 	$(BIN)/python -m pytest -q -m "not slow" --durations=15
 
 # Only the slow ones (the real demo, full-physics replays, ...), and everything.

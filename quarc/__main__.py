@@ -1,5 +1,5 @@
 import sys
 
-from quarc.cli import main
+from quarc.apps.cli import main
 
 sys.exit(main())

@@ -12,6 +12,9 @@
   DONE is chosen, ``truncated`` at the step limit (reference + 3).
 - info: ``predicates``, ``affordance`` of the action just taken (feasible, feedback),
   ``effect``, ``skills``, and at the end ``verdict`` (success, reasons).
+
+An episode is :class:`quarc.eval.episode.EpisodeLoop`, the loop ``quarc eval`` runs, driven
+by the actions.
 """
 
 from __future__ import annotations
@@ -22,11 +25,14 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from quarc.eval.episode import EpisodeLoop
+from quarc.planners.parsing import display, lettered
+from quarc.tasks import load_tasks
 from quarc.tasks.model import Task
-from quarc.world.goal import goal_for
-from quarc.world.judge import EXTRA_STEPS, judge
+from quarc.world.judge import EXTRA_STEPS
 from quarc.world.predicates import evaluate
-from quarc.world.skills import DONE, skill_set
+from quarc.world.skills import DONE
+from quarc.world.worlds import create_for_run
 
 MAX_BOWLS = 6
 MAX_SKILLS = 11 + MAX_BOWLS
@@ -40,8 +46,6 @@ class QuarcEnv(gym.Env):
     def __init__(self, task: str | Task | None = None, tasks: str = "quarc", sim: str = "symbolic",
                  physics: str = "fast", image_size: tuple[int, int] = (320, 180), render_mode: str | None = None,
                  extra_steps: int = EXTRA_STEPS):
-        from quarc.tasks import load_tasks
-
         self._suite = None if isinstance(task, Task) else load_tasks(tasks)
         self._fixed = task if isinstance(task, Task) else (self._suite.get(task) if task else None)
         self.sim, self.physics, self.image_size, self.extra_steps = sim, physics, tuple(image_size), extra_steps
@@ -55,12 +59,19 @@ class QuarcEnv(gym.Env):
         self.observation_space = spaces.Dict(obs)
         self.world = None
         self.task = None
+        self.loop: EpisodeLoop | None = None
 
     # --- helpers ---------------------------------------------------------------------------
-    def _text(self) -> str:
-        from quarc.planners.parsing import display, lettered
+    @property
+    def history(self) -> list[str]:
+        return [s.skill for s in self.loop.steps] if self.loop else []
 
-        skills = skill_set(self.task.colors)
+    @property
+    def limit(self) -> int:
+        return self.loop.limit
+
+    def _text(self) -> str:
+        skills = self.loop.skills
         letters = dict(zip(skills, lettered(skills)))
         lines = [f"Skill set: {lettered(skills)}", f"Initial object list: {self.task.object_list()}",
                  f"Instruction: {self.task.instruction}"]
@@ -77,14 +88,12 @@ class QuarcEnv(gym.Env):
         return o
 
     def _info(self) -> dict:
-        return {"task": self.task.id, "skills": list(skill_set(self.task.colors)),
+        return {"task": self.task.id, "skills": list(self.loop.skills),
                 "predicates": evaluate(self.world.state, self.world.layout), "step": len(self.history)}
 
     # --- gym API ---------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        from quarc.world.symbolic import make_world
-
         options = options or {}
         if options.get("task"):
             self.task = self._suite.get(options["task"]) if isinstance(options["task"], str) else options["task"]
@@ -96,35 +105,30 @@ class QuarcEnv(gym.Env):
             raise ValueError(f"task {self.task.id} has more than {MAX_BOWLS} bowls")
         if self.world is not None:
             self.world.close()
-        self.world = make_world(self.sim, self.task, **({"physics": self.physics} if self.sim == "mujoco" else {}))
-        self.world.reset()
-        self.goal = goal_for(self.task)  # from the symbolic model, whatever the world
-        self.history: list[str] = []
-        self.limit = self.task.reference_steps + self.extra_steps
+        self.world = create_for_run(self.sim, self.task, {"physics": self.physics})
+        self.loop = EpisodeLoop(self.task, self.world, extra_steps=self.extra_steps)
         return self._obs(), self._info()
 
     def step(self, action):
-        skills = skill_set(self.task.colors)
+        skills = self.loop.skills
         a = int(action)
         skill = skills[a] if 0 <= a < len(skills) else f"<no skill {a}>"
         info_extra: dict = {"skill": skill}
-        self.history.append(skill)
+        rec = self.loop.record(skill)
         terminated = skill == DONE
         if not terminated:
-            outcome = self.world.execute(skill)
-            info_extra["affordance"] = outcome.affordance.to_dict()
-            info_extra["feedback"] = outcome.affordance.feedback
-            info_extra["effect"] = outcome.effect
+            info_extra["affordance"] = rec.outcome.affordance.to_dict()
+            info_extra["feedback"] = rec.outcome.affordance.feedback
+            info_extra["effect"] = rec.outcome.effect
         else:
             info_extra["affordance"] = {"skill": DONE, "feasible": True, "failures": []}
             info_extra["feedback"] = ""
             info_extra["effect"] = "done"
-        truncated = not terminated and len(self.history) >= self.limit
+        truncated = not terminated and len(self.loop.steps) >= self.loop.limit
         reward = 0.0
         info = {**self._info(), **info_extra}
         if terminated or truncated:
-            v = judge(self.task, self.world.state, len(self.history), done=terminated, goal=self.goal,
-                      layout=self.world.layout, extra_steps=self.extra_steps)
+            v = self.loop.verdict()
             info["verdict"] = v.to_dict()
             reward = 1.0 if v.success else 0.0
         return self._obs(), reward, terminated, truncated, info

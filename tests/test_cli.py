@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from quarc.cli import main
+from quarc.apps.cli import main
 
 
 def rows(text):

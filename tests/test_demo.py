@@ -5,8 +5,8 @@ import sys
 
 import pytest
 
-from quarc.eval.bench import ReferenceFollower
-from quarc.eval.demo import run_demo
+from quarc.apps.bench_loop import ReferenceFollower
+from quarc.apps.demo import run_demo
 from quarc.models import registry
 from quarc.tasks import load_tasks
 
@@ -16,7 +16,7 @@ def test_demo_plumbing(tmp_path, capsys):
     try:
         assert run_demo(tmp_path, model="reference-follower", sim="symbolic", workers=1) == 0
     finally:
-        registry._BACKENDS.pop("reference-follower", None)
+        registry.BACKENDS.unregister("reference-follower")
     out = capsys.readouterr().out
     assert "| Average | 100.0 (5/5) | 100.0 (5/5) |" in out  # both planners follow the reference
     assert "| Average | 100.0 (150/150) |" in out  # the oracle on the whole suite

@@ -183,17 +183,17 @@ def test_an_episode_that_cannot_run_is_recorded_and_the_run_goes_on(tmp_path):
         rows = read_results(tmp_path / "results.jsonl")
         assert len(rows) == 10 and sum(r["planner"] == "broken" for r in rows) == 5
     finally:
-        registry._FACTORIES.pop("broken", None)
+        registry.PLANNERS.unregister("broken")
 
 
 def _eval_args(*argv):
-    from quarc.cli import build_parser
+    from quarc.apps.cli import build_parser
 
     return build_parser().parse_args(["eval", *argv])
 
 
 def test_backend_options_reach_the_model_and_only_answer_changing_ones_are_identity():
-    from quarc.eval.commands import config_from_args
+    from quarc.apps.eval_commands import config_from_args
     from quarc.eval.runner import _model_for
 
     args = _eval_args("--model", "served-model", "--base-url", "http://127.0.0.1:9/v1", "--timeout", "3",
@@ -215,7 +215,7 @@ def test_backend_options_reach_the_model_and_only_answer_changing_ones_are_ident
 def test_eval_against_a_dead_server_records_failures_and_ends(tmp_path, capsys):
     import socket
 
-    from quarc.cli import main
+    from quarc.apps.cli import main
 
     s = socket.socket()
     s.bind(("127.0.0.1", 0))

@@ -86,7 +86,7 @@ def test_a_planner_closed_loop_on_the_local_model_twice_with_the_cache(local, bu
 def test_answers_depend_only_on_the_request(local):
     """Same request, same answer: whatever was asked before, with or without the prefix cache,
     with the fast grammar check or llama-cpp-python's full one."""
-    from quarc.models.bench import planner_prompts
+    from quarc.apps.bench_model import planner_prompts
     from quarc.models.local import LocalModel
 
     a, b = planner_prompts(2)

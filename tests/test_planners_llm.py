@@ -1,5 +1,7 @@
 """Every mechanism of the model-based planners, driven by scripted model answers."""
 
+import importlib.util
+
 import pytest
 
 from quarc.eval.episode import run_episode
@@ -232,8 +234,12 @@ def test_user_prompts_can_be_swapped(tmp_path, easy):
 
 @pytest.mark.parametrize("kind", ["single", "cot", "sequence"])
 def test_answer_grammars_compile_and_end_at_done(kind):
-    llama_cpp = pytest.importorskip("llama_cpp")
+    if importlib.util.find_spec("llama_cpp") is None:
+        pytest.skip("llama-cpp-python is not installed")
+    from quarc.models.local import llama_cpp_module
     from quarc.planners.grammar import answer_grammar
+
+    llama_cpp = llama_cpp_module()
 
     g = answer_grammar(skill_set(["white", "blue"]), kind)
     llama_cpp.LlamaGrammar.from_string(g, verbose=False)

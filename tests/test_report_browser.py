@@ -61,7 +61,7 @@ def run(tmp_path_factory):
     finally:
         from quarc.planners import registry
 
-        registry._FACTORIES.pop("skip-pull", None)
+        registry.PLANNERS.unregister("skip-pull")
     return out, sim
 
 

@@ -74,7 +74,7 @@ def test_fast_and_full_give_the_same_verdicts(v1):
 def test_render_command(tmp_path, v1_path, capsys):
     from PIL import Image
 
-    from quarc.cli import main
+    from quarc.apps.cli import main
 
     out = tmp_path / "scene.png"
     assert main(["render", "--tasks", str(v1_path), "--task", "obstacles/19", "--out", str(out),
@@ -87,7 +87,7 @@ def test_render_command(tmp_path, v1_path, capsys):
 
 
 def test_bench_sim_command(tmp_path):
-    from quarc.cli import main
+    from quarc.apps.cli import main
 
     out = tmp_path / "b.json"
     assert main(["bench", "sim", "--json", str(out), "--modes", "fast", "--frames", "2"]) == 0

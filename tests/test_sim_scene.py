@@ -105,6 +105,6 @@ def test_panda_assets_come_from_the_installed_package():
 
 
 def test_importing_the_commands_is_cheap():
-    code = "import sys, quarc.sim.commands, quarc.skills.path, quarc.skills.scoop; print(sorted(m for m in ('mujoco','numpy') if m in sys.modules))"
+    code = "import sys, quarc.apps.sim_commands, quarc.skills.path, quarc.skills.scoop; print(sorted(m for m in ('mujoco','numpy') if m in sys.modules))"
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert p.stdout.strip() == "[]", p.stderr

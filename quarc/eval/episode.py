@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -34,9 +35,7 @@ class StepRecord:
 
 def encode_png(rgb) -> bytes:
     """PNG bytes of an H x W x 3 uint8 array."""
-    import io
-
-    from PIL import Image
+    from PIL import Image  # Pillow (an extra): only when a world renders
 
     buf = io.BytesIO()
     Image.fromarray(rgb).save(buf, format="PNG", compress_level=1)
@@ -71,6 +70,104 @@ class Episode:
         }
 
 
+class EpisodeLoop:
+    """One episode of ``task`` in ``world``, a step at a time: observe, then record the chosen skill
+    (executed unless it is DONE), until DONE, an error or the step limit; then :meth:`finish`
+    judges it. :func:`run_episode` drives it with a planner, the Gymnasium env with actions.
+
+    ``step_limit`` (default: reference length + ``extra_steps``) bounds the number of skills,
+    DONE included. With ``image_size`` (width, height) the world renders an observation before
+    every decision and after the last step; ``image_sink(step, png_bytes)`` may store each image
+    and return its path.
+    """
+
+    def __init__(self, task: Task, world=None, step_limit: int | None = None, extra_steps: int = EXTRA_STEPS,
+                 image_size: tuple[int, int] | None = None, image_sink=None):
+        self.task = task
+        self.world = world or SymbolicWorld(task)
+        self.limit = step_limit if step_limit is not None else task.reference_steps + extra_steps
+        self.extra_steps = extra_steps
+        self.image_size, self.image_sink = image_size, image_sink
+        self.goal = goal_for(task)  # the task's meaning, from the symbolic model; the world decides only what is achieved
+        self.t0 = time.perf_counter()
+        self.world.reset()
+        self.skills = skill_set(task.colors)
+        self.steps: list[StepRecord] = []
+        self.done = False
+        self.error: str | None = None
+        self.error_trace: str | None = None
+        self.model_calls = self.tokens = 0
+        self._image: tuple[str | None, float] = (None, 0.0)  # the last observation's image path, render time
+
+    @property
+    def over(self) -> bool:
+        return self.done or self.error is not None or len(self.steps) >= self.limit
+
+    def _render(self, step: int) -> tuple[bytes | None, str | None, float]:
+        if self.image_size is None:
+            return None, None, 0.0
+        tr = time.perf_counter()
+        rgb = self.world.render(*self.image_size)
+        if rgb is None:
+            return None, None, time.perf_counter() - tr
+        png = encode_png(rgb)
+        path = self.image_sink(step, png) if self.image_sink else None
+        return png, path, time.perf_counter() - tr
+
+    def observe(self, with_image: bool = False) -> Observation:
+        """What a planner sees before the next step; the image (PNG bytes) only ``with_image``."""
+        step = len(self.steps) + 1
+        png, path, t_render = self._render(step)
+        self._image = (path, t_render)
+        task, world = self.task, self.world
+        return Observation(
+            task_id=task.id, instruction=task.instruction, objects=tuple(task.object_list()), skills=self.skills,
+            step=step, step_limit=self.limit, history=tuple(s.skill for s in self.steps),
+            outcomes=tuple(s.outcome for s in self.steps if s.outcome is not None), state=world.state,
+            check=world.check, image=png if with_image else None, image_path=path,
+        )
+
+    def record(self, skill: str, trace: dict | None = None, plan_s: float = 0.0, model_calls: int = 0,
+               tokens: int = 0) -> StepRecord:
+        """Take ``skill`` as the next step: DONE ends the episode, any other skill is executed."""
+        path, t_render = self._image
+        self._image = (None, 0.0)
+        self.model_calls += model_calls
+        self.tokens += tokens
+        index = len(self.steps) + 1
+        if skill == DONE:
+            rec = StepRecord(index, DONE, None, trace or {}, plan_s, 0.0, t_render, path)
+            self.done = True
+        else:
+            te = time.perf_counter()
+            outcome = self.world.execute(skill)
+            rec = StepRecord(index, skill, outcome, trace or {}, plan_s, time.perf_counter() - te, t_render, path)
+        self.steps.append(rec)
+        return rec
+
+    def fail(self, error: str, error_trace: str | None = None) -> None:
+        """End the episode with ``error`` as its first reason (a planner that raised)."""
+        self.error, self.error_trace = error, error_trace
+
+    def verdict(self) -> Verdict:
+        task, steps = self.task, self.steps
+        v = judge(task, self.world.state, len(steps), done=self.done, goal=self.goal, layout=self.world.layout,
+                  extra_steps=self.extra_steps)
+        if self.error:
+            v = Verdict(False, (self.error, *v.reasons), v.steps, v.reference_steps, v.achieved, v.notes)
+        return v
+
+    def finish(self, planner: str) -> Episode:
+        """The final image (when rendering), the verdict, and the episode's record."""
+        steps = self.steps
+        final_image = steps[-1].image if steps and steps[-1].skill == DONE else None
+        if self.image_size is not None and final_image is None:
+            _, final_image, _ = self._render(len(steps) + 1)
+        verdict = self.verdict()
+        return Episode(self.task, planner, steps, verdict, self.done, self.error, time.perf_counter() - self.t0,
+                       self.model_calls, self.tokens, self.error_trace, final_image)
+
+
 def run_episode(
     task: Task,
     planner: Planner,
@@ -82,63 +179,19 @@ def run_episode(
 ) -> Episode:
     """Run ``planner`` on ``task`` in ``world`` (symbolic by default) and judge the result.
 
-    ``step_limit`` (default: reference length + ``extra_steps``) bounds the number of skills,
-    DONE included. A planner that raises ends the episode; the error is recorded as its reason.
-    With ``image_size`` (width, height) the world renders an observation before every decision
-    (given to planners that use images) and after the last step; ``image_sink(step, png_bytes)``
-    may store each image and return its path.
+    The arguments are those of :class:`EpisodeLoop`. A planner that raises ends the episode;
+    the error is recorded as its reason. Images go to planners that use them.
     """
-    world = world or SymbolicWorld(task)
-    limit = step_limit if step_limit is not None else task.reference_steps + extra_steps
-    goal = goal_for(task)  # the task's meaning, from the symbolic model; the world decides only what is achieved
-    t0 = time.perf_counter()
-    world.reset()
+    loop = EpisodeLoop(task, world, step_limit, extra_steps, image_size, image_sink)
     planner.reset(task)
-    skills = skill_set(task.colors)
-    steps: list[StepRecord] = []
-    done, error, error_trace, calls, tokens = False, None, None, 0, 0
-
-    def observe_image(step: int):
-        if image_size is None:
-            return None, None, 0.0
-        tr = time.perf_counter()
-        rgb = world.render(*image_size)
-        if rgb is None:
-            return None, None, time.perf_counter() - tr
-        png = encode_png(rgb)
-        path = image_sink(step, png) if image_sink else None
-        return png, path, time.perf_counter() - tr
-
-    while len(steps) < limit:
-        png, path, t_render = observe_image(len(steps) + 1)
-        obs = Observation(
-            task_id=task.id, instruction=task.instruction, objects=tuple(task.object_list()), skills=skills,
-            step=len(steps) + 1, step_limit=limit, history=tuple(s.skill for s in steps),
-            outcomes=tuple(s.outcome for s in steps if s.outcome is not None), state=world.state,
-            check=world.check, image=png if planner.uses_image else None, image_path=path,
-        )
+    while not loop.over:
+        obs = loop.observe(with_image=planner.uses_image)
         ts = time.perf_counter()
         try:
             d = planner.act(obs)
         except Exception as e:  # a planner's failure is a recorded task failure, not a crash
-            error = f"planner {planner.name!r} failed at step {obs.step}: {type(e).__name__}: {e}"
-            error_trace = traceback.format_exc(limit=5)
+            loop.fail(f"planner {planner.name!r} failed at step {obs.step}: {type(e).__name__}: {e}",
+                      traceback.format_exc(limit=5))
             break
-        calls += d.model_calls
-        tokens += d.tokens
-        t_plan = time.perf_counter() - ts
-        if d.skill == DONE:
-            steps.append(StepRecord(obs.step, DONE, None, d.trace, t_plan, 0.0, t_render, path))
-            done = True
-            break
-        te = time.perf_counter()
-        outcome = world.execute(d.skill)
-        steps.append(StepRecord(obs.step, d.skill, outcome, d.trace, t_plan, time.perf_counter() - te, t_render, path))
-    final_image = steps[-1].image if steps and steps[-1].skill == DONE else None
-    if image_size is not None and final_image is None:
-        _, final_image, _ = observe_image(len(steps) + 1)
-    verdict = judge(task, world.state, len(steps), done=done, goal=goal, layout=world.layout, extra_steps=extra_steps)
-    if error:
-        verdict = Verdict(False, (error, *verdict.reasons), verdict.steps, verdict.reference_steps, verdict.achieved, verdict.notes)
-    return Episode(task, planner.name, steps, verdict, done, error, time.perf_counter() - t0, calls, tokens,
-                   error_trace, final_image)
+        loop.record(d.skill, d.trace, time.perf_counter() - ts, d.model_calls, d.tokens)
+    return loop.finish(planner.name)

@@ -8,10 +8,10 @@ from quarc.tasks.model import TABLE_ORDER
 
 
 def plot_all(table: dict, rows, out: Path) -> list[str]:
-    import matplotlib
+    import matplotlib  # heavy, and an extra: only when a run writes its plots
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    import matplotlib.pyplot as plt  # after choosing the Agg backend
 
     written = []
     planners = list(table)

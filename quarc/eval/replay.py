@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 from quarc.errors import PlanFileError
 from quarc.eval.episode import Episode, run_episode
 from quarc.planners.scripted import ScriptedPlanner
 from quarc.tasks.model import Task
 from quarc.world.skills import DONE, PLACEHOLDER, normalise_skill
-from quarc.world.symbolic import make_world
+from quarc.world.worlds import create_for_run
 
 
 @dataclass(frozen=True)
@@ -73,10 +75,14 @@ def normalise_plan(plan, colors) -> tuple[list[str], list[str]]:
     return steps, notes
 
 
-def replay(task: Task, plan, sim: str = "symbolic", **world_options) -> tuple[Episode, list[str]]:
-    """Execute ``plan`` on ``task`` in the named world and judge it; returns (episode, notes)."""
+def replay(task: Task, plan, sim: str = "symbolic", settings: Mapping[str, Any] | None = None,
+           **world_options) -> tuple[Episode, list[str]]:
+    """Execute ``plan`` on ``task`` in the named world and judge it; returns (episode, notes).
+
+    ``settings`` are run settings the world takes if it declares them (``physics``);
+    ``world_options`` go to the world in any case."""
     steps, notes = normalise_plan(plan, task.colors)
-    world = make_world(sim, task, **world_options)
+    world = create_for_run(sim, task, settings or {}, **world_options)
     try:
         ep = run_episode(task, ScriptedPlanner(steps[:-1]), world, step_limit=len(steps))
     finally:

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import multiprocessing as mp
 import os
 import platform
 import subprocess
@@ -17,10 +18,22 @@ import sys
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
+from importlib import metadata
 from pathlib import Path
 
 from quarc.errors import QuarcError
+from quarc.eval.episode import run_episode
+from quarc.eval.progress import Progress
 from quarc.eval.results import ResultsWriter, episode_id, file_id, read_results, write_json_atomic
+from quarc.eval.summary import write_outputs
+from quarc.models.local import THREADS_ENV, cpu_count
+from quarc.models.registry import create_cached
+from quarc.planners.prompts import prompt_hash
+from quarc.planners.registry import create_for_run as create_planner
+from quarc.planners.registry import needs_model
+from quarc.tasks import load_tasks
+from quarc.tasks.model import Category
+from quarc.world.worlds import create_for_run as create_world
 
 #: Fields that decide which episodes a run holds; a resumed run must match them.
 _IDENTITY = ("tasks", "planners", "model", "base_url", "categories", "task_ids", "limit", "seeds", "sim", "physics",
@@ -71,9 +84,6 @@ class EvalConfig:
 
 # --- episodes -------------------------------------------------------------------------------
 def select_tasks(cfg: EvalConfig):
-    from quarc.tasks import load_tasks
-    from quarc.tasks.model import Category
-
     ts = load_tasks(cfg.tasks)
     tasks = ts.select(categories=cfg.categories or None, ids=cfg.task_ids or None)
     if cfg.limit is not None:
@@ -86,7 +96,6 @@ def select_tasks(cfg: EvalConfig):
         tasks = kept
     if not tasks:
         raise QuarcError(f"no task of {ts.source} matches the selection")
-    _ = Category
     return ts, tasks
 
 
@@ -100,40 +109,30 @@ _WORKER: dict = {}
 
 def _model_for(cfg: EvalConfig):
     opts = {k: v for k, v in (cfg.model_options or {}).items() if v is not None}
-    if cfg.base_url:
-        opts["base_url"] = cfg.base_url
-    key = ("model", cfg.model, json.dumps(opts, sort_keys=True, default=str), cfg.cache, cfg.cache_path)
+    key = ("model", cfg.model, cfg.base_url, json.dumps(opts, sort_keys=True, default=str), cfg.cache, cfg.cache_path)
     if key not in _WORKER:
-        from quarc.models.registry import create_cached
-
-        _WORKER[key] = create_cached(cfg.model, cache=cfg.cache, cache_path=cfg.cache_path, **opts)
+        _WORKER[key] = create_cached(cfg.model, cache=cfg.cache, cache_path=cfg.cache_path, base_url=cfg.base_url,
+                                     **opts)
     return _WORKER[key]
 
 
 def _tasks_for(cfg: EvalConfig, seed: int):
     key = ("tasks", cfg.tasks, seed)
     if key not in _WORKER:
-        from quarc.tasks import load_tasks
-
         _WORKER[key] = load_tasks(cfg.tasks, seed=seed)
     return _WORKER[key]
 
 
-def _planner(cfg: EvalConfig, name: str, seed: int):
-    from quarc.planners import create
-    from quarc.planners.registry import needs_model
-
-    if not needs_model(name):
-        return create(name), None
-    model = _model_for(cfg)
+def planner_settings(cfg: EvalConfig) -> dict:
+    """The run's settings a planner may take (each planner class says which in ``run_settings``)."""
     constrain = cfg.constrain if cfg.constrain is not None else (cfg.model == "local")
-    opts = dict(model=model, temperature=cfg.temperature, max_tokens=cfg.max_tokens, constrain=constrain)
-    if name == "cot-sc-sa":
-        opts["max_replans"] = cfg.max_replans
-    if name == "sc-sample":
-        opts["samples"] = cfg.samples
-        opts.pop("temperature")
-    return create(name, **opts), model
+    return {"temperature": cfg.temperature, "max_tokens": cfg.max_tokens, "constrain": constrain,
+            "max_replans": cfg.max_replans, "samples": cfg.samples}
+
+
+def _planner(cfg: EvalConfig, name: str):
+    model = _model_for(cfg) if needs_model(name) else None
+    return create_planner(name, planner_settings(cfg), model), model
 
 
 def run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
@@ -147,8 +146,6 @@ def run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
     except Exception as e:  # noqa: BLE001 - recorded, not raised
         cfg = EvalConfig(**cfg_dict)
         planner_name, task_id, seed = key
-        from quarc.tasks.model import Category
-
         cat = Category.parse(task_id.split("/")[0]).title if "/" in task_id else ""
         msg = f"{type(e).__name__}: {e}"
         return {"task": task_id, "category": cat, "planner": planner_name, "model": cfg.model, "seed": seed,
@@ -166,12 +163,8 @@ def _run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
     t0 = time.perf_counter()
     world = planner = video = None
     try:
-        from quarc.eval.episode import run_episode
-        from quarc.world.symbolic import make_world
-
-        planner, model = _planner(cfg, planner_name, seed)
-        opts = {"physics": cfg.physics} if cfg.sim == "mujoco" else {}
-        world = make_world(cfg.sim, task, **opts)
+        planner, model = _planner(cfg, planner_name)
+        world = create_world(cfg.sim, task, {"physics": cfg.physics})
         img_dir = out / "images" / file_id(eid)
 
         def sink(step: int, png: bytes) -> str:
@@ -208,8 +201,6 @@ def _row_and_trace(cfg: EvalConfig, ep, eid: str, seed: int, out: Path, wall: fl
         "video": str(Path(video).relative_to(out)) if video and Path(video).exists() else None,
     }
     if system:  # stored once per hash; each call in the trace names its system_hash
-        from quarc.planners.prompts import prompt_hash
-
         p = out / "prompts" / f"{prompt_hash(system)}.txt"
         if not p.exists():
             p.parent.mkdir(parents=True, exist_ok=True)
@@ -235,8 +226,6 @@ def _row_and_trace(cfg: EvalConfig, ep, eid: str, seed: int, out: Path, wall: fl
 
 # --- parent side ----------------------------------------------------------------------------
 def _versions() -> dict:
-    from importlib import metadata
-
     out = {"python": sys.version.split()[0], "platform": platform.platform()}
     for pkg in ("quarc", "mujoco", "numpy", "openai", "llama-cpp-python", "ray", "gymnasium", "PyYAML"):
         try:
@@ -268,8 +257,6 @@ def _config_record(cfg: EvalConfig, n_episodes: int) -> dict:
 
 def run_eval(cfg: EvalConfig, log=print) -> dict:
     """Run (or resume) the evaluation ``cfg``; returns the summary. Writes everything under ``cfg.out``."""
-    from quarc.eval.progress import Progress
-
     out = Path(cfg.out)
     results_path = out / "results.jsonl"
     ts, tasks = select_tasks(cfg)
@@ -306,8 +293,6 @@ def run_eval(cfg: EvalConfig, log=print) -> dict:
             rows.append(row)
             progress.update(row)
     progress.close()
-    from quarc.eval.summary import write_outputs
-
     return write_outputs(cfg, rows, out, log=log)
 
 
@@ -315,8 +300,6 @@ def _init_worker(workers: int) -> None:
     """A worker process of the local pool: an embedded model in it gets its share of the CPUs
     (``$QUARC_THREADS``, unless set), so that the workers' llama.cpp threads do not outnumber
     the cores."""
-    from quarc.models.local import THREADS_ENV, cpu_count
-
     if not os.environ.get(THREADS_ENV):
         os.environ[THREADS_ENV] = str(max(1, cpu_count() // max(1, workers)))
 
@@ -334,8 +317,6 @@ def _execute(cfg: EvalConfig, cfg_dict: dict, todo):
         for key in todo:
             yield run_one(cfg_dict, key)
         return
-    import multiprocessing as mp
-
     with ProcessPoolExecutor(max_workers=cfg.workers, mp_context=mp.get_context("spawn"),
                              initializer=_init_worker, initargs=(cfg.workers,)) as pool:
         pending = {pool.submit(run_one, cfg_dict, k): k for k in todo}
@@ -353,7 +334,7 @@ def _execute(cfg: EvalConfig, cfg_dict: dict, todo):
 
 def _execute_ray(cfg: EvalConfig, cfg_dict: dict, todo):
     try:
-        import ray
+        import ray  # heavy, and only for --backend ray
     except ImportError as e:
         raise QuarcError("--backend ray needs the 'ray' package (pip install 'quarc[eval]')") from e
     started = False

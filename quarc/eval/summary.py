@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from quarc.eval.plots import plot_all
+from quarc.eval.report import write_report
 from quarc.eval.results import write_json_atomic
 from quarc.eval.table import markdown, success_table
 
@@ -37,12 +39,8 @@ def write_outputs(cfg, rows, out: Path, log=print) -> dict:
     md = markdown(summary["table"]) if planners else "(no episodes)"
     (out / "table.md").write_text(md + "\n")
     try:
-        from quarc.eval.plots import plot_all
-
         summary["plots"] = plot_all(summary["table"], rows, out)
     except ImportError as e:  # matplotlib is an optional extra
         log(f"plots skipped: {e}")
-    from quarc.eval.report import write_report
-
     summary["report"] = str(write_report(out, rows, summary, cfg))
     return summary

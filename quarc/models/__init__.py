@@ -7,15 +7,9 @@ OpenAI-compatible server, ``create("replay:run.sqlite")`` recorded answers;
 interface is imported on first use, so that ``import quarc.models`` stays cheap.
 """
 
-import os as _os
+from importlib import import_module
 
-# llama.cpp's CPU threads (OpenMP) sleep instead of spinning while they wait: on a machine whose
-# cores are shared (parallel workers, a simulator) spinning made the embedded model 3-6x slower.
-# libgomp reads this once when it loads, so it is set before anything can import llama_cpp; a
-# value already in the environment is kept. See quarc.models.local._passive_openmp.
-_os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-
-from quarc.models.base import (Capabilities,  # noqa: E402 Completion, GenerationParams, Message, Model, ModelError,
+from quarc.models.base import (Capabilities, Completion, GenerationParams, Message, Model, ModelError,
                                ModelResponseError, ModelUnavailable)
 
 _LAZY = {
@@ -23,9 +17,10 @@ _LAZY = {
     "create_cached": "quarc.models.registry",
     "register": "quarc.models.registry",
     "backends": "quarc.models.registry",
-    "capabilities_for": "quarc.models.registry",
-    "model_info": "quarc.models.registry",
-    "KNOWN_MODELS": "quarc.models.registry",
+    "BACKENDS": "quarc.models.registry",
+    "capabilities_for": "quarc.models.catalogue",
+    "model_info": "quarc.models.catalogue",
+    "KNOWN_MODELS": "quarc.models.catalogue",
     "CachedModel": "quarc.models.cache",
     "CacheStore": "quarc.models.cache",
     "with_cache": "quarc.models.cache",
@@ -47,8 +42,6 @@ __all__ = ["Capabilities", "Completion", "GenerationParams", "Message", "Model",
 
 def __getattr__(name: str):
     if name in _LAZY:
-        from importlib import import_module
-
         value = getattr(import_module(_LAZY[name]), name)
         globals()[name] = value
         return value

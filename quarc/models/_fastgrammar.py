@@ -23,8 +23,8 @@ class GreedyGrammarSampler:
     TOP = 64
 
     def __init__(self, llama, grammar_text: str, root: str = "root"):
-        import llama_cpp
-        import numpy as np
+        import llama_cpp  # heavy: this module is used only once quarc.models.local loads llama.cpp
+        import numpy as np  # with llama.cpp, which needs it
 
         self._lc = llama_cpp
         self._np = np
@@ -117,7 +117,7 @@ class GreedyGrammarSampler:
 
 def llama_class():
     """A ``Llama`` subclass that uses :class:`GreedyGrammarSampler` when it can."""
-    from llama_cpp import Llama
+    from llama_cpp import Llama  # heavy: only when the embedded model loads
 
     class QuarcLlama(Llama):
         fast_grammar = True

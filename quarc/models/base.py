@@ -32,6 +32,23 @@ class Message:
     images: tuple[bytes, ...] = ()  # PNG bytes, in order after the text
 
 
+def fold_system(messages: list[Message]) -> list[Message]:
+    """System messages prepended to the first user message (for chat templates without a system role).
+
+    The system text comes first and unchanged, so consecutive requests share a prefix that a
+    server's prompt cache can reuse.
+    """
+    system = "\n\n".join(m.text for m in messages if m.role == "system")
+    rest = [m for m in messages if m.role != "system"]
+    if not system:
+        return rest
+    for i, m in enumerate(rest):
+        if m.role == "user":
+            rest[i] = Message("user", system + "\n\n" + m.text, m.images)
+            return rest
+    return [Message("user", system)] + rest
+
+
 @dataclass(frozen=True)
 class GenerationParams:
     temperature: float = 0.0

@@ -32,8 +32,9 @@ from collections.abc import Iterator
 from dataclasses import asdict
 from pathlib import Path
 
-from quarc.errors import QuarcError
+from quarc.errors import QuarcError, UnknownNameError
 from quarc.models.base import Capabilities, Completion, GenerationParams, Message
+from quarc.models.secrets import is_known_secret
 
 log = logging.getLogger("quarc.models.cache")
 
@@ -85,8 +86,6 @@ def identity_of(model) -> dict:
     else:
         cls = type(model)
         d = {"backend": f"{cls.__module__}:{cls.__qualname__}", "model": getattr(model, "name", cls.__name__)}
-    from quarc.models.secrets import is_known_secret
-
     for k, v in d.items():
         low = k.lower()
         if "key" in low or "secret" in low or "password" in low or (low.endswith("token") and low != "max_tokens"):
@@ -247,8 +246,6 @@ class CachedModel:
 
     def __init__(self, model, store: CacheStore | str | Path | None = None, mode: str = "readwrite"):
         if mode not in MODES:
-            from quarc.errors import UnknownNameError
-
             raise UnknownNameError("cache mode", mode, MODES)
         self.model = model
         self.mode = mode
@@ -325,8 +322,6 @@ class CachedModel:
 def with_cache(model, cache: str = "off", path: str | Path | None = None):
     """``model`` wrapped for ``cache`` mode (``off`` returns it unchanged)."""
     if cache not in MODES:
-        from quarc.errors import UnknownNameError
-
         raise UnknownNameError("cache mode", cache, MODES)
     if cache == "off":
         return model

@@ -31,7 +31,9 @@ import os
 import time
 
 from quarc.models.base import (Capabilities, Completion, GenerationParams, Message, ModelError, ModelResponseError,
-                               ModelUnavailable)
+                               ModelUnavailable, fold_system)
+from quarc.models.catalogue import model_info
+from quarc.models.pricing import cost
 from quarc.models.retry import Retryable, RetryPolicy, parse_retry_after, retry_call
 from quarc.models.secrets import Secret, masked, public_url, redact
 
@@ -61,23 +63,6 @@ def data_url(image: bytes) -> str:
     return f"data:{_mime(image)};base64,{base64.b64encode(image).decode('ascii')}"
 
 
-def fold_system(messages: list[Message]) -> list[Message]:
-    """System messages prepended to the first user message (for chat templates without a system role).
-
-    The system text comes first and unchanged, so consecutive requests share a prefix that a
-    server's prompt cache can reuse.
-    """
-    system = "\n\n".join(m.text for m in messages if m.role == "system")
-    rest = [m for m in messages if m.role != "system"]
-    if not system:
-        return rest
-    for i, m in enumerate(rest):
-        if m.role == "user":
-            rest[i] = Message("user", system + "\n\n" + m.text, m.images)
-            return rest
-    return [Message("user", system)] + rest
-
-
 class OpenAICompatModel:
     """One model on one OpenAI-compatible server. Thread-safe (the client is)."""
 
@@ -89,8 +74,6 @@ class OpenAICompatModel:
                  max_tokens_field: str | None = None, extra_body: dict | None = None,
                  organization: str | None = None, key_env: str = KEY_ENV,
                  sleep=time.sleep, rng=None, **_ignored):
-        from quarc.models.registry import model_info
-
         if not model:
             raise ModelUnavailable("an OpenAI-compatible model needs a model name")
         self.name = model
@@ -157,7 +140,7 @@ class OpenAICompatModel:
     def client(self):
         if self._client is None:
             try:
-                import openai
+                import openai  # heavy, and an extra: only when a request is made
             except ImportError:
                 raise ModelUnavailable("the OpenAI-compatible backend needs the openai package: "
                                        "pip install 'quarc[models]'") from None
@@ -168,7 +151,7 @@ class OpenAICompatModel:
     def check(self, timeout: float = 10.0) -> list[str]:
         """The server's model ids (GET /models); :class:`ModelUnavailable` when it cannot be reached."""
         client = self.client()
-        import openai
+        import openai  # loaded by client() just above
 
         try:
             page = client.with_options(timeout=timeout).models.list()
@@ -240,7 +223,7 @@ class OpenAICompatModel:
 
     def _attempt(self, body: dict):
         client = self.client()  # ModelUnavailable when the openai package is missing
-        import openai
+        import openai  # loaded by client() just above
 
         url = public_url(self.base_url)
         try:
@@ -292,8 +275,6 @@ class OpenAICompatModel:
         c_tok = int(getattr(usage, "completion_tokens", 0) or 0)
         details = getattr(usage, "prompt_tokens_details", None)
         cached_tok = int(getattr(details, "cached_tokens", 0) or 0) if details is not None else 0
-        from quarc.models.pricing import cost
-
         meta = {"backend": "openai-compatible", "base_url": public_url(self.base_url), "finish_reason": finish}
         if usage is None:
             meta["usage"] = "not reported by the server"
@@ -332,3 +313,8 @@ def _short(obj) -> str:
     except Exception:  # noqa: BLE001 - only for a message
         s = repr(obj)
     return s[:200]
+
+
+def make(arg: str | None = None, **options) -> OpenAICompatModel:
+    """The ``openai`` backend: ``openai:<name>``, or any model name the registry does not know."""
+    return OpenAICompatModel(arg, **options)

@@ -99,3 +99,10 @@ class ReplayModel:
         c = completion_from_dict(found[-1]["completion"], cached=True, latency_s=time.perf_counter() - t0)
         c.meta["replay"] = str(self.path.name)
         return c
+
+
+def make(arg: str | None = None, **options) -> ReplayModel:
+    """The ``replay`` backend: ``replay:<path to a cache .sqlite or a .jsonl export>``."""
+    if not arg:
+        raise QuarcError("the replay backend needs a file: replay:<path to .sqlite or .jsonl>")
+    return ReplayModel(arg, **options)

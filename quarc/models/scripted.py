@@ -33,3 +33,11 @@ class ScriptedModel:
         n_in = sum(len(m.text.split()) for m in messages)
         return Completion(text=text, model=self.name, prompt_tokens=n_in, completion_tokens=len(text.split()),
                           images_dropped=dropped)
+
+
+def make(arg: str | None = None, **options) -> ScriptedModel:
+    """The ``scripted`` backend: ``scripted:a|b|c`` answers a, then b, then c (or ``answers=``)."""
+    answers = options.pop("answers", None)
+    if answers is None:
+        answers = (arg or "").split("|") if arg else []
+    return ScriptedModel(answers, **options)

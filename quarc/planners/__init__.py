@@ -4,6 +4,6 @@
 register through the ``quarc.planners`` entry-point group or :func:`register`.
 """
 
-from quarc.planners.registry import create, describe, names, register
+from quarc.planners.registry import PLANNERS, create, create_for_run, describe, factory, names, register
 
-__all__ = ["create", "describe", "names", "register"]
+__all__ = ["PLANNERS", "create", "create_for_run", "describe", "factory", "names", "register"]

@@ -44,11 +44,17 @@ class Decision:
 
 
 class Planner:
-    """Base class. Subclasses set ``name`` and implement :meth:`act`."""
+    """Base class. Subclasses set ``name`` and implement :meth:`act`.
+
+    A planner says what it needs from a run: ``needs_model`` (it is given ``model=``) and
+    ``run_settings``, the names of the run's settings it takes as keyword arguments (of
+    ``temperature``, ``max_tokens``, ``constrain``, ``max_replans``, ``samples``).
+    """
 
     name = "planner"
     uses_image = False
     needs_model = False
+    run_settings: tuple[str, ...] = ()
 
     def reset(self, task: Task) -> None:
         """Start a new episode of ``task``. Model-based planners must not read ``task.answer``."""

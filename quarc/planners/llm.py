@@ -27,7 +27,8 @@ from collections import Counter
 from quarc.errors import QuarcError
 from quarc.models.base import Completion, GenerationParams, Message
 from quarc.planners.base import Decision, Observation, Planner
-from quarc.planners.parsing import ParsedAnswer, display, lettered, parse_answer
+from quarc.planners.grammar import answer_grammar
+from quarc.planners.parsing import ParsedAnswer, display, lettered, parse_answer, sequence_from
 from quarc.planners.prompts import PromptMode, PromptSet, pick_examples, prompt_hash, render_system, render_user
 from quarc.tasks.model import Task
 from quarc.world.skills import DONE
@@ -39,6 +40,7 @@ class ModelPlanner(Planner):
     name = "model-planner"
     mode = PromptMode("single", feedback=False, image=False)
     needs_model = True
+    run_settings = ("temperature", "max_tokens", "constrain")
 
     def __init__(self, model=None, prompt_dir=None, temperature: float = 0.0, max_tokens: int | None = None,
                  parse_retries: int = 1, constrain: bool = False, **_ignored):
@@ -74,11 +76,10 @@ class ModelPlanner(Planner):
         Image.fromarray(img).save(buf, format="PNG")
         return (buf.getvalue(),)
 
-    def _constraint(self, obs: Observation, kind: str) -> dict | None:
+    def constraint(self, obs: Observation, kind: str) -> dict | None:
+        """The grammar constraint of an answer of ``kind`` at this step, when the planner constrains."""
         if not self.constrain:
             return None
-        from quarc.planners.grammar import answer_grammar
-
         return {"grammar": answer_grammar(obs.skills, kind, obs.step)}
 
     def call(self, obs: Observation, user_text: str, trace: dict, purpose: str, kind: str | None = None,
@@ -88,7 +89,7 @@ class ModelPlanner(Planner):
         p = params or self.params
         c = self.constrain and kind
         if c:
-            p = GenerationParams(p.temperature, p.max_tokens, p.seed, p.stop, self._constraint(obs, kind))
+            p = GenerationParams(p.temperature, p.max_tokens, p.seed, p.stop, self.constraint(obs, kind))
         t0 = time.perf_counter()
         comp = self.model.complete(msgs, p)
         latency = comp.latency_s or (time.perf_counter() - t0)
@@ -154,17 +155,6 @@ class CoTPlanner(NaiveLLMPlanner):
     mode = PromptMode("cot", feedback=False, image=True)
 
 
-def _sequence_from(parsed: ParsedAnswer, step: int) -> list[str]:
-    """The skills for iterations ``step, step+1, ...`` of a full-sequence answer.
-
-    Models often restate the executed iterations; steps numbered before ``step`` are dropped.
-    """
-    numbered = [s for s in parsed.steps if s.iteration is not None]
-    if numbered and len(numbered) == len(parsed.steps):
-        return [s.skill for s in parsed.steps if s.iteration >= step]
-    return parsed.skills
-
-
 class CoTSCPlanner(ModelPlanner):
     """Self-consistency over the step-by-step sequence buffer (Section III-D)."""
 
@@ -201,7 +191,7 @@ class CoTSCPlanner(ModelPlanner):
         """
         parsed = self.ask(obs, trace, "plan", "sequence")
         trace["description"] = parsed.description
-        seq = _sequence_from(parsed, obs.step)
+        seq = sequence_from(parsed, obs.step)
         trace.setdefault("sequences", []).append(seq)
         maj, votes, total, maj_seq = self.majority(obs.step)
         trace["vote"] = {"candidate": seq[0] if seq else None, "majority": maj, "votes": votes, "total": total}
@@ -229,17 +219,27 @@ class CoTSCPlanner(ModelPlanner):
         # only a confirmed fresh answer feeds the buffer; the majority's sequence is already in it
         return chosen, (seq if chosen == cand else [])
 
+    def stop_unread(self, trace: dict, **extra) -> Decision:
+        """DONE: nothing could be read and the buffer had no majority to fall back on."""
+        trace["unparsed"] = True
+        trace["policy"] = "the answer could not be read and the buffer is empty; the planner stops"
+        trace.update(extra)
+        return self.finish(trace, DONE)
+
+    def commit(self, obs: Observation, trace: dict, skill: str, seq: list[str], **extra) -> Decision:
+        """Decide ``skill``; a fresh sequence that starts with it goes into the buffer."""
+        if seq and seq[0] == skill:
+            self.store(obs.step, seq)
+        trace["buffer_after"] = self.buffer_state()
+        trace.update(extra)
+        return self.finish(trace, skill)
+
     def act(self, obs: Observation) -> Decision:
         trace: dict = {"planner": self.name, "buffer_before": self.buffer_state()}
         skill, seq = self.choose(obs, trace)
         if skill is None:
-            trace["unparsed"] = True
-            trace["policy"] = "the answer could not be read and the buffer is empty; the planner stops"
-            return self.finish(trace, DONE)
-        if seq and seq[0] == skill:
-            self.store(obs.step, seq)
-        trace["buffer_after"] = self.buffer_state()
-        return self.finish(trace, skill)
+            return self.stop_unread(trace)
+        return self.commit(obs, trace, skill, seq)
 
 
 class CoTSCSAPlanner(CoTSCPlanner):
@@ -247,6 +247,7 @@ class CoTSCSAPlanner(CoTSCPlanner):
 
     name = "cot-sc-sa"
     mode = PromptMode("sequence", feedback=True, image=True)
+    run_settings = (*CoTSCPlanner.run_settings, "max_replans")
 
     def __init__(self, *args, max_replans: int = 5, on_replan_exhausted: str = "stop", **kw):
         super().__init__(*args, **kw)
@@ -261,10 +262,7 @@ class CoTSCSAPlanner(CoTSCPlanner):
         while True:
             skill, seq = self.choose(obs, trace)
             if skill is None:
-                trace["unparsed"] = True
-                trace["policy"] = "the answer could not be read and the buffer is empty; the planner stops"
-                trace["replans"] = replans
-                return self.finish(trace, DONE)
+                return self.stop_unread(trace, replans=replans)
             aff = obs.check(skill) if skill != DONE else None
             trace["affordance"].append(aff.to_dict() if aff is not None else {"skill": DONE, "feasible": True, "failures": []})
             if aff is None or aff.feasible:
@@ -282,11 +280,7 @@ class CoTSCSAPlanner(CoTSCPlanner):
                 break
             replans += 1
         trace["replans"] = replans
-        if seq and seq[0] == skill:
-            self.store(obs.step, seq)
-        trace["buffer_after"] = self.buffer_state()
-        trace["feedback"] = list(self.feedback)
-        return self.finish(trace, skill)
+        return self.commit(obs, trace, skill, seq, feedback=list(self.feedback))
 
 
 class SCSamplePlanner(ModelPlanner):
@@ -294,6 +288,7 @@ class SCSamplePlanner(ModelPlanner):
 
     name = "sc-sample"
     mode = PromptMode("cot", feedback=False, image=True)
+    run_settings = ("max_tokens", "constrain", "samples")  # it samples at its own temperature
 
     def __init__(self, *args, samples: int = 5, temperature: float = 0.7, **kw):
         super().__init__(*args, temperature=temperature, **kw)

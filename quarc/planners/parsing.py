@@ -134,3 +134,14 @@ def parse_answer(text: str, skills) -> ParsedAnswer:
                 return ans
         ans.problems.append("no 'Output:' line names a skill")
     return ans
+
+
+def sequence_from(parsed: ParsedAnswer, step: int) -> list[str]:
+    """The skills for iterations ``step, step+1, ...`` of a full-sequence answer.
+
+    Models often restate the executed iterations; steps numbered before ``step`` are dropped.
+    """
+    numbered = [s for s in parsed.steps if s.iteration is not None]
+    if numbered and len(numbered) == len(parsed.steps):
+        return [s.skill for s in parsed.steps if s.iteration >= step]
+    return parsed.skills

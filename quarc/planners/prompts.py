@@ -15,6 +15,7 @@ from pathlib import Path
 from string import Template
 
 from quarc.planners.parsing import display, lettered
+from quarc.tasks import load_tasks
 from quarc.world.skills import DESCRIPTIONS, DONE, skill_set
 
 TEMPLATES = ("system", "user", "output_single", "output_cot", "output_sequence", "reasoning",
@@ -97,8 +98,6 @@ def render_example(n: int, task, skill_numbers: bool = True) -> str:
 
 @lru_cache(maxsize=1)
 def _builtin_suite():
-    from quarc.tasks import load_tasks
-
     return load_tasks("quarc")
 
 

@@ -1,68 +1,50 @@
-"""Registry of planners by name, with entry-point plugins and "did you mean" on unknown names."""
+"""Planners by name (:data:`PLANNERS`, entry-point group ``quarc.planners``), and building one for a run.
+
+What a planner takes from a run (``quarc eval``'s ``--temperature``, ``--max-replans``, ...) is
+declared by its class (:attr:`quarc.planners.base.Planner.run_settings`, ``needs_model``), so
+that the runner never asks which planner it is building.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from importlib import import_module, metadata
+from collections.abc import Callable, Mapping
+from typing import Any
 
-from quarc.errors import UnknownNameError
+from quarc.registry import Registry
 
-_FACTORIES: dict[str, str | Callable] = {
-    "reference": "quarc.planners.scripted:ReferencePlanner",
-    "oracle": "quarc.planners.oracle:OraclePlanner",
-    "naive-llm": "quarc.planners.llm:NaiveLLMPlanner",
-    "naive-mllm": "quarc.planners.llm:NaiveMLLMPlanner",
-    "cot": "quarc.planners.llm:CoTPlanner",
-    "cot-sc": "quarc.planners.llm:CoTSCPlanner",
-    "cot-sc-sa": "quarc.planners.llm:CoTSCSAPlanner",
-    "sc-sample": "quarc.planners.llm:SCSamplePlanner",
-}
-_DESCRIPTIONS: dict[str, str] = {
-    "reference": "replays the task's reference answer",
-    "oracle": "searches the symbolic model for a shortest feasible plan that reaches the goal (privileged)",
-    "naive-llm": "text only, one skill per answer (paper: Naive LLM)",
-    "naive-mllm": "with the image, one skill per answer (paper: Naive MLLM)",
-    "cot": "describe this iteration's goal, then choose (paper: ViLa / CoT)",
-    "cot-sc": "whole remaining sequence, vote against the sequence buffer, discrepancy prompt (paper: CoT+SC)",
-    "cot-sc-sa": "cot-sc + skill affordance checks, feedback and bounded replanning (paper's method)",
-    "sc-sample": "classic self-consistency: k samples per step, majority vote",
-}
-_plugins_loaded = False
+PLANNERS = Registry("planner", group="quarc.planners")
+
+for _name, _target, _description in (
+    ("reference", "quarc.planners.scripted:ReferencePlanner", "replays the task's reference answer"),
+    ("oracle", "quarc.planners.oracle:OraclePlanner",
+     "searches the symbolic model for a shortest feasible plan that reaches the goal (privileged)"),
+    ("naive-llm", "quarc.planners.llm:NaiveLLMPlanner", "text only, one skill per answer (paper: Naive LLM)"),
+    ("naive-mllm", "quarc.planners.llm:NaiveMLLMPlanner", "with the image, one skill per answer (paper: Naive MLLM)"),
+    ("cot", "quarc.planners.llm:CoTPlanner", "describe this iteration's goal, then choose (paper: ViLa / CoT)"),
+    ("cot-sc", "quarc.planners.llm:CoTSCPlanner",
+     "whole remaining sequence, vote against the sequence buffer, discrepancy prompt (paper: CoT+SC)"),
+    ("cot-sc-sa", "quarc.planners.llm:CoTSCSAPlanner",
+     "cot-sc + skill affordance checks, feedback and bounded replanning (paper's method)"),
+    ("sc-sample", "quarc.planners.llm:SCSamplePlanner", "classic self-consistency: k samples per step, majority vote"),
+):
+    PLANNERS.register(_name, _target, description=_description)
 
 
 def register(name: str, factory: str | Callable, description: str = "") -> None:
-    """Register ``factory`` (a callable or ``"module:attr"``) under ``name``."""
-    _FACTORIES[name] = factory
-    _DESCRIPTIONS[name] = description
-
-
-def _load_plugins() -> None:
-    global _plugins_loaded
-    if _plugins_loaded:
-        return
-    _plugins_loaded = True
-    for ep in metadata.entry_points(group="quarc.planners"):
-        _FACTORIES.setdefault(ep.name, ep.value)
+    """Register ``factory`` (a class or callable, or ``"module:attr"``) under ``name``."""
+    PLANNERS.register(name, factory, description=description)
 
 
 def names() -> list[str]:
-    _load_plugins()
-    return sorted(_FACTORIES)
+    return PLANNERS.names()
 
 
 def describe(name: str) -> str:
-    return _DESCRIPTIONS.get(name, "")
+    return PLANNERS.entry(name).description if name in PLANNERS else ""
 
 
 def factory(name: str) -> Callable:
-    _load_plugins()
-    if name not in _FACTORIES:
-        raise UnknownNameError("planner", name, _FACTORIES)
-    f = _FACTORIES[name]
-    if isinstance(f, str):
-        mod, _, attr = f.partition(":")
-        f = getattr(import_module(mod), attr)
-    return f
+    return PLANNERS.load(name)
 
 
 def needs_model(name: str) -> bool:
@@ -71,4 +53,11 @@ def needs_model(name: str) -> bool:
 
 
 def create(name: str, **options):
-    return factory(name)(**options)
+    return PLANNERS.create(name, **options)
+
+
+def create_for_run(name: str, settings: Mapping[str, Any], model=None):
+    """The planner ``name`` with the run ``settings`` its class declares in ``run_settings``, and
+    ``model`` when it ``needs_model``. Settings it does not declare are not passed."""
+    extra = {"model": model} if needs_model(name) else {}
+    return PLANNERS.create_for_run(name, settings, **extra)

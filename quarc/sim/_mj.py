@@ -80,6 +80,6 @@ def mujoco():
     """The :mod:`mujoco` module, imported after choosing the GL backend."""
     if "mujoco" not in sys.modules:
         choose_backend()
-    import mujoco as _m
+    import mujoco as _m  # heavy: the one import of MuJoCo, after the GL backend is chosen
 
     return _m

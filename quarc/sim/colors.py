@@ -13,7 +13,7 @@ FALLBACK = (0.5, 0.5, 0.5, 1.0)
 
 @lru_cache(maxsize=None)
 def rgba_tuple(name: str) -> tuple[float, float, float, float]:
-    from PIL import ImageColor
+    from PIL import ImageColor  # Pillow's colour names: only when a scene is built
 
     try:
         r, g, b = ImageColor.getrgb(name.strip().lower().replace(" ", ""))[:3]

@@ -16,6 +16,7 @@ collides with nothing (its paths keep it clear; everything it moves is held by a
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
@@ -135,8 +136,6 @@ def add_robot(spec, cfg: SceneConfig) -> None:
         g.contype = 0
         g.conaffinity = 0
     frame = spec.worldbody.add_frame(pos=[0.0, 0.0, cfg.mount_z])
-    import warnings
-
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         spec.attach(child, frame=frame, prefix=ROBOT_PREFIX)

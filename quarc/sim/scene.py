@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from quarc.errors import UnknownNameError
 from quarc.sim._mj import mujoco as _mujoco
 from quarc.sim.config import DEFAULT_CONFIG, SceneConfig, ball_count
 from quarc.sim.handles import Handles, resolve
@@ -97,8 +98,6 @@ def scene_spec(bowls, cfg: SceneConfig = DEFAULT_CONFIG, physics: str = "fast", 
 def build_scene(task: Task, physics: str = "fast", cfg: SceneConfig = DEFAULT_CONFIG) -> Scene:
     """Compile the scene of ``task`` for ``physics`` (``fast`` or ``full``)."""
     if physics not in ("fast", "full"):
-        from quarc.errors import UnknownNameError
-
         raise UnknownNameError("physics mode", physics, ["fast", "full"])
     spec, topping, origin = scene_spec(task.bowls, cfg, physics)
     model = spec.compile()

@@ -1,4 +1,8 @@
-"""Reading tasks from a source: a built-in suite name, a task file, or a folder of task files.
+"""Reading tasks from a source: a suite name, a task file, or a folder of task files.
+
+Suites are found by name in :data:`SUITES` (``quarc``, the built-in suite; plugins add theirs
+through the ``quarc.suites`` entry-point group with a ``"module:load"`` whose
+``load(seed) -> TaskSet``).
 
 Two file formats are read: the original QuARC YAML (``category_key -> index -> task``) and the
 project's own JSON suite format (written by ``quarc tasks generate``). A folder is every
@@ -15,25 +19,35 @@ from pathlib import Path
 import yaml
 
 from quarc.errors import TaskFormatError, TaskSourceError, UnknownNameError
+from quarc.registry import Registry
 from quarc.tasks import v1
 from quarc.tasks.model import Category, InvalidTask, Task, TaskSet
 
 FORMAT = "quarc-tasks/1"
-BUILTIN_SUITES = {"quarc": "quarc.json"}
 _EXTS = (".yaml", ".yml", ".json")
+
+SUITES = Registry("task suite", group="quarc.suites")
+
+
+def builtin_suite(seed: int = 0) -> TaskSet:
+    """The built-in suite ``quarc`` (150 tasks, ``quarc/tasks/data/quarc.json``)."""
+    text = resources.files("quarc.tasks").joinpath("data", "quarc.json").read_text("utf-8")
+    tasks, invalid = parse_text(text, "suite:quarc", ".json", seed)
+    return TaskSet(tasks, invalid, "suite:quarc")
+
+
+SUITES.register("quarc", builtin_suite, description="the built-in suite: 150 generated tasks, 30 per category")
 
 
 def load_tasks(src: str | Path, seed: int = 0) -> TaskSet:
     """Read every task of ``src``; invalid tasks are listed in ``TaskSet.invalid`` with a reason."""
     name = str(src)
-    if name in BUILTIN_SUITES:
-        text = resources.files("quarc.tasks").joinpath("data", BUILTIN_SUITES[name]).read_text("utf-8")
-        tasks, invalid = parse_text(text, f"suite:{name}", ".json", seed)
-        return TaskSet(tasks, invalid, f"suite:{name}")
+    if name in SUITES:
+        return SUITES.create(name, seed)
     path = Path(src)
     if not path.exists():
         if "/" not in name and "." not in name:
-            raise UnknownNameError("task suite", name, BUILTIN_SUITES)
+            raise UnknownNameError(SUITES.kind, name, SUITES.names())
         raise TaskSourceError(f"no such task file or folder: {path}")
     if path.is_dir():
         files = sorted(p for p in path.iterdir() if p.suffix.lower() in _EXTS and p.is_file())

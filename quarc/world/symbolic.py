@@ -39,20 +39,3 @@ class SymbolicWorld:
 
     def close(self) -> None:
         pass
-
-
-def make_world(kind: str, task: Task, **options):
-    """Create a world by name: ``symbolic`` here; ``mujoco`` once the simulation is installed."""
-    if kind == "symbolic":
-        return SymbolicWorld(task, **options)
-    if kind == "mujoco":
-        try:
-            from quarc.sim.world import MujocoWorld  # noqa: F401  (provided by the simulation package)
-        except ImportError as e:
-            from quarc.errors import QuarcError
-
-            raise QuarcError(f"the MuJoCo world is not available: {e}") from e
-        return MujocoWorld(task, **options)
-    from quarc.errors import UnknownNameError
-
-    raise UnknownNameError("world", kind, ["symbolic", "mujoco"])

@@ -1,33 +1,26 @@
-"""The ``quarc`` command: thin argument parsing over library functions."""
+"""``quarc tasks list|show|generate``, ``quarc replay`` and ``quarc planners``."""
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
-from contextlib import contextmanager
-from pathlib import Path
 
 from quarc import __version__
-from quarc.errors import QuarcError
-
-
-@contextmanager
-def _output(path: str):
-    if path == "-":
-        yield sys.stdout
-        sys.stdout.flush()
-    else:
-        p = Path(path)
-        if p.parent and not p.parent.exists():
-            p.parent.mkdir(parents=True, exist_ok=True)
-        with p.open("w", encoding="utf-8") as f:
-            yield f
+from quarc.apps.generator import generate
+from quarc.apps.output import open_output
+from quarc.eval.replay import read_plans, replay, result_row
+from quarc.planners import describe, names
+from quarc.planners.oracle import search
+from quarc.tasks import load_tasks
+from quarc.tasks.sources import dump_suite
+from quarc.world.goal import goal_for
+from quarc.world.layout import DEFAULT_LAYOUT
+from quarc.world.predicates import evaluate
+from quarc.world.state import initial_state
+from quarc.world.worlds import WORLDS
 
 
 def _load(args):
-    from quarc.tasks import load_tasks
-
     return load_tasks(args.tasks, seed=getattr(args, "seed", 0) or 0)
 
 
@@ -52,11 +45,6 @@ def cmd_tasks_list(args) -> int:
 
 
 def _show(t, layout) -> dict:
-    from quarc.planners.oracle import search
-    from quarc.world.goal import goal_for
-    from quarc.world.predicates import evaluate
-    from quarc.world.state import initial_state
-
     goal = goal_for(t, layout)
     s0 = initial_state(t)
     plan = search(s0, goal, t.colors, t.reference_steps + 3, layout)
@@ -71,8 +59,6 @@ def _show(t, layout) -> dict:
 
 
 def cmd_tasks_show(args) -> int:
-    from quarc.world.layout import DEFAULT_LAYOUT
-
     ts = _load(args)
     chosen = [ts.get(i) for i in args.ids] if args.ids else ts.tasks
     for t in chosen:
@@ -99,13 +85,10 @@ def cmd_tasks_show(args) -> int:
 
 
 def cmd_tasks_generate(args) -> int:
-    from quarc.tasks.generator import generate
-    from quarc.tasks.sources import dump_suite
-
     tasks = generate(seed=args.seed, per_category=args.per_category)
     text = dump_suite(tasks, args.name, {"generator": {"seed": args.seed, "per_category": args.per_category,
                                                        "quarc": __version__}})
-    with _output(args.out) as f:
+    with open_output(args.out) as f:
         f.write(text)
     if args.out != "-":
         print(f"wrote {len(tasks)} tasks to {args.out}", file=sys.stderr)
@@ -114,8 +97,6 @@ def cmd_tasks_generate(args) -> int:
 
 # --- replay ---------------------------------------------------------------------------------
 def cmd_replay(args) -> int:
-    from quarc.eval.replay import read_plans, replay, result_row
-
     ts = _load(args)
     invalid = {i.id: i.error for i in ts.invalid}
     if args.plans == "reference":
@@ -126,16 +107,13 @@ def cmd_replay(args) -> int:
         entries = [e for e in entries if e[0] in set(args.task)]
     by_id = {t.id: t for t in ts.tasks}
     n_ok = n_run = 0
-    world_options = {}
-    if args.sim != "symbolic":
-        world_options = {"physics": args.physics}
-    with _output(args.json) as out:
+    with open_output(args.json) as out:
         for tid, plan in entries:
             if tid in invalid or tid not in by_id:
                 err = invalid.get(tid) or f"no task {tid!r} in {ts.source}"
                 row = {"task": tid, "invalid": True, "error": err}
             else:
-                ep, notes = replay(by_id[tid], plan, sim=args.sim, **world_options)
+                ep, notes = replay(by_id[tid], plan, sim=args.sim, settings={"physics": args.physics})
                 row = result_row(ep, notes)
                 n_run += 1
                 n_ok += row["success"]
@@ -148,44 +126,14 @@ def cmd_replay(args) -> int:
     return 0
 
 
-# --- planners, demo -------------------------------------------------------------------------
+# --- planners -------------------------------------------------------------------------------
 def cmd_planners(args) -> int:
-    from quarc.planners import describe, names
-
     for n in names():
         print(f"{n:12s} {describe(n)}")
     return 0
 
 
-def cmd_demo(args) -> int:
-    from quarc.eval.demo import run_demo
-
-    return run_demo(out=args.out, model=args.model, sim=args.sim, resume=not args.fresh)
-
-
-#: Modules that add commands of their own; each has ``add_parsers(sub, bench_sub)`` and imports
-#: nothing heavy at module level, so that ``quarc --help`` stays fast.
-COMMAND_MODULES = ("quarc.sim.commands", "quarc.models.commands", "quarc.planners.commands", "quarc.eval.commands")
-
-
-def _register_optional(sub, bench_sub) -> None:
-    from importlib import import_module
-
-    for name in COMMAND_MODULES:
-        try:
-            mod = import_module(name)
-        except ModuleNotFoundError as e:
-            if e.name == name:
-                continue
-            raise
-        mod.add_parsers(sub, bench_sub)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="quarc", description="The QuARC benchmark: tasks, world model, judge, planners.")
-    p.add_argument("--version", action="version", version=f"quarc {__version__}")
-    sub = p.add_subparsers(dest="command", required=True)
-
+def add_parsers(sub, bench_sub) -> None:
     def tasks_arg(q):
         q.add_argument("--tasks", default="quarc", help="suite name (quarc), task file or folder (default: quarc)")
         q.add_argument("--seed", type=int, default=0, help="seed for positions given as [min, max] ranges")
@@ -211,37 +159,11 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("replay", help="execute plans on tasks and judge them")
     tasks_arg(r)
     r.add_argument("--plans", default="reference", help="'reference' or a JSONL file of {task, plan}")
-    r.add_argument("--sim", default="mujoco", choices=["symbolic", "mujoco"], help="world to execute in (default: mujoco)")
+    r.add_argument("--sim", default="mujoco", choices=WORLDS.names(), help="world to execute in (default: mujoco)")
     r.add_argument("--physics", default="fast", choices=["fast", "full"], help="MuJoCo physics mode")
     r.add_argument("--task", action="append", help="only this task id (repeatable)")
     r.add_argument("--json", default="-", help="output JSONL path, or - for stdout (default)")
     r.set_defaults(func=cmd_replay)
 
-    bench = sub.add_parser("bench", help="measure speed (writes JSON)")
-    bench_sub = bench.add_subparsers(dest="bench_command", required=True)
-    _register_optional(sub, bench_sub)
-
     q = sub.add_parser("planners", help="list the registered planners")
     q.set_defaults(func=cmd_planners)
-    q = sub.add_parser("demo", help="run the offline demo")
-    q.add_argument("--out", default="runs/demo", help="folder for the demo's results")
-    q.add_argument("--model", default="local", help="model for the closed-loop part (default: the embedded one)")
-    q.add_argument("--sim", choices=["mujoco", "symbolic"], help="world (default: mujoco when installed)")
-    q.add_argument("--fresh", action="store_true", help="start over instead of reusing runs/demo")
-    q.set_defaults(func=cmd_demo)
-    return p
-
-
-def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
-    try:
-        return args.func(args)
-    except QuarcError as e:
-        print(f"quarc: error: {e}", file=sys.stderr)
-        return 2
-    except BrokenPipeError:
-        return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

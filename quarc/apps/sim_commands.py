@@ -1,14 +1,14 @@
 """Commands of the simulation: ``quarc render`` and ``quarc bench sim``.
 
-Registered by :mod:`quarc.cli` through ``COMMAND_MODULES``; nothing heavy is imported here, the
-commands import MuJoCo when they run.
+Nothing heavy is imported here: the commands import MuJoCo when they run.
 """
 
 from __future__ import annotations
 
 import json
 import sys
-from pathlib import Path
+
+from quarc.apps.output import open_output
 
 
 def _plan(text: str | None) -> list[str] | None:
@@ -21,7 +21,7 @@ def _plan(text: str | None) -> list[str] | None:
 
 
 def cmd_render(args) -> int:
-    from quarc.sim.render_task import render_task
+    from quarc.apps.render_task import render_task  # MuJoCo, only when the command runs
 
     res = render_task(args.tasks, args.task, args.out, plan=_plan(args.plan), steps=args.steps, width=args.width,
                       height=args.height, physics=args.physics, video=args.video, seed=args.seed)
@@ -32,19 +32,15 @@ def cmd_render(args) -> int:
 
 
 def cmd_bench_sim(args) -> int:
-    from quarc.sim.bench import bench_sim
+    from quarc.apps.bench_sim import bench_sim  # MuJoCo, only when the command runs
 
     out = bench_sim(tasks=args.tasks, per_category=args.per_category, frames=args.frames,
                     modes=tuple(args.modes.split(",")), log=lambda m: print(m, file=sys.stderr),
                     all_references=args.all_references)
-    text = json.dumps(out, indent=2)
-    if args.json == "-":
-        print(text)
-    else:
-        p = Path(args.json)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(text + "\n", "utf-8")
-        print(f"wrote {p}", file=sys.stderr)
+    with open_output(args.json) as f:
+        f.write(json.dumps(out, indent=2) + "\n")
+    if args.json != "-":
+        print(f"wrote {args.json}", file=sys.stderr)
     return 0
 
 

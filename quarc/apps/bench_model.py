@@ -17,6 +17,14 @@ import statistics
 import time
 
 from quarc.models.base import GenerationParams, Message
+from quarc.models.local import LocalModel, cpu_count
+from quarc.planners import create
+from quarc.planners.base import Observation
+from quarc.planners.parsing import parse_answer, sequence_from
+from quarc.planners.prompts import render_user
+from quarc.tasks import load_tasks
+from quarc.world.skills import DONE, skill_set
+from quarc.world.symbolic import SymbolicWorld
 
 
 def _cpu_model() -> str:
@@ -30,20 +38,11 @@ def _cpu_model() -> str:
 
 
 def machine() -> dict:
-    from quarc.models.local import cpu_count
-
     return {"cpus": cpu_count(), "cpu": _cpu_model(), "python": platform.python_version(), "system": platform.system()}
 
 
 def planner_prompts(n: int = 20, planner: str = "cot-sc-sa", max_steps_in: int = 3):
     """``n`` planner prompts: (task id, step, messages, grammar, skills, observation, reference next skill)."""
-    from quarc.planners import create
-    from quarc.planners.base import Observation
-    from quarc.planners.prompts import render_user
-    from quarc.tasks import load_tasks
-    from quarc.world.skills import skill_set
-    from quarc.world.symbolic import SymbolicWorld
-
     suite = load_tasks("quarc")
     by_cat: dict[str, list] = {}
     for t in suite.tasks:
@@ -67,7 +66,7 @@ def planner_prompts(n: int = 20, planner: str = "cot-sc-sa", max_steps_in: int =
                           tuple(history), outcomes, world.state, world.check)
         user = render_user(p.prompts, p.mode, obs, [], False)
         kind = {"sequence": "sequence", "cot": "cot", "single": "single"}[p.mode.output]
-        grammar = p._constraint(obs, kind)
+        grammar = p.constraint(obs, kind)
         out.append({"task": task.id, "step": step, "messages": [Message("system", p.system), Message("user", user)],
                     "constraint": grammar, "skills": skills, "obs": obs, "reference": task.answer[step - 1],
                     "max_tokens": p.params.max_tokens, "kind": kind})
@@ -82,19 +81,14 @@ class _NoModel:
 
 
 def _first_skill(text: str, prompt: dict) -> tuple[bool, str | None]:
-    from quarc.planners.llm import _sequence_from
-    from quarc.planners.parsing import parse_answer
-
     parsed = parse_answer(text, prompt["skills"])
     if not parsed.ok:
         return False, None
-    seq = _sequence_from(parsed, prompt["step"]) if prompt["kind"] == "sequence" else parsed.skills
+    seq = sequence_from(parsed, prompt["step"]) if prompt["kind"] == "sequence" else parsed.skills
     return True, (seq[0] if seq else None)
 
 
 def format_quality(model, prompts: list[dict], constrained: bool, max_tokens: int | None = None) -> dict:
-    from quarc.world.skills import DONE
-
     rows = []
     for pr in prompts:
         params = GenerationParams(0.0, max_tokens or pr["max_tokens"], 0, (), pr["constraint"] if constrained else None)
@@ -127,8 +121,6 @@ def format_quality(model, prompts: list[dict], constrained: bool, max_tokens: in
 
 def speed(model, prompts: list[dict], runs: int = 3, max_tokens: int = 64) -> dict:
     """Generation and prompt speed; per-call time with and without the prefix cache (local model)."""
-    from quarc.models.local import LocalModel
-
     res: dict = {}
     gen = GenerationParams(0.0, 128, 0)
     short = [Message("user", "Write a long story about a robot that makes tofu pudding.")]

@@ -19,8 +19,12 @@ import sys
 import time
 from pathlib import Path
 
+from quarc.errors import QuarcError
 from quarc.eval.runner import EvalConfig, run_eval
 from quarc.eval.table import markdown
+from quarc.tasks import load_tasks
+from quarc.tasks.model import TABLE_ORDER
+from quarc.world.worlds import WORLDS
 
 #: token budget per answer in the demo (a full sequence of 14 steps takes about 250 tokens)
 DEMO_MAX_TOKENS = 96
@@ -28,9 +32,6 @@ DEMO_MAX_TOKENS = 96
 
 def demo_tasks(source: str = "quarc") -> list[str]:
     """One task id per category: the shortest reference answer, the first such task on ties."""
-    from quarc.tasks import load_tasks
-    from quarc.tasks.model import TABLE_ORDER
-
     ts = load_tasks(source)
     picked = []
     for cat in TABLE_ORDER:
@@ -41,11 +42,11 @@ def demo_tasks(source: str = "quarc") -> list[str]:
 
 
 def _sim() -> str:
+    """MuJoCo when it is installed (its world loads), else the symbolic world."""
     try:
-        import quarc.sim.world  # noqa: F401
-
+        WORLDS.load("mujoco")
         return "mujoco"
-    except ImportError:
+    except QuarcError:
         return "symbolic"
 
 

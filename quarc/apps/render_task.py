@@ -4,7 +4,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from PIL import Image
+
 from quarc.errors import QuarcError
+from quarc.eval.replay import normalise_plan
+from quarc.sim.world import MujocoWorld
+from quarc.tasks import load_tasks
+from quarc.world.skills import DONE
 
 
 def render_task(tasks, task_id: str, out, plan=None, steps: int | None = None, width: int = 1920,
@@ -12,13 +18,6 @@ def render_task(tasks, task_id: str, out, plan=None, steps: int | None = None, w
                 video_size: tuple[int, int] = (960, 540)) -> dict:
     """Build ``task_id``'s scene, execute ``plan`` (or the first ``steps`` of the reference
     answer), save the camera image to ``out``; with ``video`` record the execution as mp4."""
-    from PIL import Image
-
-    from quarc.eval.replay import normalise_plan
-    from quarc.sim.world import MujocoWorld
-    from quarc.tasks import load_tasks
-    from quarc.world.skills import DONE
-
     task = load_tasks(tasks, seed=seed).get(task_id)
     if plan is None:
         plan = list(task.answer[:steps]) if steps else []

@@ -1,9 +1,23 @@
-"""``quarc eval``, ``quarc report`` and ``quarc bench loop``."""
+"""``quarc eval``, ``quarc report``, ``quarc demo`` and ``quarc bench loop``."""
 
 from __future__ import annotations
 
 import json
 import sys
+from pathlib import Path
+
+from quarc.apps.bench_loop import bench_loop
+from quarc.apps.demo import run_demo
+from quarc.apps.models_commands import add_model_arguments, model_options
+from quarc.apps.output import open_output
+from quarc.errors import QuarcError, UnknownNameError
+from quarc.eval.results import read_results
+from quarc.eval.runner import EvalConfig, run_eval
+from quarc.eval.summary import write_outputs
+from quarc.eval.table import markdown
+from quarc.models.cache import default_cache_path
+from quarc.planners import names
+from quarc.world.worlds import WORLDS
 
 
 def _size(text: str) -> tuple[int, int] | None:
@@ -14,8 +28,6 @@ def _size(text: str) -> tuple[int, int] | None:
 
 
 def add_parsers(sub, bench_sub) -> None:
-    from quarc.models.commands import add_model_arguments
-
     e = sub.add_parser("eval", help="evaluate planners and models on a suite (results, table, report)")
     e.add_argument("--tasks", default="quarc", help="suite name (quarc), task file or folder")
     e.add_argument("--planner", action="append", dest="planners", help="planner name (repeatable; default cot-sc-sa)")
@@ -30,7 +42,7 @@ def add_parsers(sub, bench_sub) -> None:
     e.add_argument("--out", default="runs/eval", help="output folder")
     e.add_argument("--resume", action="store_true", help="continue an interrupted run in --out")
     e.add_argument("--retry-errors", action="store_true", help="with --resume: rerun episodes that ended in an error")
-    e.add_argument("--sim", default="mujoco", choices=["mujoco", "symbolic"])
+    e.add_argument("--sim", default="mujoco", choices=WORLDS.names())
     e.add_argument("--physics", default="fast", choices=["fast", "full"])
     e.add_argument("--image-size", default="960x540", help="observation image WxH, or none")
     e.add_argument("--video", action="store_true", help="record an mp4 of every episode (MuJoCo)")
@@ -49,7 +61,7 @@ def add_parsers(sub, bench_sub) -> None:
 
     b = bench_sub.add_parser("loop", help="the harness's own cost per planning step, with a zero-latency replayed model")
     b.add_argument("--json", default="-", help="output path or - (default)")
-    b.add_argument("--sim", default="mujoco", choices=["mujoco", "symbolic"])
+    b.add_argument("--sim", default="mujoco", choices=WORLDS.names())
     b.add_argument("--physics", default="fast", choices=["fast", "full"])
     b.add_argument("--image-size", default="960x540")
     b.add_argument("--planner", default="cot-sc-sa")
@@ -57,61 +69,39 @@ def add_parsers(sub, bench_sub) -> None:
     b.add_argument("--episodes", type=int, default=5, help="one task of each category, this many in all")
     b.set_defaults(func=cmd_bench_loop)
 
-
-def _default_cache_path() -> str:
-    from quarc.models.cache import default_cache_path
-
-    return str(default_cache_path())
-
-
-def _model_options(args) -> dict:
-    from quarc.models.commands import model_options
-
-    opts = model_options(args)
-    opts.pop("base_url", None)  # a field of its own in the config
-    return {k: v for k, v in opts.items() if v is not None}
+    q = sub.add_parser("demo", help="run the offline demo")
+    q.add_argument("--out", default="runs/demo", help="folder for the demo's results")
+    q.add_argument("--model", default="local", help="model for the closed-loop part (default: the embedded one)")
+    q.add_argument("--sim", choices=WORLDS.names(), help="world (default: mujoco when installed)")
+    q.add_argument("--fresh", action="store_true", help="start over instead of reusing runs/demo")
+    q.set_defaults(func=cmd_demo)
 
 
-def config_from_args(args):
-    from quarc.eval.runner import EvalConfig
-
+def config_from_args(args) -> EvalConfig:
     return EvalConfig(
         tasks=args.tasks, planners=args.planners or ["cot-sc-sa"], model=args.model, base_url=args.base_url,
-        model_options=_model_options(args),
+        model_options=model_options(args),
         categories=args.categories, task_ids=args.task_ids, limit=args.limit, seeds=args.seeds, workers=args.workers,
         backend=args.backend, ray_address=args.ray_address, out=args.out, resume=args.resume, retry_errors=args.retry_errors, sim=args.sim,
         physics=args.physics, image_size=_size(args.image_size), video=args.video, temperature=args.temperature,
         max_tokens=args.max_tokens, constrain={"auto": None, "on": True, "off": False}[args.constrain],
-        cache=args.cache, cache_path=args.cache_path or _default_cache_path(), max_replans=args.max_replans, samples=args.samples,
+        cache=args.cache, cache_path=args.cache_path or str(default_cache_path()), max_replans=args.max_replans, samples=args.samples,
         progress=not args.quiet,
     )
 
 
 def cmd_eval(args) -> int:
-    from quarc.eval.runner import run_eval
-    from quarc.planners import names
-    from quarc.errors import UnknownNameError
-
     cfg = config_from_args(args)
     for p in cfg.planners:
         if p not in names():
             raise UnknownNameError("planner", p, names())
     summary = run_eval(cfg, log=lambda m: print(m, file=sys.stderr))
-    from quarc.eval.table import markdown
-
     print(markdown(summary["table"]))
     print(f"\nresults: {cfg.out}/results.jsonl\nreport:  {summary['report']}")
     return 0
 
 
 def cmd_report(args) -> int:
-    from pathlib import Path
-
-    from quarc.errors import QuarcError
-    from quarc.eval.results import read_results
-    from quarc.eval.runner import EvalConfig
-    from quarc.eval.summary import write_outputs
-
     out = Path(args.out)
     if not (out / "config.json").exists():
         raise QuarcError(f"{out} holds no run (no config.json)")
@@ -123,15 +113,15 @@ def cmd_report(args) -> int:
 
 
 def cmd_bench_loop(args) -> int:
-    from quarc.eval.bench import bench_loop
-
     res = bench_loop(sim=args.sim, physics=args.physics, image_size=_size(args.image_size), planner=args.planner,
                      tasks=args.tasks, episodes=args.episodes)
     text = json.dumps(res, indent=1)
-    if args.json == "-":
-        print(text)
-    else:
-        with open(args.json, "w") as f:
+    if args.json != "-":
+        with open_output(args.json) as f:
             f.write(text + "\n")
-        print(text)
+    print(text)
     return 0
+
+
+def cmd_demo(args) -> int:
+    return run_demo(out=args.out, model=args.model, sim=args.sim, resume=not args.fresh)

@@ -1,10 +1,10 @@
 """The seeded generator of the built-in ``quarc`` suite: new layouts and phrasings per category.
 
-Every generated task is checked before it is kept: its reference answer must succeed under the
-judge, the oracle must solve it in no more steps, and the mistake the category is about must
-fail (scooping the far bowl without pulling it, grasping the spoon past the blocking bowl,
-opening the door into a bowl, taking from the less full bowl, using the runner-up bowl of a
-spatial phrase). A sample that fails a check is drawn again.
+Every generated task is checked before it is kept (:mod:`quarc.apps.verify`): its reference
+answer must succeed under the judge, the oracle must solve it in no more steps, and the mistake
+the category is about must fail (scooping the far bowl without pulling it, grasping the spoon
+past the blocking bowl, opening the door into a bowl, taking from the less full bowl, using the
+runner-up bowl of a spatial phrase). A sample that fails a check is drawn again.
 """
 
 from __future__ import annotations
@@ -13,7 +13,9 @@ import math
 import random
 from dataclasses import dataclass
 
+from quarc.apps.verify import Reject, verify
 from quarc.tasks.model import Bowl, Category, Task, Topping
+from quarc.tasks.v1 import parse_task
 from quarc.world import skills as S
 from quarc.world.layout import DEFAULT_LAYOUT, Layout
 
@@ -36,10 +38,6 @@ BOWL_COLORS = {
 }
 COUNT_WORDS = {1: ["a", "one", "a single"], 2: ["two"], 3: ["three"]}
 MIN_GAP = 0.20  # metres between bowl centres
-
-
-class Reject(Exception):
-    """A sample that does not meet the category's checks; the generator draws again."""
 
 
 @dataclass
@@ -379,61 +377,9 @@ _MAKERS = {
 }
 
 
-#: The Panda's hand, pointing down, cannot take the near rim of a bowl whose centre is closer than
-#: 0.361 m to the robot's base (IK along the ``pull_bowl_closer`` / ``put_bowl_into_dumbwaiter``
-#: paths, measured at five bearings; docs/WORLD.md). The symbolic world keeps v1's reach, which
-#: allows closer bowls; generated references only pull or lift bowls that the arm can take.
-MIN_HANDLED_RADIUS = 0.37
-
-
-def _handled_too_close(task: Task) -> str | None:
-    from quarc.world.dynamics import apply
-    from quarc.world.skills import DONE
-    from quarc.world.state import initial_state
-
-    s = initial_state(task)
-    for skill in task.answer:
-        if skill == DONE:
-            break
-        if skill in ("pull_bowl_closer", "put_bowl_into_dumbwaiter"):
-            b = s.bowl(s.hand_at) if s.hand_at else None
-            if b is not None and math.hypot(b.x, b.y) < MIN_HANDLED_RADIUS:
-                return f"{skill} at the {b.color} bowl, {math.hypot(b.x, b.y):.3f} m from the base"
-        s, _ = apply(s, skill)
-    return None
-
-
-def _verify(task: Task, draft: Draft, layout: Layout) -> None:
-    from quarc.eval.replay import replay
-    from quarc.planners.oracle import search
-    from quarc.world.goal import goal_for, named_scoops
-    from quarc.world.state import initial_state
-
-    ep, _ = replay(task, task.answer)
-    if not ep.verdict.success:
-        raise Reject(f"reference fails: {ep.verdict.reasons}")
-    close = _handled_too_close(task)
-    if close:
-        raise Reject(f"the arm cannot take that bowl: {close}")
-    goal = goal_for(task, layout)
-    plan = search(initial_state(task), goal, task.colors, task.reference_steps, layout)
-    if plan is None or len(plan) > task.reference_steps:
-        raise Reject("oracle cannot match the reference")
-    for wrong in draft.wrong:
-        ep, _ = replay(task, wrong)
-        if ep.verdict.success:
-            raise Reject(f"a wrong plan succeeds: {wrong}")
-    n = named_scoops(task.instruction)
-    got = sum(n_ for _, n_ in goal.scoops)
-    if n is not None and n != got:
-        raise Reject("the instruction's count does not match the answer")
-
-
 def generate(seed: int = 0, per_category: int = 30, layout: Layout = DEFAULT_LAYOUT,
              categories=tuple(Category), max_tries: int = 2000) -> list[Task]:
     """``per_category`` verified tasks for each category, the same for the same seed."""
-    from quarc.tasks.v1 import parse_task
-
     tasks: list[Task] = []
     for cat in categories:
         rng = random.Random(f"quarc:{seed}:{cat.key}")
@@ -462,7 +408,7 @@ def generate(seed: int = 0, per_category: int = 30, layout: Layout = DEFAULT_LAY
             if sig in seen:
                 continue
             try:
-                _verify(task, d, layout)
+                verify(task, d.wrong, layout)
             except Reject:
                 continue
             seen.add(sig)

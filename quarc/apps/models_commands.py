@@ -15,6 +15,16 @@ import argparse
 import json
 import sys
 
+from quarc.apps.bench_model import bench_model
+from quarc.apps.output import open_output
+from quarc.apps.trial import try_model
+from quarc.errors import QuarcError
+from quarc.models.base import GenerationParams, Message
+from quarc.models.cache import CachedModel, CacheStore
+from quarc.models.catalogue import KNOWN_MODELS
+from quarc.models.pricing import price_table
+from quarc.models.registry import backends, create_cached
+
 CACHE_MODES = ("off", "read", "write", "readwrite")
 
 
@@ -59,8 +69,9 @@ def _value(v: str):
 
 
 def model_options(args) -> dict:
-    from quarc.errors import QuarcError
-
+    """The backend options the arguments name (``--model-option``, and for a remote model
+    ``--timeout``, ``--max-retries``, ``--api-key-env`` when given), without ``base_url`` (an
+    argument of its own)."""
     opts: dict = {}
     for kv in getattr(args, "model_option", None) or []:
         k, sep, v = kv.partition("=")
@@ -68,13 +79,15 @@ def model_options(args) -> dict:
             raise QuarcError(f"--model-option takes KEY=VALUE, not {kv!r}")
         if "key" in k.lower() and k.lower() != "key_env":
             raise QuarcError("API keys are read from the environment (--api-key-env), never from the command line")
+        if k.replace("-", "_") == "base_url":
+            raise QuarcError("the server is given with --base-url, not --model-option base_url=...")
         opts[k.replace("-", "_")] = _value(v)
     spec = getattr(args, "model", "local") or "local"
     remote = bool(getattr(args, "base_url", None)) or not (spec == "local" or spec.startswith(("local:", "replay:", "scripted:")))
     if remote:
-        opts.setdefault("base_url", getattr(args, "base_url", None))
-        opts.setdefault("timeout", getattr(args, "timeout", None))
-        opts.setdefault("max_retries", getattr(args, "max_retries", None))
+        for k in ("timeout", "max_retries"):
+            if getattr(args, k, None) is not None:
+                opts.setdefault(k, getattr(args, k))
         env = getattr(args, "api_key_env", None)
         if env and env != "OPENAI_API_KEY":
             opts.setdefault("key_env", env)
@@ -83,16 +96,13 @@ def model_options(args) -> dict:
 
 def model_from_args(args):
     """The model the options name, behind the cache for ``--cache``."""
-    from quarc.models.registry import create_cached
-
     return create_cached(getattr(args, "model", "local") or "local", cache=getattr(args, "cache", "off") or "off",
-                         cache_path=getattr(args, "cache_path", None), **model_options(args))
+                         cache_path=getattr(args, "cache_path", None), base_url=getattr(args, "base_url", None),
+                         **model_options(args))
 
 
 # --- commands -------------------------------------------------------------------------------
 def cmd_models_list(args) -> int:
-    from quarc.models.registry import KNOWN_MODELS, backends
-
     bs = backends()
     if args.json:
         for b in bs:
@@ -112,8 +122,6 @@ def cmd_models_list(args) -> int:
         c = m.capabilities
         print(f"  {m.pattern:16s} {'yes' if c.vision else 'no':6s} {c.max_context:>9,d}  "
               f"{'yes' if c.structured_output else 'no':10s} {m.note}")
-    from quarc.models.pricing import price_table
-
     t = price_table()
     print(f"\nPrices (USD per million tokens, {t.source}, checked {t.checked or '?'}; override with $QUARC_PRICES):")
     for name, p in sorted(t.prices.items()):
@@ -123,9 +131,6 @@ def cmd_models_list(args) -> int:
 
 
 def cmd_models_check(args) -> int:
-    from quarc.models.base import GenerationParams, Message
-    from quarc.models.cache import CachedModel
-
     model = model_from_args(args)
     inner = model.model if isinstance(model, CachedModel) else model
     print(f"model: {model!r}", file=sys.stderr)
@@ -141,8 +146,6 @@ def cmd_models_check(args) -> int:
 
 def cmd_models_try(args) -> int:
     """A few closed-loop episodes of a model planner (the whole loop on a real model)."""
-    from quarc.models.trial import try_model
-
     model = model_from_args(args)
     opts = {"max_replans": args.max_replans} if args.max_replans is not None else {}
     constrain = args.constrain if args.constrain is not None else (args.model or "local").split(":")[0] == "local"
@@ -155,21 +158,16 @@ def cmd_models_try(args) -> int:
 
 
 def cmd_models_export(args) -> int:
-    from quarc.models.cache import CacheStore
-
     n = CacheStore(args.cache_path, readonly=True).export_jsonl(args.out)
     print(f"wrote {n} recorded answers to {args.out} (serve them with --model replay:{args.out})", file=sys.stderr)
     return 0
 
 
 def cmd_bench_model(args) -> int:
-    from quarc.cli import _output
-    from quarc.models.bench import bench_model
-
     model = model_from_args(args)
     res = bench_model(model, prompts=args.prompts, max_tokens=args.max_tokens, planner=args.planner,
                       speed_runs=args.speed_runs, log=lambda s: print(s, file=sys.stderr))
-    with _output(args.json) as f:
+    with open_output(args.json) as f:
         f.write(json.dumps(res, indent=1) + "\n")
     s = res["speed"]
     print(f"generation {s['generation']['tokens_per_s']} tokens/s; planner call {s['planner_call_prefix_cache']['mean_latency_s']} s "

@@ -7,16 +7,26 @@ execute, judge.
 
 from __future__ import annotations
 
+import os
 import platform
 import time
 
+from quarc.eval.episode import run_episode
+from quarc.models.base import Capabilities, Completion
 from quarc.models.scripted import ScriptedModel
+from quarc.planners import create, factory
 from quarc.planners.parsing import lettered
+from quarc.tasks import load_tasks
+from quarc.tasks.model import TABLE_ORDER
+from quarc.world.goal import goal_for
+from quarc.world.judge import judge
 from quarc.world.skills import skill_set
+from quarc.world.worlds import create_for_run
 
 
-def reference_answers(task, planner_name: str):
-    """A callable model answer that follows the task's reference, in the planner's format."""
+def reference_answers(task, sequence: bool):
+    """A callable model answer that follows the task's reference, in the planner's format: the
+    whole remaining sequence (``sequence``, as ``cot-sc*`` ask) or one step."""
     skills = skill_set(task.colors)
     L = dict(zip(skills, lettered(skills)))
     ref = list(task.answer)
@@ -24,7 +34,7 @@ def reference_answers(task, planner_name: str):
     def answer(messages, params):
         step = max(1, messages[-1].text.count("Iteration") - 0)
         step = min(step, len(ref))
-        if planner_name in ("cot-sc", "cot-sc-sa"):
+        if sequence:
             if "disagree" in messages[-1].text:
                 return f"Output: {L[ref[step - 1]]}"
             return "Description: replay\n" + "\n".join(
@@ -44,41 +54,28 @@ class ReferenceFollower:
     name = "reference-follower"
 
     def __init__(self, tasks):
-        from quarc.models.base import Capabilities
-
         self.capabilities = Capabilities(vision=True, max_context=1_000_000)
         self.tasks = list(tasks)
         self.calls = 0
 
     def complete(self, messages, params=None):
-        from quarc.models.base import Completion
-
         self.calls += 1
         user = messages[-1].text
         task = next(t for t in self.tasks if f"Instruction: {t.instruction}\n" in user)
-        kind = "cot-sc" if "Plan the whole rest" in messages[0].text else "cot"
-        text = reference_answers(task, kind)(messages, params)
+        text = reference_answers(task, "Plan the whole rest" in messages[0].text)(messages, params)
         return Completion(text=text, model=self.name, prompt_tokens=len(user.split()), completion_tokens=len(text.split()))
 
 
 def bench_loop(sim="mujoco", physics="fast", image_size=(960, 540), planner="cot-sc-sa", tasks="quarc", episodes=5) -> dict:
-    from quarc.eval.episode import run_episode
-    from quarc.planners import create
-    from quarc.tasks import load_tasks
-    from quarc.tasks.model import TABLE_ORDER
-    from quarc.world.goal import goal_for
-    from quarc.world.judge import judge
-    from quarc.world.symbolic import make_world
-
     ts = load_tasks(tasks)
     chosen = [next(t for t in ts.tasks if t.category is c) for c in TABLE_ORDER]
     chosen = (chosen * ((episodes + len(chosen) - 1) // len(chosen)))[:episodes]
     steps = plan_s = exec_s = render_s = wall = judge_s = 0.0
     n_steps = 0
-    opts = {"physics": physics} if sim == "mujoco" else {}
+    sequence = factory(planner).mode.output == "sequence"
     for task in chosen:
-        world = make_world(sim, task, **opts)
-        model = ScriptedModel(reference_answers(task, planner))
+        world = create_for_run(sim, task, {"physics": physics})
+        model = ScriptedModel(reference_answers(task, sequence))
         p = create(planner, model=model)
         t0 = time.perf_counter()
         ep = run_episode(task, p, world, image_size=image_size)
@@ -101,5 +98,5 @@ def bench_loop(sim="mujoco", physics="fast", image_size=(960, 540), planner="cot
         "ms_per_episode_judge": round(1000 * judge_s / max(1, len(chosen)), 2),
         "steps": n_steps, "episodes": len(chosen), "sim": sim, "physics": physics if sim == "mujoco" else None,
         "image_size": list(image_size) if image_size else None, "planner": planner,
-        "machine": {"cpus": __import__("os").cpu_count(), "processor": platform.processor() or platform.machine()},
+        "machine": {"cpus": os.cpu_count(), "processor": platform.processor() or platform.machine()},
     }

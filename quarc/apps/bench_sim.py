@@ -20,6 +20,15 @@ import os
 import platform
 import time
 
+import mujoco
+
+from quarc.eval.episode import run_episode
+from quarc.planners.scripted import ScriptedPlanner
+from quarc.sim.world import MujocoWorld
+from quarc.tasks import load_tasks
+from quarc.tasks.model import TABLE_ORDER
+from quarc.world.skills import DONE
+
 
 def machine() -> dict:
     cpu = ""
@@ -31,7 +40,6 @@ def machine() -> dict:
                     break
     except OSError:
         pass
-    import mujoco
 
     return {"nproc": os.cpu_count(), "cpu": cpu, "python": platform.python_version(), "mujoco": mujoco.__version__,
             "MUJOCO_GL": os.environ.get("MUJOCO_GL", ""), "gl_renderer": _gl_renderer()}
@@ -39,7 +47,7 @@ def machine() -> dict:
 
 def _gl_renderer() -> str:
     try:
-        from OpenGL import GL
+        from OpenGL import GL  # optional (PyOpenGL): only to name the GL renderer
 
         r = GL.glGetString(GL.GL_RENDERER)
         return r.decode() if r else ""
@@ -58,11 +66,6 @@ def _frames(world, width: int, height: int, n: int) -> tuple[float, float]:
 
 
 def bench_mode(tasks, physics: str, frames: int = 10, log=None) -> dict:
-    from quarc.eval.episode import run_episode
-    from quarc.planners.scripted import ScriptedPlanner
-    from quarc.sim.world import MujocoWorld
-    from quarc.world.skills import DONE
-
     sim_s = wall_s = 0.0
     skills = ok = warnings = 0
     balls = []
@@ -108,11 +111,6 @@ def bench_mode(tasks, physics: str, frames: int = 10, log=None) -> dict:
 def replay_all(tasks, physics: str = "fast", image_size=(960, 540), log=None) -> dict:
     """Every reference answer of ``tasks``, closed loop, with one ``image_size`` frame rendered
     before every step (as a planner that looks at the scene would need): total wall time."""
-    from quarc.eval.episode import run_episode
-    from quarc.planners.scripted import ScriptedPlanner
-    from quarc.sim.world import MujocoWorld
-    from quarc.world.skills import DONE
-
     t0 = time.perf_counter()
     ok = steps = frames = 0
     sim_s = 0.0
@@ -146,9 +144,6 @@ def replay_all(tasks, physics: str = "fast", image_size=(960, 540), log=None) ->
 
 def bench_sim(tasks="quarc", per_category: int = 1, frames: int = 10, modes=("fast", "full"), log=None,
               all_references=None) -> dict:
-    from quarc.tasks import load_tasks
-    from quarc.tasks.model import TABLE_ORDER
-
     ts = load_tasks(tasks)
     chosen = []
     for cat in TABLE_ORDER:

@@ -1,0 +1,47 @@
+"""The ``quarc`` command: thin argument parsing over library functions.
+
+The commands come from command modules found through :data:`COMMANDS` (entry-point group
+``quarc.commands`` for plugins): each has ``add_parsers(sub, bench_sub)``, which adds its
+subcommands (and ``quarc bench`` subcommands) with ``set_defaults(func=...)``. A command module
+imports nothing heavy at module level, so that ``quarc --help`` stays fast; a registered module
+that cannot be imported is an error.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from quarc import __version__
+from quarc.errors import QuarcError
+from quarc.registry import Registry
+
+COMMANDS = Registry("command module", group="quarc.commands")
+for _name in ("tasks", "sim", "models", "eval"):
+    COMMANDS.register(_name, f"quarc.apps.{_name}_commands:add_parsers")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="quarc", description="The QuARC benchmark: tasks, world model, judge, planners.")
+    p.add_argument("--version", action="version", version=f"quarc {__version__}")
+    sub = p.add_subparsers(dest="command", required=True)
+    bench = sub.add_parser("bench", help="measure speed (writes JSON)")
+    bench_sub = bench.add_subparsers(dest="bench_command", required=True)
+    for name in COMMANDS.names():
+        COMMANDS.load(name)(sub, bench_sub)
+    return p
+
+
+def main(argv=None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        return args.func(args)
+    except QuarcError as e:
+        print(f"quarc: error: {e}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,51 @@
+"""``quarc models try``: a model planner closed loop on a few tasks, with every trace."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from quarc.eval.episode import run_episode
+from quarc.planners import create_for_run
+from quarc.tasks import load_tasks
+
+
+def try_model(model, task_ids: Sequence[str] | None = None, planner: str = "cot-sc-sa", tasks: str = "quarc",
+              constrain: bool = True, max_tokens: int | None = None, step_limit: int | None = None,
+              planner_options: dict | None = None, out: str | Path | None = None,
+              say: Callable[[str], None] = print) -> list[dict]:
+    """Run ``planner`` on ``model`` for each task; one result row (with traces) per episode.
+
+    ``constrain``, ``max_tokens`` and ``planner_options`` are run settings: the planner takes
+    those its class declares (:attr:`quarc.planners.base.Planner.run_settings`)."""
+    settings = {"constrain": constrain, "max_tokens": max_tokens, **(planner_options or {})}
+    ts = load_tasks(tasks)
+    ids = list(task_ids) if task_ids else [ts.tasks[0].id]
+    rows = []
+    f = None
+    if out is not None:
+        Path(out).parent.mkdir(parents=True, exist_ok=True)
+        f = open(out, "w", encoding="utf-8")
+    try:
+        for tid in ids:
+            p = create_for_run(planner, settings, model)
+            ep = run_episode(ts.get(tid), p, step_limit=step_limit)
+            row = ep.to_dict()
+            row["model"] = model.config() if hasattr(model, "config") else {"model": getattr(model, "name", "?")}
+            row["steps_trace"] = [s.to_dict() for s in ep.steps]
+            rows.append(row)
+            if f:
+                f.write(json.dumps(row) + "\n")
+                f.flush()
+            calls = [c for s in ep.steps for c in s.trace.get("calls", [])]
+            cached = sum(1 for c in calls if c.get("cached"))
+            say(f"{tid}: {'success' if ep.verdict.success else 'failure'} in {len(ep.steps)} steps, "
+                f"{ep.model_calls} model calls ({cached} from the cache), {ep.tokens} tokens, {ep.wall_s:.1f} s")
+            say(f"    plan: {' '.join(ep.plan) or '-'}")
+            for r in ep.verdict.reasons:
+                say(f"    {r}")
+    finally:
+        if f:
+            f.close()
+    return rows

@@ -1,0 +1,63 @@
+"""The checks a generated task must pass before it joins a suite (:mod:`quarc.apps.generator`)."""
+
+from __future__ import annotations
+
+import math
+
+from quarc.eval.replay import replay
+from quarc.planners.oracle import search
+from quarc.tasks.model import Task
+from quarc.world.dynamics import apply
+from quarc.world.goal import goal_for, named_scoops
+from quarc.world.layout import DEFAULT_LAYOUT, Layout
+from quarc.world.skills import DONE
+from quarc.world.state import initial_state
+
+
+class Reject(Exception):
+    """A sample that does not meet the category's checks; the generator draws again."""
+
+
+#: The Panda's hand, pointing down, cannot take the near rim of a bowl whose centre is closer than
+#: 0.361 m to the robot's base (IK along the ``pull_bowl_closer`` / ``put_bowl_into_dumbwaiter``
+#: paths, measured at five bearings; docs/WORLD.md). The symbolic world keeps v1's reach, which
+#: allows closer bowls; generated references only pull or lift bowls that the arm can take.
+MIN_HANDLED_RADIUS = 0.37
+
+
+def handled_too_close(task: Task) -> str | None:
+    """Where the reference pulls or lifts a bowl closer to the base than the arm can take it."""
+    s = initial_state(task)
+    for skill in task.answer:
+        if skill == DONE:
+            break
+        if skill in ("pull_bowl_closer", "put_bowl_into_dumbwaiter"):
+            b = s.bowl(s.hand_at) if s.hand_at else None
+            if b is not None and math.hypot(b.x, b.y) < MIN_HANDLED_RADIUS:
+                return f"{skill} at the {b.color} bowl, {math.hypot(b.x, b.y):.3f} m from the base"
+        s, _ = apply(s, skill)
+    return None
+
+
+def verify(task: Task, wrong: list[list[str]], layout: Layout = DEFAULT_LAYOUT) -> None:
+    """Raise :class:`Reject` unless ``task`` is usable: its reference succeeds, the oracle needs
+    no more steps, every plan of ``wrong`` fails, the arm can take every bowl it handles, and the
+    instruction's count matches the answer."""
+    ep, _ = replay(task, task.answer)
+    if not ep.verdict.success:
+        raise Reject(f"reference fails: {ep.verdict.reasons}")
+    close = handled_too_close(task)
+    if close:
+        raise Reject(f"the arm cannot take that bowl: {close}")
+    goal = goal_for(task, layout)
+    plan = search(initial_state(task), goal, task.colors, task.reference_steps, layout)
+    if plan is None or len(plan) > task.reference_steps:
+        raise Reject("oracle cannot match the reference")
+    for mistake in wrong:
+        ep, _ = replay(task, mistake)
+        if ep.verdict.success:
+            raise Reject(f"a wrong plan succeeds: {mistake}")
+    n = named_scoops(task.instruction)
+    got = sum(n_ for _, n_ in goal.scoops)
+    if n is not None and n != got:
+        raise Reject("the instruction's count does not match the answer")
