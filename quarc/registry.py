@@ -63,7 +63,8 @@ class Entry:
             try:
                 self.target = resolve(self.target)
             except (ImportError, AttributeError, ValueError) as e:
-                raise PluginError(f"the {kind} {self.name!r} is not available ({self.target}): {e}") from e
+                raise PluginError(f"the {kind} {self.name!r} is not available: {e} (from {self.target}; is the "
+                                  "extra that provides it installed?)") from e
         return self.target
 
 

@@ -68,7 +68,7 @@ def test_mujoco_world_missing_is_a_clean_error(capsys):
     code = main(["replay", "--sim", "mujoco", "--task", "general_easy/1"])
     err = capsys.readouterr().err
     if code != 0:
-        assert code == 2 and "MuJoCo" in err
+        assert code == 2 and "world 'mujoco' is not available" in err
     else:  # the simulation is installed: mujoco is the default world
         assert main(["replay", "--task", "general_easy/1"]) == 0
         assert "in the mujoco world: 1 succeeded" in capsys.readouterr().err
