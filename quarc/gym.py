@@ -26,7 +26,7 @@ from quarc.tasks.model import Task
 from quarc.world.goal import goal_for
 from quarc.world.judge import EXTRA_STEPS, judge
 from quarc.world.predicates import evaluate
-from quarc.world.skills import DONE, skill_set
+from quarc.tasks.skills import DONE, skill_set
 
 MAX_BOWLS = 6
 MAX_SKILLS = 11 + MAX_BOWLS

@@ -191,7 +191,7 @@ def user_text(body: dict) -> str:
 def reference_answerer(task) -> Callable[[dict], str]:
     """Answers every planner prompt with the rest of ``task``'s reference plan, in the sequence format."""
     from quarc.planners.parsing import lettered
-    from quarc.world.skills import skill_set
+    from quarc.tasks.skills import skill_set
 
     skills = skill_set(task.colors)
     letters = dict(zip(skills, lettered(skills)))

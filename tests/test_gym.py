@@ -3,7 +3,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import quarc.gym  # noqa: F401  registers quarc/QuARC-v0
-from quarc.world.skills import skill_set
+from quarc.tasks.skills import skill_set
 
 
 def test_env_checker_symbolic():
@@ -48,6 +48,6 @@ def test_truncation_at_the_step_limit():
 
 @pytest.mark.slow
 def test_env_checker_mujoco():
-    pytest.importorskip("quarc.sim.world")
+    pytest.importorskip("quarc.robot.world")
     env = gym.make("quarc/QuARC-v0", task="obstacles/1", sim="mujoco", render_mode="rgb_array")
     check_env(env.unwrapped)

@@ -6,7 +6,7 @@ from quarc.eval.episode import run_episode
 from quarc.models.scripted import ScriptedModel
 from quarc.planners import create
 from quarc.planners.parsing import lettered, parse_answer
-from quarc.world.skills import skill_set
+from quarc.tasks.skills import skill_set
 
 LLM_PLANNERS = ["naive-llm", "naive-mllm", "cot", "cot-sc", "cot-sc-sa", "sc-sample"]
 

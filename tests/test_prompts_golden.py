@@ -9,7 +9,7 @@ from quarc.models.scripted import ScriptedModel
 from quarc.planners import create
 from quarc.planners.base import Observation
 from quarc.tasks import load_tasks
-from quarc.world.skills import skill_set
+from quarc.tasks.skills import skill_set
 from quarc.world.state import initial_state
 
 GOLDEN = Path(__file__).parent / "golden"

@@ -43,7 +43,7 @@ def browse(url: str, tmp_path, screenshot=None) -> str:
 
 def _sim_available() -> bool:
     try:
-        import quarc.sim.world  # noqa: F401
+        import quarc.robot.world  # noqa: F401
     except Exception:
         return False
     return True

@@ -12,7 +12,7 @@ from quarc.world.layout import DEFAULT_LAYOUT  # noqa: E402
 
 @pytest.fixture(scope="module")
 def layout():
-    from quarc.sim.reach import ik_layout
+    from quarc.robot.reach import ik_layout
 
     return ik_layout()
 

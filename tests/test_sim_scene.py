@@ -58,7 +58,7 @@ def test_a_table_and_one_bowl_hold_their_balls():
 
 def test_the_robot_alone_forward_and_inverse_kinematics():
     from quarc.sim.ik import ArmIK
-    from quarc.skills.frames import hand_down
+    from quarc.sim.frames import hand_down
 
     ik = ArmIK(CFG)
     target = (0.45, 0.1, CFG.table_top + 0.2)

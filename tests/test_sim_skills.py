@@ -24,7 +24,7 @@ def table():
 @pytest.fixture(scope="module")
 def scenario():
     """One world, every skill in turn; the state after each."""
-    from quarc.sim.world import MujocoWorld
+    from quarc.robot.world import MujocoWorld
 
     w = MujocoWorld(table(), "fast")
     seen = {"initial": w.state}
@@ -108,7 +108,7 @@ def test_opening_the_door_into_a_bowl_knocks_it_over(v1):
 
 
 def test_carrying_a_bowl_into_the_closed_door_tips_it_over():
-    from quarc.sim.world import MujocoWorld
+    from quarc.robot.world import MujocoWorld
 
     w = MujocoWorld(table(), "fast")
     w.execute("move_to_blue_bowl")
@@ -119,7 +119,7 @@ def test_carrying_a_bowl_into_the_closed_door_tips_it_over():
 
 
 def test_spoon_back_with_food_and_drop_without_a_bowl_spill():
-    from quarc.sim.world import MujocoWorld
+    from quarc.robot.world import MujocoWorld
 
     w = MujocoWorld(table(), "fast")
     for s in ("grasp_spoon", "move_to_red_bowl", "scoop"):
@@ -138,7 +138,7 @@ def test_spoon_back_with_food_and_drop_without_a_bowl_spill():
 
 
 def test_infeasible_skills_without_a_physical_outcome_do_nothing():
-    from quarc.sim.world import MujocoWorld
+    from quarc.robot.world import MujocoWorld
 
     w = MujocoWorld(table(), "fast")
     t0 = w.sim.sim_time
@@ -158,7 +158,7 @@ def test_the_arm_is_commanded_smoothly_along_a_turning_path():
     computed-torque feed-forward, shook balls off the spoon on the way to a far bowl)."""
     import numpy as np
 
-    from quarc.sim.world import MujocoWorld
+    from quarc.robot.world import MujocoWorld
     from quarc.skills.common import carry_quat, towards_robot, tray_wp
     from quarc.skills.path import SkillPath
 

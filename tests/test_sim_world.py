@@ -18,7 +18,7 @@ def two_bowls(amount_blue=0):
 
 
 def final_state(physics, plan=PLAN, t=None):
-    from quarc.sim.world import MujocoWorld
+    from quarc.robot.world import MujocoWorld
 
     w = MujocoWorld(t or two_bowls(), physics)
     for s in plan:
@@ -29,7 +29,7 @@ def final_state(physics, plan=PLAN, t=None):
 
 
 def test_the_world_implements_the_interface_and_resets():
-    from quarc.sim.world import MujocoWorld
+    from quarc.robot.world import MujocoWorld
 
     w = MujocoWorld(two_bowls(), "fast")
     assert isinstance(w, World) and w.layout.__class__.__name__ == "IKLayout"
@@ -47,7 +47,7 @@ def test_same_task_and_plan_same_final_state_fast():
 
 
 def test_same_task_and_plan_same_final_state_full_after_reset():
-    from quarc.sim.world import MujocoWorld
+    from quarc.robot.world import MujocoWorld
 
     w = MujocoWorld(two_bowls(), "full")
     plan = ["grasp_spoon", "move_to_red_bowl", "scoop", "move_to_blue_bowl", "drop_food"]
@@ -62,7 +62,7 @@ def test_same_task_and_plan_same_final_state_full_after_reset():
 
 
 def test_rendering_does_not_change_the_physics():
-    from quarc.sim.world import MujocoWorld
+    from quarc.robot.world import MujocoWorld
 
     w = MujocoWorld(two_bowls(), "fast")
     for s in PLAN:
@@ -80,7 +80,7 @@ def _project(w, point, width, height):
 
 def test_render_shows_the_bowl_colours_and_which_bowl_is_fuller():
     from quarc.sim.colors import rgba
-    from quarc.sim.world import MujocoWorld
+    from quarc.robot.world import MujocoWorld
 
     t = task([bowl("red", 0.42, -0.12, "mung beans", 1600), bowl("blue", 0.45, 0.15, "mung beans", 200)], ["DONE"])
     t = t.__class__(t.id, t.category, t.instruction, t.answer,
@@ -117,7 +117,7 @@ def test_render_shows_the_bowl_colours_and_which_bowl_is_fuller():
 
 
 def test_video_of_an_episode(tmp_path):
-    from quarc.sim.world import MujocoWorld
+    from quarc.robot.world import MujocoWorld
 
     out = tmp_path / "ep.mp4"
     w = MujocoWorld(two_bowls(), "fast", video=str(out), video_fps=10, video_size=(320, 180))
@@ -135,7 +135,7 @@ def test_the_goal_is_the_tasks_not_what_the_arm_can_do():
     episode in MuJoCo: the goal comes from the symbolic model, not from the world at hand."""
     from quarc.eval.episode import run_episode
     from quarc.planners.scripted import ScriptedPlanner
-    from quarc.sim.world import MujocoWorld
+    from quarc.robot.world import MujocoWorld
     from quarc.world.symbolic import SymbolicWorld
 
     answer = ["open_dumbwaiter", "move_to_white_bowl", "put_bowl_into_dumbwaiter", "close_dumbwaiter",
@@ -156,7 +156,7 @@ def test_the_goal_is_the_tasks_not_what_the_arm_can_do():
 def test_full_physics_pull_keeps_every_ball_in_the_carried_bowl(v1):
     """A ball at rest on the pile fell asleep while the carried bowl paused, stayed in the air when
     the bowl was lowered and counted as a spill (v1 obstacles/7 and /9 in full physics)."""
-    from quarc.sim.world import MujocoWorld
+    from quarc.robot.world import MujocoWorld
 
     w = MujocoWorld(v1.get("obstacles/7"), "full", 320, 180)
     for s in ("move_to_purple_bowl", "pull_bowl_closer"):

@@ -12,7 +12,7 @@ import time
 
 from quarc.models.scripted import ScriptedModel
 from quarc.planners.parsing import lettered
-from quarc.world.skills import skill_set
+from quarc.tasks.skills import skill_set
 
 
 def reference_answers(task, planner_name: str):

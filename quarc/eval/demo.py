@@ -42,7 +42,7 @@ def demo_tasks(source: str = "quarc") -> list[str]:
 
 def _sim() -> str:
     try:
-        import quarc.sim.world  # noqa: F401
+        import quarc.robot.world  # noqa: F401
 
         return "mujoco"
     except ImportError:

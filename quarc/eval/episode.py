@@ -11,7 +11,7 @@ from quarc.tasks.model import Task
 from quarc.world.dynamics import Outcome
 from quarc.world.goal import goal_for
 from quarc.world.judge import EXTRA_STEPS, Verdict, judge
-from quarc.world.skills import DONE, skill_set
+from quarc.tasks.skills import DONE, skill_set
 from quarc.world.symbolic import SymbolicWorld
 
 

@@ -10,7 +10,7 @@ from quarc.errors import PlanFileError
 from quarc.eval.episode import Episode, run_episode
 from quarc.planners.scripted import ScriptedPlanner
 from quarc.tasks.model import Task
-from quarc.world.skills import DONE, PLACEHOLDER, normalise_skill
+from quarc.tasks.skills import DONE, PLACEHOLDER, normalise_skill
 from quarc.world.symbolic import make_world
 
 

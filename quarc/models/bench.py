@@ -41,7 +41,7 @@ def planner_prompts(n: int = 20, planner: str = "cot-sc-sa", max_steps_in: int =
     from quarc.planners.base import Observation
     from quarc.planners.prompts import render_user
     from quarc.tasks import load_tasks
-    from quarc.world.skills import skill_set
+    from quarc.tasks.skills import skill_set
     from quarc.world.symbolic import SymbolicWorld
 
     suite = load_tasks("quarc")
@@ -93,7 +93,7 @@ def _first_skill(text: str, prompt: dict) -> tuple[bool, str | None]:
 
 
 def format_quality(model, prompts: list[dict], constrained: bool, max_tokens: int | None = None) -> dict:
-    from quarc.world.skills import DONE
+    from quarc.tasks.skills import DONE
 
     rows = []
     for pr in prompts:

@@ -30,7 +30,7 @@ from quarc.planners.base import Decision, Observation, Planner
 from quarc.planners.parsing import ParsedAnswer, display, lettered, parse_answer
 from quarc.planners.prompts import PromptMode, PromptSet, pick_examples, prompt_hash, render_system, render_user
 from quarc.tasks.model import Task
-from quarc.world.skills import DONE
+from quarc.tasks.skills import DONE
 
 
 class ModelPlanner(Planner):

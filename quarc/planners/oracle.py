@@ -18,7 +18,7 @@ from quarc.world.goal import Goal, goal_for
 from quarc.world.judge import EXTRA_STEPS, effect_failures
 from quarc.world.layout import DEFAULT_LAYOUT, Layout
 from quarc.world.preconditions import check
-from quarc.world.skills import (
+from quarc.tasks.skills import (
     CLOSE_DUMBWAITER, DONE, DROP_FOOD, GRASP_SPOON, OPEN_DUMBWAITER, PULL_BOWL_CLOSER,
     PUT_BOWL_INTO_DUMBWAITER, PUT_SPOON_BACK, SCOOP, START_DUMBWAITER, STIR, move_skill, move_target,
 )
@@ -72,9 +72,10 @@ def search(
         for skill in skills:
             if skill == STIR or (move_target(skill) is not None and s.hand_at == move_target(skill)):
                 continue  # stirring never serves a goal; moving to where the hand is does nothing
-            if not check(s, skill, layout):
+            aff = check(s, skill, layout)
+            if not aff:
                 continue
-            s2, _ = apply(s, skill, layout)
+            s2, _ = apply(s, skill, layout, aff)
             if _dead(goal, s2):
                 continue
             k = s2.key()

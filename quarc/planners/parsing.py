@@ -12,7 +12,7 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass, field
 
-from quarc.world.skills import DONE, letter, normalise_skill
+from quarc.tasks.skills import DONE, letter, normalise_skill
 
 _OUTPUT = re.compile(r"(?:^|\b)(?:final\s+)?(?:output|answer|action|skill)\s*[:\-=]\s*(.+)$", re.IGNORECASE)
 _ITER = re.compile(r"\biteration\s*(\d+)\s*[:.)]?", re.IGNORECASE)

@@ -15,7 +15,8 @@ from pathlib import Path
 from string import Template
 
 from quarc.planners.parsing import display, lettered
-from quarc.world.skills import DESCRIPTIONS, DONE, skill_set
+from quarc.tasks.skills import KINDS, skill_set
+from quarc.world.specs import descriptions
 
 TEMPLATES = ("system", "user", "output_single", "output_cot", "output_sequence", "reasoning",
              "discrepancy", "format_reminder")
@@ -53,13 +54,9 @@ class PromptMode:
     image: bool  # the planner sends the current image
 
 
-_DESCRIPTION_ORDER = ("grasp_spoon", "put_spoon_back", "move_to_<color>_bowl", "scoop", "drop_food", "stir",
-                      "pull_bowl_closer", "open_dumbwaiter", "close_dumbwaiter", "put_bowl_into_dumbwaiter",
-                      "start_dumbwaiter", DONE)
-
-
 def skill_descriptions() -> str:
-    return "\n".join(f"{i}. {display(s)}: {DESCRIPTIONS[s]}" for i, s in enumerate(_DESCRIPTION_ORDER, 1))
+    lines = descriptions()
+    return "\n".join(f"{i}. {display(k)}: {lines[k]}" for i, k in enumerate(KINDS, 1))
 
 
 def _skill_list(skills) -> str:

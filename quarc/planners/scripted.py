@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from quarc.planners.base import Decision, Observation, Planner
 from quarc.tasks.model import Task
-from quarc.world.skills import DONE
+from quarc.tasks.skills import DONE
 
 
 class ScriptedPlanner(Planner):

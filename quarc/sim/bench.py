@@ -1,7 +1,7 @@
 """``quarc bench sim``: how fast the simulation runs, per physics mode.
 
 For each mode, the reference answers of ``per_category`` tasks of each category are executed in a
-:class:`~quarc.sim.world.MujocoWorld` (default: the first task of each category of the built-in
+:class:`~quarc.robot.world.MujocoWorld` (default: the first task of each category of the built-in
 suite), and then frames of the final scene are rendered at 1920x1080 and at 960x540:
 
 - ``real_time_factor``: simulated seconds per wall second over the executed skills (IK, physics,
@@ -60,8 +60,8 @@ def _frames(world, width: int, height: int, n: int) -> tuple[float, float]:
 def bench_mode(tasks, physics: str, frames: int = 10, log=None) -> dict:
     from quarc.eval.episode import run_episode
     from quarc.planners.scripted import ScriptedPlanner
-    from quarc.sim.world import MujocoWorld
-    from quarc.world.skills import DONE
+    from quarc.robot.world import MujocoWorld
+    from quarc.tasks.skills import DONE
 
     sim_s = wall_s = 0.0
     skills = ok = warnings = 0
@@ -110,8 +110,8 @@ def replay_all(tasks, physics: str = "fast", image_size=(960, 540), log=None) ->
     before every step (as a planner that looks at the scene would need): total wall time."""
     from quarc.eval.episode import run_episode
     from quarc.planners.scripted import ScriptedPlanner
-    from quarc.sim.world import MujocoWorld
-    from quarc.world.skills import DONE
+    from quarc.robot.world import MujocoWorld
+    from quarc.tasks.skills import DONE
 
     t0 = time.perf_counter()
     ok = steps = frames = 0

@@ -17,7 +17,8 @@ import numpy as np
 
 from quarc.sim._mj import mujoco as _mujoco
 from quarc.sim.config import DEFAULT_CONFIG, SceneConfig
-from quarc.skills.frames import angle_between, slerp
+from quarc.sim.frames import angle_between, slerp
+from quarc.sim.pieces import ROBOT_PREFIX, add_robot, new_spec
 
 mujoco = _mujoco()
 
@@ -72,8 +73,6 @@ class ArmIK:
     """IK on a private model of the arm (built with the scene's own ``add_robot``)."""
 
     def __init__(self, cfg: SceneConfig = DEFAULT_CONFIG):
-        from quarc.sim.pieces import add_robot, new_spec
-
         spec = new_spec(cfg, "fast")
         add_robot(spec, cfg)
         self.cfg = cfg
@@ -194,6 +193,4 @@ class ArmIK:
 
 
 def _prefixed(names):
-    from quarc.sim.pieces import ROBOT_PREFIX
-
     return tuple(ROBOT_PREFIX + n for n in names)

@@ -16,7 +16,7 @@ import numpy as np
 
 from quarc.sim._mj import mujoco as _mujoco
 from quarc.sim.scene import Scene
-from quarc.skills.frames import SPOON_IN_HAND
+from quarc.sim.frames import SPOON_IN_HAND
 
 mujoco = _mujoco()
 

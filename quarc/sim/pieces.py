@@ -16,6 +16,7 @@ collides with nothing (its paths keep it clear; everything it moves is held by a
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
@@ -23,6 +24,7 @@ from quarc.sim._mj import mujoco as _mujoco
 from quarc.sim.assets import panda_xml
 from quarc.sim.colors import rgba
 from quarc.sim.config import SceneConfig
+from quarc.sim.holder import HOLDER_FLOOR
 
 mujoco = _mujoco()
 
@@ -135,8 +137,6 @@ def add_robot(spec, cfg: SceneConfig) -> None:
         g.contype = 0
         g.conaffinity = 0
     frame = spec.worldbody.add_frame(pos=[0.0, 0.0, cfg.mount_z])
-    import warnings
-
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         spec.attach(child, frame=frame, prefix=ROBOT_PREFIX)
@@ -149,13 +149,11 @@ def add_holder_and_spoon(spec, cfg: SceneConfig, stored_pos, stored_quat) -> Non
     """The tool holder (a pocket open towards +y) and the spoon, stored in it.
 
     ``stored_pos``/``stored_quat``: the spoon frame's pose in the holder (see
-    :mod:`quarc.skills.grasp_spoon`). The spoon is a free body kept by one of two welds,
+    :mod:`quarc.sim.holder`). The spoon is a free body kept by one of two welds,
     ``spoon_in_holder`` (active at the start) or ``spoon_in_hand``."""
     hx, hy = cfg.holder_xy
     sx, sy, sz = cfg.holder_size
     zt = cfg.table_top
-    from quarc.skills.grasp_spoon import HOLDER_FLOOR
-
     holder = spec.worldbody.add_body(name="holder", pos=[hx, hy, zt])
     w = 0.006
     parts = [

@@ -8,6 +8,9 @@ antialiasing cost 3-5x per frame (``docs/PERFORMANCE.md``).
 
 from __future__ import annotations
 
+import math
+import os
+
 import numpy as np
 
 from quarc.errors import QuarcError
@@ -26,13 +29,11 @@ def _gl_context_class():
 
     Chosen here rather than by :mod:`mujoco` at import time, so that rendering works even when
     ``mujoco`` was imported before :mod:`quarc.sim` without ``MUJOCO_GL``."""
-    import os
-
     want = os.environ.get("MUJOCO_GL", "").strip().lower()
     errors = []
     for name in ([want] if want in ("egl", "osmesa") else []) + ["egl", "osmesa"]:
         try:
-            if name == "egl":
+            if name == "egl":  # imported here: each backend loads its GL library when imported
                 from mujoco.egl import GLContext
             else:
                 from mujoco.osmesa import GLContext
@@ -104,7 +105,7 @@ class VideoWriter:
     simulated time."""
 
     def __init__(self, path, fps: int = 25, size: tuple[int, int] = (960, 540)):
-        import imageio.v2 as imageio
+        import imageio.v2 as imageio  # only when a video is recorded: imageio and its ffmpeg are heavy
 
         self.path, self.fps, self.size = str(path), fps, size
         self._w = imageio.get_writer(self.path, fps=fps, codec="libx264", quality=6, macro_block_size=2,
@@ -124,8 +125,6 @@ class VideoWriter:
 def project(model, data, camera: int, point, width: int, height: int) -> tuple[float, float]:
     """Pixel (column, row from the top) where the world ``point`` appears in a ``width`` x
     ``height`` image of ``camera`` (MuJoCo cameras look along their -z axis, +y up)."""
-    import math
-
     pos = data.cam_xpos[camera]
     R = data.cam_xmat[camera].reshape(3, 3)
     p = R.T @ (np.asarray(point, float) - pos)

@@ -15,9 +15,9 @@ def render_task(tasks, task_id: str, out, plan=None, steps: int | None = None, w
     from PIL import Image
 
     from quarc.eval.replay import normalise_plan
-    from quarc.sim.world import MujocoWorld
+    from quarc.robot.world import MujocoWorld
     from quarc.tasks import load_tasks
-    from quarc.world.skills import DONE
+    from quarc.tasks.skills import DONE
 
     task = load_tasks(tasks, seed=seed).get(task_id)
     if plan is None:

@@ -11,13 +11,13 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from quarc.errors import UnknownNameError
 from quarc.sim._mj import mujoco as _mujoco
 from quarc.sim.config import DEFAULT_CONFIG, SceneConfig, ball_count
 from quarc.sim.handles import Handles, resolve
 from quarc.sim.piles import pile
 from quarc.sim import pieces as P
-from quarc.skills import grasp_spoon as _grasp
-from quarc.skills.frames import level_spoon, rotate
+from quarc.sim.holder import stored_spoon_pose
 from quarc.tasks.model import Bowl, Task
 
 mujoco = _mujoco()
@@ -39,14 +39,6 @@ class Scene:
     bowls: tuple[Bowl, ...]
     physics: str
     cfg: SceneConfig
-
-
-def stored_spoon_pose(cfg: SceneConfig) -> tuple[tuple[float, float, float], list[float]]:
-    """The spoon frame's pose when it stands in the holder."""
-    q = level_spoon(_grasp.STORED_HEADING)
-    tray = _grasp.stored_tray(cfg)
-    off = rotate(q, (cfg.spoon.tray_x, 0.0, -cfg.spoon.tray_z))
-    return (tray[0] - off[0], tray[1] - off[1], tray[2] - off[2]), list(q)
 
 
 def scene_spec(bowls, cfg: SceneConfig = DEFAULT_CONFIG, physics: str = "fast", robot: bool = True,
@@ -97,8 +89,6 @@ def scene_spec(bowls, cfg: SceneConfig = DEFAULT_CONFIG, physics: str = "fast", 
 def build_scene(task: Task, physics: str = "fast", cfg: SceneConfig = DEFAULT_CONFIG) -> Scene:
     """Compile the scene of ``task`` for ``physics`` (``fast`` or ``full``)."""
     if physics not in ("fast", "full"):
-        from quarc.errors import UnknownNameError
-
         raise UnknownNameError("physics mode", physics, ["fast", "full"])
     spec, topping, origin = scene_spec(task.bowls, cfg, physics)
     model = spec.compile()

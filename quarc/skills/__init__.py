@@ -1,9 +1,13 @@
-"""The skills of the paper's Appendix A, one module per skill.
+"""How the Panda does each skill of the paper's Appendix A in MuJoCo: one module per skill.
 
-Each module has ``path(cfg, ...)``, the skill's end-effector waypoints as plain data
-(:mod:`quarc.skills.path`), computed from the scene configuration and bowl positions, and
-``run(world, affordance, skill)``, which executes it in a :class:`quarc.sim.world.MujocoWorld`
-with the shared :mod:`quarc.skills.executor` and returns ``(effect, no_effect)``. What happens
-when a skill runs although its preconditions fail mirrors :mod:`quarc.world.dynamics`.
-Importing this package imports nothing heavy; ``executor`` needs NumPy.
+Each skill module names the kind it implements (``SKILL``, a kind of
+:func:`quarc.tasks.skills.kind`: its spec in :mod:`quarc.world.specs` says what it needs and
+which course an execution takes) and has ``path(cfg, ...)``, the skill's end-effector waypoints
+as plain data (:mod:`quarc.skills.path`), computed from the scene configuration and bowl
+positions; ``reach_path(cfg, x, y)`` when the skill's reach decides whether it can be done at a
+bowl; and ``run(ctx, situation, course)``, which executes the course the spec chose (every one
+but "no effect") through a :class:`quarc.skills.context.SkillContext` and returns the effect
+sentence. :mod:`quarc.skills.registry` finds them; :mod:`quarc.robot` runs them.
+
+Pure Python: importing any of these modules imports neither MuJoCo nor NumPy.
 """

@@ -1,7 +1,7 @@
 """Shared geometry of the skills' paths: heights, headings, the spoon's carrying pose, grasps.
 
 Every skill path is a function of the scene configuration and of bowl positions only, so
-that the reachability check (``quarc.sim.reach``) and the execution follow the same path.
+that the reachability check (:mod:`quarc.robot.reach`) and the execution follow the same path.
 """
 
 from __future__ import annotations
@@ -9,8 +9,8 @@ from __future__ import annotations
 import math
 
 from quarc.sim.config import SceneConfig
-from quarc.skills.frames import Quat, Vec, hand_down, heading_of, level_spoon, tilt_spoon
-from quarc.skills.path import HAND, TRAY, Pose, Waypoint
+from quarc.sim.frames import Quat, Vec, hand_down, heading_of, level_spoon, tilt_spoon
+from quarc.skills.path import CLOSED, HAND, OPEN, TRAY, Event, Pose, Waypoint
 
 #: The tray is carried tilted this much, tip up, so that balls roll against its back wall.
 CARRY_TILT = math.radians(-15.0)
@@ -19,6 +19,10 @@ SCOOP_TILT = math.radians(-15.0)
 #: Hand height (above the table top) for moving between places: the tray's underside clears
 #: every rim by 4 cm.
 SAFE_HEIGHT = 0.26
+#: A carried bowl is lifted this much: it clears every other rim by 1.6 cm.
+LIFT = 0.08
+#: Where food that falls off the spoon between the skills' own spills lands, and why.
+FELL_OFF = ("on the table", "it fell off the spoon")
 #: Speeds used to time the transit between skills.
 LINEAR_SPEED = 0.30  # m/s
 ANGULAR_SPEED = 1.5  # rad/s
@@ -71,11 +75,16 @@ def travel_time(a: Vec, b: Vec, lo: float = 0.25) -> float:
     return max(lo, math.dist(a, b) / LINEAR_SPEED)
 
 
-def nothing(why: str) -> tuple[str, bool]:
-    """The outcome of a skill that cannot do anything physical."""
-    return f"no effect: {why}", True
-
-
-def knocked_words(world) -> str:
-    """The bowls the last path ran into, for the effect sentence."""
-    return ", ".join(world.struck())
+def rim_take(cfg: SceneConfig, x: float, y: float) -> tuple[tuple[Waypoint, ...], Vec, float]:
+    """Taking the bowl at (x, y) by its near rim and lifting it ``LIFT``: the waypoints (hover,
+    descend, close: the bowl is attached, lift), the grasp point and the hand's yaw."""
+    g, yaw = rim_grasp(cfg, x, y)
+    safe = cfg.table_top + SAFE_HEIGHT
+    up = (g[0], g[1], g[2] + LIFT)
+    wps = (
+        hand_wp((g[0], g[1], safe), yaw, 0.6, gripper=OPEN, label="hover"),
+        hand_wp(g, yaw, 0.6, label="descend"),
+        hand_wp(g, yaw, 0.4, gripper=CLOSED, event=Event.ATTACH_BOWL, label="close"),
+        hand_wp(up, yaw, 0.5, label="lift"),
+    )
+    return wps, g, yaw

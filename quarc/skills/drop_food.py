@@ -14,9 +14,15 @@ from __future__ import annotations
 import math
 
 from quarc.sim.config import SceneConfig
-from quarc.skills.common import SCOOP_TILT, SAFE_HEIGHT, carry_quat, towards_robot, tray_wp
-from quarc.skills.frames import add, level_spoon, rotate, tilt_spoon
-from quarc.skills.path import SkillPath
+from quarc.sim.frames import add, level_spoon, rotate, tilt_spoon
+from quarc.skills.common import FELL_OFF, SCOOP_TILT, SAFE_HEIGHT, carry_quat, radial, towards_robot, tray_wp
+from quarc.skills.context import SkillContext
+from quarc.skills.path import Event, SkillPath
+from quarc.tasks import skills as S
+from quarc.world.specs.base import Course, Situation
+from quarc.world.specs.drop_food import FELL, NO_BOWL, NO_BOWL_SPILL, SHORT, dropped, landed_short, short_spill
+
+SKILL = S.DROP_FOOD
 
 HEADING = math.radians(75)  # from "towards the robot", counter-clockwise seen from above
 PIVOT = 0.0  # where along the tray the spoon turns: 0 its centre, 1 its tip
@@ -62,11 +68,10 @@ def path(cfg: SceneConfig, x: float, y: float, color: str | None = None) -> Skil
     tilt, dz = approach(x, y)
     pa, qa = tray_at(cfg, x, y, tilt)
     p0, q0 = tray_at(cfg, x, y, 0.0)
-    h = heading(x, y)
     lift = cfg.table_top + SAFE_HEIGHT - cfg.grip_depth - cfg.spoon.tray_z
     wps = [tray_wp((pa[0], pa[1], pa[2] + dz), qa, 0.6, label="above", check=False),
            tray_wp(p0, q0, 0.5, label="level")]
-    for a, dur, ev, lab in ((POUR * 0.5, 0.5, None, "tip"), (POUR, 0.5, "pour", "pour"),
+    for a, dur, ev, lab in ((POUR * 0.5, 0.5, None, "tip"), (POUR, 0.5, Event.POUR, "pour"),
                             (POUR - SHAKE, 0.2, None, "shake"), (POUR + SHAKE, 0.25, None, "shake"),
                             (POUR, 0.2, None, "shake")):
         p, q = tray_at(cfg, x, y, a)
@@ -75,7 +80,7 @@ def path(cfg: SceneConfig, x: float, y: float, color: str | None = None) -> Skil
     n = math.hypot(p0[0], p0[1]) or 1.0
     back = (p0[0] - p0[0] / n * RETREAT, p0[1] - p0[1] / n * RETREAT, lift)
     wps.append(tray_wp(back, carry_quat(towards_robot(x, y)), 0.6, label="retreat", check=False))
-    return SkillPath("drop_food", tuple(wps), target=color)
+    return SkillPath(SKILL, tuple(wps), target=color)
 
 
 def table_path(cfg: SceneConfig, x: float, y: float, z: float) -> SkillPath:
@@ -84,49 +89,45 @@ def table_path(cfg: SceneConfig, x: float, y: float, z: float) -> SkillPath:
     level = level_spoon(h)
     wps = (
         tray_wp((x, y, z), level, 0.4, label="level"),
-        tray_wp((x, y, z), tilt_spoon(level, POUR), 0.6, event="dump", label="pour"),
+        tray_wp((x, y, z), tilt_spoon(level, POUR), 0.6, event=Event.DUMP, label="pour"),
         tray_wp((x, y, z), carry_quat(h), 0.5, label="back", check=False),
     )
-    return SkillPath("drop_food", wps)
+    return SkillPath(SKILL, wps)
 
 
-SHORT = 0.12  # an unreachable drop pours this far short of the bowl centre, towards the robot
+SHORT_BY = 0.12  # an unreachable drop pours this far short of the bowl centre, towards the robot
 
 
-def run(w, aff, skill):
-    from quarc.skills.common import nothing, radial
-    from quarc.world import predicates as P
-    from quarc.world.state import HAND
+def reach_path(cfg: SceneConfig, x: float, y: float) -> SkillPath:
+    return path(cfg, x, y)
 
-    s = w.state
-    preds = {f.predicate for f in aff.failures}
-    if s.spoon != HAND or s.load is None:
-        return nothing("there is no food on the spoon")
-    ld = s.load
-    before = w.spoon_load()
-    tofu = w.tofu.source if w.tofu.on_spoon() else None
-    tgt = P.target(s)
-    if tgt is None:
-        p, _ = w.sim.tray_frame()
-        w.context("on the table", "food was dropped where there is no bowl")
-        w.follow(table_path(w.cfg, float(p[0]), float(p[1]), float(p[2])))
-        into = w.record_transfers(before, tofu)
-        w.context("on the table", "it fell off the spoon")
+
+def run(ctx: SkillContext, sit: Situation, course: Course) -> str:
+    ld = sit.state.load
+    before = ctx.spoon_load()
+    tofu = ctx.tofu_on_spoon()
+    if course.way == NO_BOWL:
+        x, y, z = ctx.tray_position()
+        ctx.lose_food(*NO_BOWL_SPILL)
+        ctx.follow(table_path(ctx.cfg, x, y, z))
+        into = ctx.record_transfers(before, tofu)
+        ctx.lose_food(*FELL_OFF)
         if into:
-            return f"the food fell into the {', '.join(into)} bowl below the spoon", False
-        return "the food fell onto the table", False
-    x, y = w.bowl_xy(tgt.color)
-    if "reachable" in preds:
+            return f"the food fell into the {', '.join(into)} bowl below the spoon"
+        return FELL
+    c = sit.target.color
+    x, y = ctx.bowl_xy(c)
+    if course.way == SHORT:
         u, _ = radial(x, y)
-        w.context(f"short of the {tgt.color} bowl", f"the {tgt.color} bowl was too far")
-        w.follow(path(w.cfg, x - u[0] * SHORT, y - u[1] * SHORT, tgt.color), target=tgt.color)
-        w.record_transfers(before, tofu)
-        w.context("on the table", "it fell off the spoon")
-        return f"the food landed short of the {tgt.color} bowl", False
-    w.context("on the table", f"it missed the {tgt.color} bowl")
-    w.follow(path(w.cfg, x, y, tgt.color), target=tgt.color)
-    into = w.record_transfers(before, tofu)
-    w.context("on the table", "it fell off the spoon")
-    if tgt.color not in into:
-        return f"the food missed the {tgt.color} bowl", False
-    return f"{ld.topping} from the {ld.source} bowl dropped into the {tgt.color} bowl", False
+        ctx.lose_food(*short_spill(c))
+        ctx.follow(path(ctx.cfg, x - u[0] * SHORT_BY, y - u[1] * SHORT_BY, c), target=c)
+        ctx.record_transfers(before, tofu)
+        ctx.lose_food(*FELL_OFF)
+        return landed_short(c)
+    ctx.lose_food("on the table", f"it missed the {c} bowl")
+    ctx.follow(path(ctx.cfg, x, y, c), target=c)
+    into = ctx.record_transfers(before, tofu)
+    ctx.lose_food(*FELL_OFF)
+    if c not in into:
+        return f"the food missed the {c} bowl"
+    return dropped(ld.topping, ld.source, c)

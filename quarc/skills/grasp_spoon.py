@@ -4,7 +4,7 @@ The spoon stands in a pocket open towards the table (+y), its tray on the pocket
 its grip 12 cm above the table. The hand comes down onto the grip, closes, slides the spoon
 ``holder_slide`` out of the pocket along +y at pocket height, then lifts it and turns it into
 the carrying pose. The slide is the low, swept part: a bowl standing where the tray and the
-neck pass (towards the table from the holder) is hit (:func:`quarc.sim.reach.IKLayout.blocks_holder`).
+neck pass (towards the table from the holder) is hit (:func:`quarc.robot.reach.IKLayout.blocks_holder`).
 """
 
 from __future__ import annotations
@@ -12,18 +12,17 @@ from __future__ import annotations
 import math
 
 from quarc.sim.config import SceneConfig
+from quarc.sim.holder import stored_tray
 from quarc.skills.common import SAFE_HEIGHT, carry_quat, hand_wp, towards_robot, tray_wp
-from quarc.skills.path import CLOSED, OPEN, SkillPath
+from quarc.skills.context import SkillContext, knock
+from quarc.skills.path import CLOSED, OPEN, Event, SkillPath
+from quarc.tasks import skills as S
+from quarc.world.specs.base import Course, Situation
+from quarc.world.specs.common import HOLDER_HIT, knocked_over
+from quarc.world.specs.grasp_spoon import GRASPED
 
-STORED_HEADING = -math.pi / 2  # the stored spoon's tray points to -y, away from the table
+SKILL = S.GRASP_SPOON
 HAND_YAW = math.pi / 2  # the hand's +x is the spoon's -x
-HOLDER_FLOOR = 0.008  # the pocket's floor thickness
-
-
-def stored_tray(cfg: SceneConfig) -> tuple[float, float, float]:
-    """The tray floor centre of the stored spoon."""
-    hx, hy = cfg.holder_xy
-    return (hx, hy, cfg.table_top + HOLDER_FLOOR + cfg.spoon.thickness)
 
 
 def grasp_hand(cfg: SceneConfig, slide: float = 0.0, lift: float = 0.0) -> tuple[float, float, float]:
@@ -41,12 +40,12 @@ def path(cfg: SceneConfig) -> SkillPath:
     wps = (
         hand_wp((g[0], g[1], safe), HAND_YAW, 0.7, gripper=OPEN, label="hover"),
         hand_wp(g, HAND_YAW, 0.6, label="descend"),
-        hand_wp(g, HAND_YAW, 0.4, gripper=CLOSED, event="attach_spoon", label="close"),
+        hand_wp(g, HAND_YAW, 0.4, gripper=CLOSED, event=Event.ATTACH_SPOON, label="close"),
         hand_wp(s, HAND_YAW, 0.6, label="slide"),
         hand_wp(up, HAND_YAW, 0.5, label="lift"),
         tray_wp(_tray_under(cfg, ready), carry_quat(towards_robot(*ready[:2])), 0.6, label="ready", check=False),
     )
-    return SkillPath("grasp_spoon", wps)
+    return SkillPath(SKILL, wps)
 
 
 def _tray_under(cfg: SceneConfig, hand: tuple[float, float, float]) -> tuple[float, float, float]:
@@ -54,13 +53,7 @@ def _tray_under(cfg: SceneConfig, hand: tuple[float, float, float]) -> tuple[flo
     return (hand[0] - 0.04, hand[1] - 0.02, hand[2] - cfg.grip_depth - cfg.spoon.tray_z)
 
 
-def run(w, aff, skill):
-    from quarc.skills.common import knocked_words, nothing
-    from quarc.world.state import HAND
-
-    if w.state.spoon == HAND:
-        return nothing("the spoon is already in the gripper")
-    w.follow(path(w.cfg), strike=("knock", "the arm hit it on the way to the tool holder"))
-    w.hand_at = None
-    hit = knocked_words(w)
-    return "the spoon is in the gripper" + (f"; the arm knocked over the {hit} bowl" if hit else ""), False
+def run(ctx: SkillContext, sit: Situation, course: Course) -> str:
+    ctx.follow(path(ctx.cfg), strike=knock(HOLDER_HIT))
+    ctx.place_hand(None)
+    return GRASPED + knocked_over(ctx.struck(), "the arm")

@@ -7,9 +7,16 @@ carried tilted tip up, its tray between the hand and the robot.
 from __future__ import annotations
 
 from quarc.sim.config import SceneConfig
+from quarc.sim.frames import heading_of
 from quarc.skills.common import SAFE_HEIGHT, carry_quat, hand_wp, radial, towards_robot, tray_wp
-from quarc.skills.frames import heading_of
+from quarc.skills.context import SkillContext
 from quarc.skills.path import SkillPath
+from quarc.tasks import skills as S
+from quarc.world.specs.base import Course, Situation
+from quarc.world.specs.move_to_bowl import arrived
+from quarc.world.state import HAND
+
+SKILL = S.MOVE_TO_BOWL
 
 HOVER_BACK = 0.04  # the hand hovers this far on the robot's side of the bowl centre
 HOVER_BACK_SPOON = 0.10  # ... farther holding the spoon (its carrying tilt costs reach)
@@ -30,15 +37,14 @@ def path(cfg: SceneConfig, x: float, y: float, spoon: bool = False, color: str |
     return SkillPath("move_to_bowl", (hover(cfg, x, y, spoon),), target=color)
 
 
-def run(w, aff, skill):
-    from quarc.skills.common import nothing
-    from quarc.world.skills import move_target
-    from quarc.world.state import HAND
+def reach_path(cfg: SceneConfig, x: float, y: float) -> SkillPath:
+    """The path whose reach decides whether the hand can go to a bowl at (x, y): the empty hand's."""
+    return path(cfg, x, y, spoon=False)
 
-    color = move_target(skill)
-    if aff.failures:
-        return nothing(aff.failures[0].reason)
-    x, y = w.bowl_xy(color)
-    w.follow(path(w.cfg, x, y, spoon=w.state.spoon == HAND, color=color), target=color)
-    w.hand_at = color
-    return f"the hand is at the {color} bowl", False
+
+def run(ctx: SkillContext, sit: Situation, course: Course) -> str:
+    color = S.move_target(sit.skill)
+    x, y = ctx.bowl_xy(color)
+    ctx.follow(path(ctx.cfg, x, y, spoon=ctx.state.spoon == HAND, color=color), target=color)
+    ctx.place_hand(color)
+    return arrived(color)

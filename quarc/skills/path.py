@@ -1,7 +1,7 @@
 """A skill's plan as plain data: end-effector waypoints with timing, gripper targets and events.
 
-A :class:`SkillPath` is what a skill module returns; :mod:`quarc.skills.executor` turns it into
-joint targets with inverse kinematics and runs it in physics, and :mod:`quarc.sim.reach` asks
+A :class:`SkillPath` is what a skill module returns; :mod:`quarc.robot.executor` turns it into
+joint targets with inverse kinematics and runs it in physics, and :mod:`quarc.robot.reach` asks
 whether the arm can follow it at all. Nothing here imports MuJoCo or NumPy, so paths are easy to
 assert on in tests.
 """
@@ -9,8 +9,9 @@ assert on in tests.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import StrEnum
 
-from quarc.skills.frames import Quat, Vec, qconj, qmul, rotate, add, SPOON_IN_HAND
+from quarc.sim.frames import Quat, Vec, qconj, qmul, rotate, add, SPOON_IN_HAND
 
 HAND = "hand"  # the Panda's end_effector site
 TRAY = "tray"  # the centre of the spoon tray's floor (the spoon is in the hand)
@@ -18,20 +19,21 @@ TRAY = "tray"  # the centre of the spoon tray's floor (the spoon is in the hand)
 OPEN = 0.04  # finger opening, metres per finger
 CLOSED = 0.006  # fingers closed on a 12 mm grip, bar or wall (they touch nothing: welds hold)
 
-#: Events a waypoint can trigger when it is reached (the executor and the world handle them).
-EVENTS = (
-    "attach_spoon",  # weld the spoon to the hand
-    "stow_spoon",  # weld the spoon to the tool holder, release it from the hand
-    "attach_bowl",  # weld the target bowl to the hand
-    "release_bowl",  # release the bowl
-    "attach_door",  # the fingers hold the door handle
-    "release_door",
-    "capture",  # fast mode: the balls under the tray ride on it
-    "pour",  # fast mode: the balls on the tray fall into the bowl below
-    "dump",  # fast mode: the balls on the tray fall onto the table below
-    "press",  # the call button is pressed: the lift starts
-    "contact_rim",  # a scoop that cannot reach: the spoon meets the near rim
-)
+
+class Event(StrEnum):
+    """What a waypoint can trigger when it is reached (the MuJoCo world has a handler for each)."""
+
+    ATTACH_SPOON = "attach_spoon"  # weld the spoon to the hand
+    STOW_SPOON = "stow_spoon"  # weld the spoon to the tool holder, release it from the hand
+    ATTACH_BOWL = "attach_bowl"  # weld the target bowl to the hand
+    RELEASE_BOWL = "release_bowl"  # release the bowl
+    ATTACH_DOOR = "attach_door"  # the fingers hold the door handle
+    RELEASE_DOOR = "release_door"
+    CAPTURE = "capture"  # fast mode: the balls under the tray ride on it
+    POUR = "pour"  # fast mode: the balls on the tray fall into the bowl below
+    DUMP = "dump"  # fast mode: the balls on the tray fall onto the table below
+    PRESS = "press"  # the call button is pressed: the lift starts
+    CONTACT_RIM = "contact_rim"  # a scoop that cannot reach: the spoon meets the near rim
 
 
 @dataclass(frozen=True)
@@ -46,7 +48,7 @@ class Waypoint:
     tool: str = HAND  # which frame ``pose`` places: HAND or TRAY
     duration: float = 0.5  # seconds to get here from the previous waypoint
     gripper: float | None = None  # finger target (OPEN ... CLOSED) during this segment
-    event: str | None = None  # one of EVENTS, fired on arrival
+    event: Event | None = None  # fired on arrival
     label: str = ""
     check: bool = True  # part of the reachability check (False for e.g. the final retreat)
 
@@ -62,7 +64,7 @@ class SkillPath:
     def duration(self) -> float:
         return sum(w.duration for w in self.waypoints)
 
-    def events(self) -> tuple[str, ...]:
+    def events(self) -> tuple[Event, ...]:
         return tuple(w.event for w in self.waypoints if w.event)
 
     def labels(self) -> tuple[str, ...]:

@@ -10,10 +10,17 @@ from __future__ import annotations
 import math
 
 from quarc.sim.config import SceneConfig
+from quarc.sim.frames import level_spoon, tilt_spoon
 from quarc.skills.common import SAFE_HEIGHT, hand_wp, tray_wp
-from quarc.skills.frames import level_spoon, tilt_spoon
+from quarc.skills.context import SkillContext, knock
 from quarc.skills.grasp_spoon import HAND_YAW, grasp_hand
-from quarc.skills.path import OPEN, SkillPath
+from quarc.skills.path import OPEN, Event, SkillPath
+from quarc.tasks import skills as S
+from quarc.world.specs.base import Course, Situation
+from quarc.world.specs.common import HOLDER_HIT, knocked_over
+from quarc.world.specs.put_spoon_back import FOOD_FELL, RETURNED, SPILL
+
+SKILL = S.PUT_SPOON_BACK
 
 DUMP_BACK = 0.09  # food is tipped out this far on the robot's side (-x) of the holder
 
@@ -32,35 +39,23 @@ def path(cfg: SceneConfig, loaded: bool = False) -> SkillPath:
         d = dump_spot(cfg)
         level = level_spoon(math.pi)
         wps += [tray_wp(d, level, 0.7, label="over the table"),
-                tray_wp(d, tilt_spoon(level, math.radians(80)), 0.6, event="dump", label="tip out"),
+                tray_wp(d, tilt_spoon(level, math.radians(80)), 0.6, event=Event.DUMP, label="tip out"),
                 tray_wp(d, level, 0.4, label="level")]
     wps += [
         hand_wp((s[0], s[1], safe), HAND_YAW, 0.7, label="above"),
         hand_wp(s, HAND_YAW, 0.6, label="descend"),
         hand_wp(g, HAND_YAW, 0.6, label="slide"),
-        hand_wp(g, HAND_YAW, 0.4, gripper=OPEN, event="stow_spoon", label="open"),
+        hand_wp(g, HAND_YAW, 0.4, gripper=OPEN, event=Event.STOW_SPOON, label="open"),
         hand_wp((g[0], g[1], safe), HAND_YAW, 0.5, label="lift", check=False),
     ]
-    return SkillPath("put_spoon_back", tuple(wps))
+    return SkillPath(SKILL, tuple(wps))
 
 
-def run(w, aff, skill):
-    from quarc.skills.common import knocked_words, nothing
-    from quarc.world.state import HAND
-
-    s = w.state
-    if s.spoon != HAND:
-        return nothing("the gripper is not holding the spoon")
-    loaded = s.load is not None
+def run(ctx: SkillContext, sit: Situation, course: Course) -> str:
+    loaded = sit.state.load is not None
     if loaded:
-        w.context("beside the tool holder", "the spoon was put back with food on it")
-    w.follow(path(w.cfg, loaded), strike=("knock", "the arm hit it on the way to the tool holder"))
-    w.context("on the table", "it fell off the spoon")
-    w.hand_at = None
-    eff = "the spoon is back in the tool holder"
-    if loaded:
-        eff += "; the food on it fell beside the holder"
-    hit = knocked_words(w)
-    if hit:
-        eff += f"; the arm knocked over the {hit} bowl"
-    return eff, False
+        ctx.lose_food(*SPILL)
+    ctx.follow(path(ctx.cfg, loaded), strike=knock(HOLDER_HIT))
+    ctx.lose_food("on the table", "it fell off the spoon")
+    ctx.place_hand(None)
+    return RETURNED + (FOOD_FELL if loaded else "") + knocked_over(ctx.struck(), "the arm")

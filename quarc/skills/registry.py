@@ -1,27 +1,31 @@
-"""Which module runs which skill (``move_to_<color>_bowl`` -> :mod:`quarc.skills.move_to_bowl`)."""
+"""The MuJoCo implementation of each kind of skill: the module of this package that says
+``SKILL = <kind>`` (``move_to_red_bowl`` -> :mod:`quarc.skills.move_to_bowl`)."""
 
 from __future__ import annotations
 
+import pkgutil
+from functools import lru_cache
 from importlib import import_module
+from types import ModuleType
 
-from quarc.world import skills as S
-
-MODULES = {
-    S.GRASP_SPOON: "grasp_spoon", S.PUT_SPOON_BACK: "put_spoon_back", S.SCOOP: "scoop",
-    S.DROP_FOOD: "drop_food", S.STIR: "stir", S.PULL_BOWL_CLOSER: "pull_bowl_closer",
-    S.OPEN_DUMBWAITER: "open_dumbwaiter", S.CLOSE_DUMBWAITER: "close_dumbwaiter",
-    S.PUT_BOWL_INTO_DUMBWAITER: "put_bowl_into_dumbwaiter", S.START_DUMBWAITER: "start_dumbwaiter",
-    S.DONE: "done",
-}
+import quarc.skills as _package
 
 
-def module_name(skill: str) -> str | None:
-    if S.move_target(skill) is not None:
-        return "move_to_bowl"
-    return MODULES.get(skill)
+@lru_cache(maxsize=None)
+def implementations() -> dict[str, ModuleType]:
+    """Every skill module, by the kind it implements (found once)."""
+    out: dict[str, ModuleType] = {}
+    for m in sorted(pkgutil.iter_modules(_package.__path__), key=lambda m: m.name):
+        module = import_module(f"{_package.__name__}.{m.name}")
+        kind = getattr(module, "SKILL", None)
+        if kind is None:
+            continue
+        if kind in out:
+            raise RuntimeError(f"two MuJoCo implementations of {kind!r}: {out[kind].__name__} and {module.__name__}")
+        out[kind] = module
+    return out
 
 
-def module_for(skill: str):
-    """The skill's module (with ``path(...)`` and ``run(world, affordance, skill)``), or None."""
-    name = module_name(skill)
-    return None if name is None else import_module(f"quarc.skills.{name}")
+def implementation(kind: str) -> ModuleType:
+    """The module that runs skills of ``kind`` (with ``run(ctx, situation, course)``)."""
+    return implementations()[kind]

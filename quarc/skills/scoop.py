@@ -11,9 +11,16 @@ unreachable for scooping.
 from __future__ import annotations
 
 from quarc.sim.config import SceneConfig
-from quarc.skills.common import CARRY_TILT, SCOOP_TILT, SAFE_HEIGHT, carry_quat, radial, towards_robot, tray_wp
-from quarc.skills.frames import add, level_spoon, rotate, tilt_spoon
-from quarc.skills.path import SkillPath
+from quarc.sim.frames import add, level_spoon, rotate, tilt_spoon
+from quarc.skills.common import CARRY_TILT, FELL_OFF, SCOOP_TILT, SAFE_HEIGHT, carry_quat, radial, towards_robot, tray_wp
+from quarc.skills.context import SkillContext
+from quarc.skills.path import Event, SkillPath
+from quarc.tasks import skills as S
+from quarc.world.specs.base import Course, Situation
+from quarc.world.specs.common import FLICK, flick_spill, flicked
+from quarc.world.specs.scoop import holds
+
+SKILL = S.SCOOP
 
 ENTRY = 0.005  # tray centre this far beyond the bowl centre when it dips in
 EXIT = -0.020  # ... and this far when the sweep ends (towards the robot: the tip's corners meet the near wall)
@@ -46,14 +53,14 @@ def path(cfg: SceneConfig, x: float, y: float, color: str | None = None) -> Skil
     wps = (
         tray_wp((*e, above), level, 0.5, label="above"),
         tray_wp((*e, floor), level, 0.6, label="dip"),
-        tray_wp((*s, floor), level, SWEEP_TIME, event="capture", label="sweep"),
+        tray_wp((*s, floor), level, SWEEP_TIME, event=Event.CAPTURE, label="sweep"),
         tray_wp(pt, qt, TILT_TIME, label="tilt"),
         tray_wp(pt, qt, 0.4, label="settle"),
         tray_wp((pt[0], pt[1], above), qt, 1.0, label="lift"),  # slowly: what the tray cannot hold falls back in
         tray_wp((pc[0], pc[1], above + (pc[2] - pt[2])), qc, 0.6, label="carry", check=False),
         tray_wp((pc[0], pc[1], lift), qc, 0.5, label="retreat", check=False),
     )
-    return SkillPath("scoop", wps, target=color)
+    return SkillPath(SKILL, wps, target=color)
 
 
 def far_path(cfg: SceneConfig, x: float, y: float, color: str | None = None) -> SkillPath:
@@ -69,45 +76,35 @@ def far_path(cfg: SceneConfig, x: float, y: float, color: str | None = None) -> 
     lift = cfg.table_top + SAFE_HEIGHT - cfg.grip_depth - cfg.spoon.tray_z
     wps = (
         tray_wp((*near, rim + 0.04), level, 0.5, label="above"),
-        tray_wp((*near, rim + 0.006), level, 0.4, event="contact_rim", label="rim"),
+        tray_wp((*near, rim + 0.006), level, 0.4, event=Event.CONTACT_RIM, label="rim"),
         tray_wp((near[0] - u[0] * 0.04, near[1] - u[1] * 0.04, rim + 0.05), carry_quat(h), 0.4, label="flick"),
         tray_wp((near[0] - u[0] * 0.06, near[1] - u[1] * 0.06, lift), carry_quat(h), 0.4, label="retreat"),
     )
-    return SkillPath("scoop", wps, target=color)
+    return SkillPath(SKILL, wps, target=color)
 
 
-def far(w, c: str) -> tuple[str, bool]:
-    """The bowl is out of reach: the spoon meets its near rim and flicks food out."""
-    x, y = w.bowl_xy(c)
-    w.context(f"on the table in front of the {c} bowl", f"the {c} bowl was too far; the spoon caught its rim")
-    w.follow(far_path(w.cfg, x, y, c), target=c)
-    w.context("on the table", "it fell off the spoon")
-    return f"the spoon could not reach into the {c} bowl and flicked food onto the table", False
+def reach_path(cfg: SceneConfig, x: float, y: float) -> SkillPath:
+    return path(cfg, x, y)
 
 
-def run(w, aff, skill):
-    from quarc.skills.common import nothing
-    from quarc.world import predicates as P
-    from quarc.world.state import HAND
+def flick(ctx: SkillContext, color: str) -> str:
+    """The bowl is out of reach (scoop, stir): the spoon meets its near rim and flicks food out."""
+    x, y = ctx.bowl_xy(color)
+    ctx.lose_food(*flick_spill(color))
+    ctx.follow(far_path(ctx.cfg, x, y, color), target=color)
+    ctx.lose_food(*FELL_OFF)
+    return flicked(color)
 
-    s = w.state
-    preds = {f.predicate for f in aff.failures}
-    tgt = P.target(s)
-    if s.spoon != HAND:
-        return nothing("the gripper is not holding the spoon")
-    if tgt is None:
-        return nothing("the hand is not at a bowl")
-    if s.load is not None:
-        return nothing("the spoon is already full")
-    if not tgt.has_food:
-        return nothing(f"the {tgt.color} bowl is empty")
-    if "reachable" in preds:
-        return far(w, tgt.color)
-    x, y = w.bowl_xy(tgt.color)
-    w.context("on the table", f"it fell off the spoon while scooping from the {tgt.color} bowl")
-    w.follow(path(w.cfg, x, y, tgt.color), target=tgt.color)
-    w.context("on the table", "it fell off the spoon")
-    ld = w.state.load
+
+def run(ctx: SkillContext, sit: Situation, course: Course) -> str:
+    c = sit.target.color
+    if course.way == FLICK:
+        return flick(ctx, c)
+    x, y = ctx.bowl_xy(c)
+    ctx.lose_food("on the table", f"it fell off the spoon while scooping from the {c} bowl")
+    ctx.follow(path(ctx.cfg, x, y, c), target=c)
+    ctx.lose_food(*FELL_OFF)
+    ld = ctx.state.load
     if ld is None:
-        return f"the spoon came up empty from the {tgt.color} bowl", False
-    return f"the spoon holds {ld.topping} from the {tgt.color} bowl", False
+        return f"the spoon came up empty from the {c} bowl"
+    return holds(ld.topping, c)

@@ -4,7 +4,13 @@ from __future__ import annotations
 
 from quarc.sim.config import SceneConfig
 from quarc.skills.common import SAFE_HEIGHT, hand_wp
-from quarc.skills.path import CLOSED, SkillPath
+from quarc.skills.context import SkillContext
+from quarc.skills.path import CLOSED, Event, SkillPath
+from quarc.tasks import skills as S
+from quarc.world.specs.base import Course, Situation
+from quarc.world.specs.start_dumbwaiter import went_up
+
+SKILL = S.START_DUMBWAITER
 
 PRESS = 0.012
 LIFT_TIME = 2.0  # seconds the lift takes to go up
@@ -23,22 +29,14 @@ def path(cfg: SceneConfig) -> SkillPath:
     wps = (
         hand_wp((x, y, hover), yaw, 0.6, gripper=CLOSED, label="hover"),
         hand_wp((x, y, tip), yaw, 0.4, label="touch"),
-        hand_wp((x, y, tip - PRESS), yaw, 0.3, event="press", label="press"),
+        hand_wp((x, y, tip - PRESS), yaw, 0.3, event=Event.PRESS, label="press"),
         hand_wp((x, y, hover), yaw, 0.4, label="release"),
         hand_wp((x - 0.12, y - 0.15, hover), yaw, LIFT_TIME, label="wait for the lift", check=False),
     )
-    return SkillPath("start_dumbwaiter", wps)
+    return SkillPath(SKILL, wps)
 
 
-def run(w, aff, skill):
-    from quarc.skills.common import nothing
-
-    s = w.state
-    w.ledger.starts += 1
-    w._dirty = True
-    if s.lift_started:
-        return nothing("the dumbwaiter has already been started")
-    w.follow(path(w.cfg))
-    w.hand_at = None
-    what = f"with the {s.dumbwaiter} bowl" if s.dumbwaiter else "empty"
-    return f"the dumbwaiter went up {what}", False
+def run(ctx: SkillContext, sit: Situation, course: Course) -> str:
+    ctx.follow(path(ctx.cfg))
+    ctx.place_hand(None)
+    return went_up(sit.state.dumbwaiter)

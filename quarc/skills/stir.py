@@ -11,10 +11,17 @@ from __future__ import annotations
 import math
 
 from quarc.sim.config import SceneConfig
-from quarc.skills.common import SCOOP_TILT, SAFE_HEIGHT, carry_quat, radial, towards_robot, tray_wp
-from quarc.skills.frames import axis_angle, level_spoon, qmul, tilt_spoon
-from quarc.skills.path import SkillPath
-from quarc.skills.scoop import CLEARANCE, ENTRY, EXIT
+from quarc.sim.frames import axis_angle, level_spoon, qmul, tilt_spoon
+from quarc.skills.common import FELL_OFF, SCOOP_TILT, SAFE_HEIGHT, carry_quat, radial, towards_robot, tray_wp
+from quarc.skills.context import SkillContext
+from quarc.skills.path import Event, SkillPath
+from quarc.skills.scoop import CLEARANCE, ENTRY, EXIT, flick
+from quarc.tasks import skills as S
+from quarc.world.specs.base import Course, Situation
+from quarc.world.specs.common import FLICK
+from quarc.world.specs.stir import stirred
+
+SKILL = S.STIR
 
 RADIUS = 0.015
 LOOPS = 2
@@ -44,36 +51,27 @@ def path(cfg: SceneConfig, x: float, y: float, color: str | None = None) -> Skil
     wps.append(tray_wp((*s, floor + 0.002), tilt_spoon(level, SCOOP_TILT), 0.4, label="tilt"))
     wps.append(tray_wp((*s, above), carry_quat(h, SCOOP_TILT), 0.5, label="lift"))
     side = qmul(level, axis_angle((1.0, 0.0, 0.0), ROLL))
-    wps.append(tray_wp((x, y, above + 0.01), side, 0.5, event="pour", label="roll", check=False))
+    wps.append(tray_wp((x, y, above + 0.01), side, 0.5, event=Event.POUR, label="roll", check=False))
     lift = cfg.table_top + SAFE_HEIGHT - cfg.grip_depth - cfg.spoon.tray_z
     wps.append(tray_wp((*s, lift), carry_quat(h), 0.5, label="retreat", check=False))
-    return SkillPath("stir", tuple(wps), target=color)
+    return SkillPath(SKILL, tuple(wps), target=color)
 
 
-def run(w, aff, skill):
-    from quarc.skills.common import nothing
-    from quarc.skills.scoop import far
-    from quarc.world import predicates as P
-    from quarc.world.state import HAND
+def reach_path(cfg: SceneConfig, x: float, y: float) -> SkillPath:
+    return path(cfg, x, y)
 
-    s = w.state
-    preds = {f.predicate for f in aff.failures}
-    tgt = P.target(s)
-    if s.spoon != HAND:
-        return nothing("the gripper is not holding the spoon")
-    if tgt is None:
-        return nothing("the hand is not at a bowl")
-    if not tgt.has_food:
-        return nothing(f"the {tgt.color} bowl is empty")
-    if "reachable" in preds:
-        return far(w, tgt.color)
-    before = w.spoon_load()
-    tofu = w.tofu.source if w.tofu.on_spoon() else None
-    x, y = w.bowl_xy(tgt.color)
-    w.context("on the table", f"it was stirred out of the {tgt.color} bowl")
-    w.follow(path(w.cfg, x, y, tgt.color), target=tgt.color)
-    w.context("on the table", "it fell off the spoon")
+
+def run(ctx: SkillContext, sit: Situation, course: Course) -> str:
+    c = sit.target.color
+    if course.way == FLICK:
+        return flick(ctx, c)
+    before = ctx.spoon_load()
+    tofu = ctx.tofu_on_spoon()
+    x, y = ctx.bowl_xy(c)
+    ctx.lose_food("on the table", f"it was stirred out of the {c} bowl")
+    ctx.follow(path(ctx.cfg, x, y, c), target=c)
+    ctx.lose_food(*FELL_OFF)
     if before or tofu:
-        w.record_transfers(before, tofu)
-        return f"the food on the spoon was stirred into the {tgt.color} bowl", False
-    return f"the {tgt.color} bowl is stirred", False
+        ctx.record_transfers(before, tofu)
+        return stirred(c, True)
+    return stirred(c, False)

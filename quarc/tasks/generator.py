@@ -14,7 +14,7 @@ import random
 from dataclasses import dataclass
 
 from quarc.tasks.model import Bowl, Category, Task, Topping
-from quarc.world import skills as S
+from quarc.tasks import skills as S
 from quarc.world.layout import DEFAULT_LAYOUT, Layout
 
 #: Topping names and the colour of their balls (the seven-plus toppings of the QuARC scene).
@@ -388,7 +388,7 @@ MIN_HANDLED_RADIUS = 0.37
 
 def _handled_too_close(task: Task) -> str | None:
     from quarc.world.dynamics import apply
-    from quarc.world.skills import DONE
+    from quarc.tasks.skills import DONE
     from quarc.world.state import initial_state
 
     s = initial_state(task)

@@ -10,6 +10,8 @@ from __future__ import annotations
 import enum
 from dataclasses import dataclass, field
 
+from quarc.errors import TaskFormatError, UnknownNameError
+
 
 class Category(enum.Enum):
     """The five QuARC categories; the value is the key used in task ids and files."""
@@ -40,8 +42,6 @@ class Category(enum.Enum):
         for c in cls:
             if t in (c.value, c.short, c.title.lower().replace(" ", "_"), c.name.lower()):
                 return c
-        from quarc.errors import UnknownNameError
-
         raise UnknownNameError("category", text, [c.value for c in cls] + [c.short for c in cls])
 
 
@@ -176,11 +176,7 @@ class TaskSet:
                 return t
         for inv in self.invalid:
             if inv.id == task_id:
-                from quarc.errors import TaskFormatError
-
                 raise TaskFormatError(f"task {task_id} is invalid: {inv.error}")
-        from quarc.errors import UnknownNameError
-
         raise UnknownNameError("task", task_id, [t.id for t in self.tasks])
 
     def select(self, categories=None, ids=None, limit: int | None = None) -> list[Task]:

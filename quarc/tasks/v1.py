@@ -16,7 +16,7 @@ from collections.abc import Mapping
 from quarc.errors import TaskFormatError
 from quarc.tasks.colors import DEFAULT_COLORCODES, normalise_container_color
 from quarc.tasks.model import Bowl, Category, InvalidTask, Task, Topping
-from quarc.world.skills import DONE, PLACEHOLDER, normalise_skill
+from quarc.tasks.skills import DONE, PLACEHOLDER, normalise_skill
 
 _TOFU_TYPES = {None, "none", "null", "tofu", "tofu pudding", "tofu_pudding"}
 

@@ -1,1 +1,2 @@
-"""The symbolic QuARC world: state, predicates, skill preconditions and effects, and the judge."""
+"""The symbolic QuARC world: state, predicates, one spec per skill (preconditions with feedback,
+the course of an execution, its symbolic effect), the goal and the judge."""

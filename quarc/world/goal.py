@@ -13,6 +13,8 @@ import re
 from dataclasses import dataclass
 
 from quarc.tasks.model import Task
+from quarc.tasks.skills import DONE
+from quarc.world.dynamics import apply
 from quarc.world.layout import DEFAULT_LAYOUT, Layout
 from quarc.world.state import WorldState, initial_state
 
@@ -75,9 +77,6 @@ class Goal:
 
 def goal_for(task: Task, layout: Layout = DEFAULT_LAYOUT) -> Goal:
     """Replay the task's reference answer in the symbolic model and read off its effects."""
-    from quarc.world.dynamics import apply
-    from quarc.world.skills import DONE
-
     s = initial_state(task)
     notes: list[str] = []
     for i, skill in enumerate(task.answer, 1):

@@ -1,4 +1,4 @@
-"""The world interface every backend implements: the symbolic model here, MuJoCo in ``quarc.sim``.
+"""The world interface every backend implements: the symbolic model here, MuJoCo in ``quarc.robot``.
 
 The judge, the planners and the CLI only see this interface and :class:`WorldState` snapshots.
 """

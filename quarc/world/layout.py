@@ -25,15 +25,17 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from quarc.tasks import skills as S
+
 
 def _default_reach() -> dict[str, tuple[float, float]]:
     return {
-        "scoop": (0.25, 0.70),
-        "stir": (0.25, 0.70),
-        "drop_food": (0.25, 0.78),
-        "move": (0.20, 0.85),
-        "pull_bowl_closer": (0.20, 0.85),
-        "put_bowl_into_dumbwaiter": (0.20, 0.85),
+        S.SCOOP: (0.25, 0.70),
+        S.STIR: (0.25, 0.70),
+        S.DROP_FOOD: (0.25, 0.78),
+        S.MOVE_TO_BOWL: (0.20, 0.85),
+        S.PULL_BOWL_CLOSER: (0.20, 0.85),
+        S.PUT_BOWL_INTO_DUMBWAITER: (0.20, 0.85),
     }
 
 
@@ -51,8 +53,8 @@ class Layout:
     reach: dict[str, tuple[float, float]] = field(default_factory=_default_reach)
 
     def reach_of(self, skill: str) -> tuple[float, float]:
-        key = "move" if skill.startswith("move_to_") else skill
-        return self.reach.get(key, self.reach["move"])
+        """(min, max) distance for ``skill``; skills without a bowl of their own: the hand's."""
+        return self.reach.get(S.kind(skill), self.reach[S.MOVE_TO_BOWL])
 
     def reachable(self, skill: str, x: float, y: float) -> bool:
         """Whether ``skill`` can be done at a bowl centred at (x, y)."""

@@ -47,7 +47,7 @@ def make_world(kind: str, task: Task, **options):
         return SymbolicWorld(task, **options)
     if kind == "mujoco":
         try:
-            from quarc.sim.world import MujocoWorld  # noqa: F401  (provided by the simulation package)
+            from quarc.robot.world import MujocoWorld  # noqa: F401  (provided by the simulation package)
         except ImportError as e:
             from quarc.errors import QuarcError
 

@@ -1,4 +1,9 @@
-"""Skill names of the paper's Appendix A, and turning loose spellings into them."""
+"""The skill vocabulary of the paper's Appendix A: the names, and turning loose spellings into them.
+
+Only names live here (the task files and the v1 reader need them); what each skill needs and does
+is its spec in :mod:`quarc.world.specs`, how the arm does it in MuJoCo its module in
+:mod:`quarc.skills`. :func:`kind` is the one place that tells which skill a name is.
+"""
 
 from __future__ import annotations
 
@@ -17,6 +22,14 @@ OPEN_DUMBWAITER = "open_dumbwaiter"
 CLOSE_DUMBWAITER = "close_dumbwaiter"
 PUT_BOWL_INTO_DUMBWAITER = "put_bowl_into_dumbwaiter"
 START_DUMBWAITER = "start_dumbwaiter"
+#: The kind of every ``move_to_<color>_bowl`` skill (one spec, one MuJoCo module for all colours).
+MOVE_TO_BOWL = "move_to_<color>_bowl"
+
+#: Every kind of skill, in the order of the paper's Appendix A (the prompt describes them so).
+KINDS = (
+    GRASP_SPOON, PUT_SPOON_BACK, MOVE_TO_BOWL, SCOOP, DROP_FOOD, STIR, PULL_BOWL_CLOSER,
+    OPEN_DUMBWAITER, CLOSE_DUMBWAITER, PUT_BOWL_INTO_DUMBWAITER, START_DUMBWAITER, DONE,
+)
 
 #: The skills that do not name a bowl, in the paper's lettering order (A. scoop ... K. put spoon back).
 BASE_SKILLS = (
@@ -24,24 +37,17 @@ BASE_SKILLS = (
     START_DUMBWAITER, PUT_BOWL_INTO_DUMBWAITER, DONE, GRASP_SPOON, PUT_SPOON_BACK,
 )
 
-#: One line per skill, in the project's own words (used by prompts and ``quarc tasks show``).
-DESCRIPTIONS = {
-    GRASP_SPOON: "take the spoon out of the tool holder; the gripper must be empty",
-    PUT_SPOON_BACK: "return the spoon to the tool holder",
-    "move_to_<color>_bowl": "move the hand to that bowl, before scooping, dropping, stirring or pulling",
-    SCOOP: "scoop food from the bowl the hand is at, with the spoon",
-    DROP_FOOD: "tip the food on the spoon into the bowl the hand is at",
-    STIR: "stir the food in the bowl the hand is at",
-    PULL_BOWL_CLOSER: "with an empty gripper, pull the bowl the hand is at to the middle of the table",
-    OPEN_DUMBWAITER: "open the dumbwaiter door",
-    CLOSE_DUMBWAITER: "close the dumbwaiter door",
-    PUT_BOWL_INTO_DUMBWAITER: "with an empty gripper, put the bowl the hand is at into the dumbwaiter",
-    START_DUMBWAITER: "send the dumbwaiter up",
-    DONE: "the instruction is complete; stop",
-}
-
 _MOVE = re.compile(r"^move_to_(?:the_)?([a-z]+)_bowl$")
 PLACEHOLDER = "empty"
+_BASE = frozenset(BASE_SKILLS)
+
+
+def kind(skill: str) -> str | None:
+    """The kind of a canonical skill name (``move_to_red_bowl`` -> :data:`MOVE_TO_BOWL`,
+    ``scoop`` -> ``scoop``), None when it names no skill. Specs and MuJoCo modules are keyed by it."""
+    if skill in _BASE:
+        return skill
+    return MOVE_TO_BOWL if _MOVE.match(skill) else None
 
 
 def move_skill(color: str) -> str:

@@ -1,8 +1,8 @@
 """Reachability and blocking from the robot's geometry: :class:`IKLayout`, the MuJoCo world's
 :class:`~quarc.world.layout.Layout`.
 
-- ``reachable(skill, x, y)``: the skill's own waypoint path for a bowl at (x, y) (the modules
-  of :mod:`quarc.skills`) is followed by damped-least-squares IK on the Panda within its joint
+- ``reachable(skill, x, y)``: the skill's own waypoint path for a bowl at (x, y) (the
+  ``reach_path`` of its module in :mod:`quarc.skills`) is followed by damped-least-squares IK on the Panda within its joint
   limits; reachable when every sample converges (2 mm, 1.5 degrees).
 - ``blocks_holder(x, y)``: the spoon's tray and neck, at the poses they pass through while
   ``grasp_spoon`` slides the spoon out of the pocket and lifts it (and ``put_spoon_back`` brings
@@ -25,10 +25,14 @@ import numpy as np
 
 from quarc.sim._mj import mujoco as _mujoco
 from quarc.sim.config import DEFAULT_CONFIG, SceneConfig
+from quarc.sim.frames import SPOON_IN_HAND, add, qmul, rotate, slerp
+from quarc.sim.holder import stored_spoon_pose
 from quarc.sim.ik import ArmIK
-from quarc.skills import drop_food, grasp_spoon, move_to_bowl, pull_bowl_closer, put_bowl_into_dumbwaiter, scoop, stir
-from quarc.skills.frames import SPOON_IN_HAND, add, qmul, rotate, slerp
+from quarc.sim import pieces as P
+from quarc.skills import grasp_spoon
 from quarc.skills.path import SkillPath, hand_pose
+from quarc.skills.registry import implementations
+from quarc.tasks.skills import kind
 from quarc.world.layout import Layout
 
 mujoco = _mujoco()
@@ -37,14 +41,12 @@ MARGIN = 0.001  # geoms closer than this count as touching
 
 
 def skill_path(cfg: SceneConfig, skill: str, x: float, y: float) -> SkillPath | None:
-    """The path ``skill`` follows for a bowl at (x, y), or None for skills that need no bowl."""
-    if skill.startswith("move_to_"):
-        return move_to_bowl.path(cfg, x, y, spoon=False)
-    f = {
-        "scoop": scoop.path, "stir": stir.path, "drop_food": drop_food.path,
-        "pull_bowl_closer": pull_bowl_closer.path, "put_bowl_into_dumbwaiter": put_bowl_into_dumbwaiter.path,
-    }.get(skill)
-    return f(cfg, x, y) if f else None
+    """The path ``skill`` follows for a bowl at (x, y), or None for skills whose reach is not
+    decided by a bowl (the spoon, the door, the button, DONE)."""
+    k = kind(skill)
+    module = implementations().get(k) if k is not None else None
+    reach_path = getattr(module, "reach_path", None)
+    return None if reach_path is None else reach_path(cfg, x, y)
 
 
 class ReachEngine:
@@ -68,8 +70,7 @@ class ReachEngine:
         return ok
 
     def reachable(self, skill: str, x: float, y: float) -> bool:
-        kind = "move" if skill.startswith("move_to_") else skill
-        key = (kind, round(x, 3), round(y, 3))
+        key = (kind(skill), round(x, 3), round(y, 3))
         if key not in self._reach:
             path = skill_path(self.cfg, skill, key[1], key[2])
             self._reach[key] = True if path is None else self.path_feasible(path)
@@ -98,9 +99,6 @@ class _Probe:
     """A model with the spoon, the door and one bowl, posed by hand to measure distances."""
 
     def __init__(self, cfg: SceneConfig):
-        from quarc.sim import pieces as P
-        from quarc.sim.scene import stored_spoon_pose
-
         self.cfg = cfg
         spec = P.new_spec(cfg, "fast")
         pos, quat = stored_spoon_pose(cfg)

@@ -18,9 +18,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from quarc.sim._mj import mujoco as _mujoco
+from quarc.sim.frames import angle_between, slerp
 from quarc.skills.common import ANGULAR_SPEED, LINEAR_SPEED, SAFE_HEIGHT
-from quarc.skills.frames import angle_between, slerp
-from quarc.skills.path import Pose, SkillPath, hand_pose
+from quarc.skills.path import Event, Pose, SkillPath, hand_pose
+
+mujoco = _mujoco()
 
 CONTROL_DT = 0.01
 STALL = 0.01  # m: an IK sample missing its target by more than this is not followed
@@ -35,7 +38,7 @@ class Run:
     tracked: bool = True  # every IK sample converged
     worst_error: float = 0.0  # metres, largest IK position residual
     aborted: bool = False
-    fired: list[str] = field(default_factory=list)
+    fired: list[Event] = field(default_factory=list)
 
 
 def _minjerk(t: float) -> float:
@@ -58,8 +61,6 @@ class Executor:
         self.q_des = q
         self.qd_des = np.zeros(7)
         p, R = self.ik.fk(q)
-        from quarc.sim.ik import mujoco
-
         quat = np.zeros(4)
         mujoco.mju_mat2Quat(quat, R.reshape(9))
         self.pose = Pose(tuple(p), tuple(quat))

@@ -1,0 +1,169 @@
+"""``MujocoWorld``: the QuARC scene in MuJoCo behind the world interface of
+:mod:`quarc.world.interface`, so that the judge, the planners and the CLI run unchanged on it.
+
+``check(skill)`` evaluates the skill's spec (:mod:`quarc.world.specs`, as the symbolic world
+does) on the state read off the physics, with :class:`~quarc.robot.reach.IKLayout` answering
+reach and blocking from the robot's geometry. ``execute(skill)`` takes the course the spec
+chooses, feasible or not: no effect, or the skill's module (:mod:`quarc.skills`) runs it, its
+path tracked by the arm in physics, and what happens (food scooped, carried and dropped; bowls
+knocked over by the spoon, the door or a carried bowl; spills) is read back from the simulation.
+
+Two physics modes, the same scene and images: ``full`` simulates every ball as a body; ``fast``
+moves the balls with the skills (:mod:`quarc.sim.food`) and simulates everything else.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+
+import numpy as np
+
+from quarc.sim._mj import mujoco as _mujoco
+from quarc.sim.config import DEFAULT_CONFIG, SceneConfig
+from quarc.sim.food import TofuPiece
+from quarc.sim.frames import hand_down
+from quarc.sim.observe import Ledger
+from quarc.sim.physics import Sim
+from quarc.sim.render import Renderer, VideoWriter
+from quarc.sim.scene import build_scene
+from quarc.skills.registry import implementation
+from quarc.robot.collisions import Collisions
+from quarc.robot.events import Events
+from quarc.robot.executor import Executor
+from quarc.robot.memory import Memory, StateView
+from quarc.robot.reach import IKLayout, engine
+from quarc.robot.ticks import Ticker
+from quarc.robot.toolkit import Toolkit
+from quarc.tasks.model import Task
+from quarc.world.affordance import Affordance
+from quarc.world.dynamics import Outcome
+from quarc.world.preconditions import check
+from quarc.world.specs import attempt
+from quarc.world.state import WorldState
+
+mujoco = _mujoco()
+
+HOME_HAND = (0.33, -0.05, 0.30)  # hand position at the start (x, y, height above the table)
+SETTLE = {"fast": 0.1, "full": 0.5}  # s of settling after each skill
+
+
+class MujocoWorld:
+    """Implements :class:`quarc.world.interface.World` on MuJoCo.
+
+    ``physics``: ``fast`` or ``full``. ``width``/``height``: default image size of
+    :meth:`render` (the paper's 1920x1080). ``video``: path of an mp4 to record the episode
+    into (``video_fps``, ``video_size``); see also :meth:`record_video`.
+    """
+
+    name = "mujoco"
+
+    def __init__(self, task: Task, physics: str = "fast", width: int | None = None, height: int | None = None,
+                 cfg: SceneConfig | None = None, video: str | None = None, video_fps: int = 25,
+                 video_size: tuple[int, int] = (960, 540)):
+        self.task = task
+        cfg = cfg or DEFAULT_CONFIG
+        if width or height:
+            w, h = width or cfg.width, height or cfg.height
+            cfg = replace(cfg, width=max(w, 16), height=max(h, 16))
+        self.cfg = cfg
+        self.physics = physics
+        self.layout = IKLayout(cfg=cfg)
+        self.scene = build_scene(task, physics, cfg)
+        eng = engine(cfg)
+        self.ik = eng.ik
+        home = self.ik.solve(self.ik.rest(HOME_HAND[0], HOME_HAND[1]),
+                             (HOME_HAND[0], HOME_HAND[1], cfg.table_top + HOME_HAND[2]), hand_down(0.0), iters=200).q
+        self.sim = Sim(self.scene, home)
+        self._contype = self.sim.m.geom_contype.copy()
+        self._conaffinity = self.sim.m.geom_conaffinity.copy()
+        self.executor = Executor(self.sim, self.ik, cfg)
+        self.tofu = TofuPiece(self.sim, self.scene.handles.tofu_mocap)
+        self.view = StateView(self.sim, self.tofu)
+        self.collisions = Collisions(self.sim, self.view, self.tofu)
+        self.events = Events(self.sim, self.view, self.tofu)
+        self.ticker = Ticker(self.sim, self.view, self.collisions, self.events, self.tofu)
+        self.toolkit = Toolkit(self.sim, self.executor, self.view, self.collisions, self.events, self.ticker, self.tofu)
+        self._renderer: Renderer | None = None
+        self._video: VideoWriter | None = None
+        self._video_next = 0.0
+        self.stats = {"skills": 0, "sim_s": 0.0, "wall_s": 0.0, "mujoco_warnings": 0}
+        self.reset()
+        if video:
+            self.record_video(video, video_fps, video_size)
+
+    # -- the World interface ----------------------------------------------------------------------
+    def reset(self) -> WorldState:
+        self.sim.m.geom_contype[:] = self._contype
+        self.sim.m.geom_conaffinity[:] = self._conaffinity
+        self.sim.reset()
+        self.tofu.reset()
+        self.executor.reset()
+        self.view.reset(Memory(Ledger(last_bowl=list(self.scene.balls.origin))))
+        self.collisions.reset()
+        self.events.reset()
+        return self.state
+
+    @property
+    def state(self) -> WorldState:
+        return self.view.state
+
+    def check(self, skill: str) -> Affordance:
+        return check(self.state, skill, self.layout)
+
+    def execute(self, skill: str) -> Outcome:
+        t0 = time.perf_counter()
+        s0 = self.state
+        spec, sit, aff, course = attempt(skill, s0, self.layout)
+        sim_t0 = self.sim.sim_time
+        if spec is not None and spec.tally is not None:
+            self.toolkit.tally(spec.tally)
+        if course.no_effect:
+            effect, no_effect = course.effect, True
+        else:
+            effect, no_effect = implementation(spec.name).run(self.toolkit, sit, course), False
+        if self.sim.sim_time > sim_t0:
+            self.executor.hold(SETTLE[self.physics], tick=self.ticker)
+        self.view.invalidate()
+        s1 = self.state
+        knocked = tuple(c for c in s1.knocked if c not in s0.knocked)
+        spilled = len(s1.spills) > len(s0.spills)
+        self.stats["skills"] += 1
+        self.stats["mujoco_warnings"] = int(sum(w.number for w in self.sim.d.warning))
+        self.stats["sim_s"] += self.sim.sim_time - sim_t0
+        self.stats["wall_s"] += time.perf_counter() - t0
+        return Outcome(skill, aff, effect, no_effect=no_effect, spilled=spilled, knocked=knocked)
+
+    def render(self, width: int | None = None, height: int | None = None) -> np.ndarray:
+        if self._renderer is None:
+            self._renderer = Renderer(self.sim.m, self.scene.handles.camera)
+        mujoco.mj_kinematics(self.sim.m, self.sim.d)
+        return self._renderer.render(self.sim.d, width or self.cfg.width, height or self.cfg.height)
+
+    def close(self) -> None:
+        self.stop_video()
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # -- video --------------------------------------------------------------------------------------
+    def record_video(self, path, fps: int = 25, size: tuple[int, int] = (960, 540)) -> None:
+        """Record every following skill into an mp4 at ``path`` (closed by :meth:`stop_video`)."""
+        self.stop_video()
+        self._video = VideoWriter(path, fps, size)
+        self._video_next = self.sim.sim_time
+        self._video.add(self.render(*size))
+        self.ticker.frame = self._video_frame
+
+    def stop_video(self) -> str | None:
+        if self._video is None:
+            return None
+        self._video.close()
+        path, self._video = self._video.path, None
+        self.ticker.frame = None
+        return path
+
+    def _video_frame(self) -> None:
+        if self.sim.sim_time + 1e-9 >= self._video_next:
+            self._video.add(self.render(*self._video.size))
+            self._video_next += 1.0 / self._video.fps
