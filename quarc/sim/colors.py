@@ -8,13 +8,13 @@ from __future__ import annotations
 
 from functools import lru_cache
 
-from PIL import ImageColor
-
 FALLBACK = (0.5, 0.5, 0.5, 1.0)
 
 
 @lru_cache(maxsize=None)
 def rgba_tuple(name: str) -> tuple[float, float, float, float]:
+    from PIL import ImageColor  # Pillow's colour names: only when a scene is built
+
     try:
         r, g, b = ImageColor.getrgb(name.strip().lower().replace(" ", ""))[:3]
     except (ValueError, AttributeError):

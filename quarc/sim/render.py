@@ -33,10 +33,10 @@ def _gl_context_class():
     errors = []
     for name in ([want] if want in ("egl", "osmesa") else []) + ["egl", "osmesa"]:
         try:
-            if name == "egl":  # imported here: each backend loads its GL library when imported
-                from mujoco.egl import GLContext
+            if name == "egl":
+                from mujoco.egl import GLContext  # the headless GL backend that works here, tried in turn
             else:
-                from mujoco.osmesa import GLContext
+                from mujoco.osmesa import GLContext  # the fallback backend
             return GLContext, name
         except Exception as e:  # backend library missing or PYOPENGL_PLATFORM set otherwise
             errors.append(f"{name}: {type(e).__name__}: {e}")
@@ -105,7 +105,7 @@ class VideoWriter:
     simulated time."""
 
     def __init__(self, path, fps: int = 25, size: tuple[int, int] = (960, 540)):
-        import imageio.v2 as imageio  # only when a video is recorded: imageio and its ffmpeg are heavy
+        import imageio.v2 as imageio  # imageio and ffmpeg: only when a video is recorded
 
         self.path, self.fps, self.size = str(path), fps, size
         self._w = imageio.get_writer(self.path, fps=fps, codec="libx264", quality=6, macro_block_size=2,

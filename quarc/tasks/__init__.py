@@ -5,7 +5,7 @@ from quarc.tasks.model import Bowl, Category, InvalidTask, Task, TaskSet, Toppin
 
 def load_tasks(src, seed: int = 0) -> TaskSet:
     """Read a suite name (``quarc``), a task file or a folder of task files."""
-    from quarc.tasks.sources import load_tasks as _load  # the readers and PyYAML load when tasks are read, not with every import of the task model
+    from quarc.tasks.sources import load_tasks as _load
 
     return _load(src, seed)
 
