@@ -31,8 +31,11 @@ def final_state(physics, plan=PLAN, t=None):
 def test_the_world_implements_the_interface_and_resets():
     from quarc.robot.world import MujocoWorld
 
+    from quarc.skills.context import SkillContext
+
     w = MujocoWorld(two_bowls(), "fast")
     assert isinstance(w, World) and w.layout.__class__.__name__ == "IKLayout"
+    assert isinstance(w.toolkit, SkillContext)  # what the skills run on
     s0 = w.state
     w.execute("grasp_spoon")
     assert w.state != s0

@@ -57,6 +57,7 @@ class MujocoWorld:
     """
 
     name = "mujoco"
+    run_settings = ("physics",)  # what it takes of a run's settings (quarc.world.worlds.create_for_run)
 
     def __init__(self, task: Task, physics: str = "fast", width: int | None = None, height: int | None = None,
                  cfg: SceneConfig | None = None, video: str | None = None, video_fps: int = 25,

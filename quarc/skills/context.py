@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from enum import Enum
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 from quarc.sim.config import SceneConfig
 from quarc.skills.path import SkillPath
@@ -38,6 +38,7 @@ def knock_carried(cause: str) -> Strike:
     return Strike(Policy.KNOCK_CARRIED, cause)
 
 
+@runtime_checkable
 class SkillContext(Protocol):
     cfg: SceneConfig
 

@@ -18,7 +18,7 @@ world takes; ``docs/WORLD.md`` lists them), and the outcome says which:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 from quarc.world.affordance import Affordance
 from quarc.world.layout import DEFAULT_LAYOUT, Layout
@@ -53,7 +53,7 @@ def apply(s: WorldState, skill: str, layout: Layout = DEFAULT_LAYOUT,
     ``affordance``: its preconditions in ``s`` when the caller has checked them already."""
     spec, sit, aff, course = attempt(skill, s, layout, affordance)
     if spec is not None and spec.tally is not None:
-        sit = replace(sit, state=spec.tally.record(s))
+        sit = sit._replace(state=spec.tally.record(s))
     if course.no_effect:
         return sit.state, Outcome(skill, aff, course.effect, no_effect=True)
     s2, eff = spec.effect(sit, course, aff)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 from enum import Enum
-from typing import Callable
+from typing import Callable, NamedTuple
 
 from quarc.world.affordance import Affordance, Failure
 from quarc.world.layout import Layout
@@ -21,26 +21,20 @@ from quarc.world.predicates import food_on_hand, spoon_on_hand, target
 from quarc.world.state import BowlState, WorldState
 
 
-@dataclass(frozen=True)
-class Situation:
-    """What a spec looks at: the skill as asked, the state, the layout and the bowl at hand."""
+class Situation(NamedTuple):
+    """What a spec looks at: the skill as asked, the state, the layout and the bowl at hand (a
+    tuple: the oracle's search makes one per expansion)."""
 
     skill: str
     state: WorldState
     layout: Layout
     target: BowlState | None  # the bowl the hand is at, if it is usable (predicates.target)
+    holding: bool  # the spoon is in the gripper (predicates.spoon_on_hand)
+    loaded: bool  # ... with food on it (predicates.food_on_hand)
 
     @classmethod
     def of(cls, skill: str, state: WorldState, layout: Layout) -> "Situation":
-        return cls(skill, state, layout, target(state))
-
-    @property
-    def holding(self) -> bool:
-        return spoon_on_hand(self.state)
-
-    @property
-    def loaded(self) -> bool:
-        return food_on_hand(self.state)
+        return cls(skill, state, layout, target(state), spoon_on_hand(state), food_on_hand(state))
 
     @property
     def distance(self) -> float:
@@ -114,8 +108,12 @@ class SkillSpec:
     tally: Tally | None = None
 
     def check(self, sit: Situation) -> Affordance:
-        failures = tuple(f for f in (need(sit) for need in self.needs) if f is not None)
-        return Affordance(sit.skill, failures)
+        failures = []
+        for need in self.needs:
+            f = need(sit)
+            if f is not None:
+                failures.append(f)
+        return Affordance(sit.skill, tuple(failures))
 
 
 def when(condition: Callable[[Situation], bool], need: Need) -> Need:
