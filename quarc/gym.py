@@ -31,7 +31,7 @@ from quarc.tasks import load_tasks
 from quarc.tasks.model import Task
 from quarc.world.judge import EXTRA_STEPS
 from quarc.world.predicates import evaluate
-from quarc.world.skills import DONE
+from quarc.tasks.skills import DONE
 from quarc.world.worlds import create_for_run
 
 MAX_BOWLS = 6

@@ -186,18 +186,11 @@ def _function_imports(path: Path):
                     yield node, lines[node.end_lineno - 1]
 
 
-#: Files of the skill half of issue 13 (on its own branch), whose imports inside functions are
-#: reworked there; the merge empties this list.
-SKILL_HALF = ("quarc/skills/", "quarc/sim/world.py", "quarc/sim/reach.py", "quarc/world/goal.py")
-
-
 def test_imports_inside_functions_say_why():
     """An import inside a function keeps something heavy or optional at the edge; its line says so."""
     silent = []
     for name, path in sorted(MODULES.items()):
         rel = str(path.relative_to(ROOT))
-        if rel.startswith(SKILL_HALF):
-            continue
         for node, line in _function_imports(path):
             targets = [a.name for a in node.names] if isinstance(node, ast.Import) else [node.module or ""]
             if "#" not in line and not any(known_exception(name, t) for t in targets):

@@ -20,7 +20,7 @@ from quarc.tasks import load_tasks
 from quarc.tasks.model import TABLE_ORDER
 from quarc.world.goal import goal_for
 from quarc.world.judge import judge
-from quarc.world.skills import skill_set
+from quarc.tasks.skills import skill_set
 from quarc.world.worlds import create_for_run
 
 

@@ -1,7 +1,7 @@
 """``quarc bench sim``: how fast the simulation runs, per physics mode.
 
 For each mode, the reference answers of ``per_category`` tasks of each category are executed in a
-:class:`~quarc.sim.world.MujocoWorld` (default: the first task of each category of the built-in
+:class:`~quarc.robot.world.MujocoWorld` (default: the first task of each category of the built-in
 suite), and then frames of the final scene are rendered at 1920x1080 and at 960x540:
 
 - ``real_time_factor``: simulated seconds per wall second over the executed skills (IK, physics,
@@ -24,10 +24,10 @@ import mujoco
 
 from quarc.eval.episode import run_episode
 from quarc.planners.scripted import ScriptedPlanner
-from quarc.sim.world import MujocoWorld
+from quarc.robot.world import MujocoWorld
 from quarc.tasks import load_tasks
 from quarc.tasks.model import TABLE_ORDER
-from quarc.world.skills import DONE
+from quarc.tasks.skills import DONE
 
 
 def machine() -> dict:

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from quarc.apps.verify import Reject, verify
 from quarc.tasks.model import Bowl, Category, Task, Topping
 from quarc.tasks.v1 import parse_task
-from quarc.world import skills as S
+from quarc.tasks import skills as S
 from quarc.world.layout import DEFAULT_LAYOUT, Layout
 
 #: Topping names and the colour of their balls (the seven-plus toppings of the QuARC scene).

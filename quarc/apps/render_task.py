@@ -8,9 +8,9 @@ from PIL import Image
 
 from quarc.errors import QuarcError
 from quarc.eval.replay import normalise_plan
-from quarc.sim.world import MujocoWorld
+from quarc.robot.world import MujocoWorld
 from quarc.tasks import load_tasks
-from quarc.world.skills import DONE
+from quarc.tasks.skills import DONE
 
 
 def render_task(tasks, task_id: str, out, plan=None, steps: int | None = None, width: int = 1920,

@@ -10,7 +10,7 @@ from quarc.tasks.model import Task
 from quarc.world.dynamics import apply
 from quarc.world.goal import goal_for, named_scoops
 from quarc.world.layout import DEFAULT_LAYOUT, Layout
-from quarc.world.skills import DONE
+from quarc.tasks.skills import DONE
 from quarc.world.state import initial_state
 
 

@@ -31,7 +31,7 @@ from quarc.planners.grammar import answer_grammar
 from quarc.planners.parsing import ParsedAnswer, display, lettered, parse_answer, sequence_from
 from quarc.planners.prompts import PromptMode, PromptSet, pick_examples, prompt_hash, render_system, render_user
 from quarc.tasks.model import Task
-from quarc.world.skills import DONE
+from quarc.tasks.skills import DONE
 
 
 class ModelPlanner(Planner):

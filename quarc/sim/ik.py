@@ -17,7 +17,7 @@ import numpy as np
 
 from quarc.sim._mj import mujoco as _mujoco
 from quarc.sim.config import DEFAULT_CONFIG, SceneConfig
-from quarc.skills.frames import angle_between, slerp
+from quarc.sim.frames import angle_between, slerp
 from quarc.sim.pieces import ROBOT_PREFIX, add_robot, new_spec
 
 mujoco = _mujoco()

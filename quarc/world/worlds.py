@@ -1,5 +1,5 @@
 """Worlds by name (:data:`WORLDS`, entry-point group ``quarc.worlds``): ``symbolic`` here, and
-``mujoco``, which the simulation registers by its entry point (``quarc.sim.world:MujocoWorld``
+``mujoco``, which the simulation registers by its entry point (``quarc.robot.world:MujocoWorld``
 in ``pyproject.toml``), so that this layer never imports the simulator.
 
 A world class is called as ``World(task, **options)`` and implements
