@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
-EXTRAS ?= test,sim,models,eval
+EXTRAS ?= test,sim,models,eval,web
 # llama-cpp-python builds from source; a native build crashes on CPUs that report AMX, so the
 # CPU features are named instead of detected.
 export CMAKE_ARGS ?= -DGGML_NATIVE=OFF -DGGML_AVX=ON -DGGML_AVX2=ON -DGGML_FMA=ON -DGGML_F16C=ON

@@ -165,7 +165,8 @@ def cmd_demo(args) -> int:
 
 #: Modules that add commands of their own; each has ``add_parsers(sub, bench_sub)`` and imports
 #: nothing heavy at module level, so that ``quarc --help`` stays fast.
-COMMAND_MODULES = ("quarc.sim.commands", "quarc.models.commands", "quarc.planners.commands", "quarc.eval.commands")
+COMMAND_MODULES = ("quarc.sim.commands", "quarc.models.commands", "quarc.planners.commands", "quarc.eval.commands",
+                   "quarc.apps.web.commands")
 
 
 def _register_optional(sub, bench_sub) -> None:

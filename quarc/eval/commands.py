@@ -41,6 +41,9 @@ def add_parsers(sub, bench_sub) -> None:
     e.add_argument("--max-replans", type=int, default=5)
     e.add_argument("--samples", type=int, default=5, help="samples per step of sc-sample")
     e.add_argument("--quiet", action="store_true", help="no progress lines")
+    from quarc.apps.web.commands import add_serve_arguments
+
+    add_serve_arguments(e, flag=True)
     e.set_defaults(func=cmd_eval)
 
     r = sub.add_parser("report", help="rebuild summary, table, plots and report.html of a run folder")
@@ -96,6 +99,14 @@ def cmd_eval(args) -> int:
     for p in cfg.planners:
         if p not in names():
             raise UnknownNameError("planner", p, names())
+    if args.serve:
+        from quarc.apps.web.commands import serve_eval
+
+        return serve_eval(cfg, args.host, args.port, args.allow_remote)
+    if "human" in cfg.planners:
+        from quarc.errors import QuarcError
+
+        raise QuarcError("the planner 'human' needs a person at the web app: add --serve (or use quarc play)")
     summary = run_eval(cfg, log=lambda m: print(m, file=sys.stderr))
     from quarc.eval.table import markdown
 

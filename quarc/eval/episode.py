@@ -79,6 +79,7 @@ def run_episode(
     extra_steps: int = EXTRA_STEPS,
     image_size: tuple[int, int] | None = None,
     image_sink=None,
+    on_step=None,
 ) -> Episode:
     """Run ``planner`` on ``task`` in ``world`` (symbolic by default) and judge the result.
 
@@ -86,7 +87,8 @@ def run_episode(
     DONE included. A planner that raises ends the episode; the error is recorded as its reason.
     With ``image_size`` (width, height) the world renders an observation before every decision
     (given to planners that use images) and after the last step; ``image_sink(step, png_bytes)``
-    may store each image and return its path.
+    may store each image and return its path. ``on_step(record)`` is called with each
+    :class:`StepRecord` as soon as it is complete (to show a running episode).
     """
     world = world or SymbolicWorld(task)
     limit = step_limit if step_limit is not None else task.reference_steps + extra_steps
@@ -129,11 +131,15 @@ def run_episode(
         t_plan = time.perf_counter() - ts
         if d.skill == DONE:
             steps.append(StepRecord(obs.step, DONE, None, d.trace, t_plan, 0.0, t_render, path))
+            if on_step:
+                on_step(steps[-1])
             done = True
             break
         te = time.perf_counter()
         outcome = world.execute(d.skill)
         steps.append(StepRecord(obs.step, d.skill, outcome, d.trace, t_plan, time.perf_counter() - te, t_render, path))
+        if on_step:
+            on_step(steps[-1])
     final_image = steps[-1].image if steps and steps[-1].skill == DONE else None
     if image_size is not None and final_image is None:
         _, final_image, _ = observe_image(len(steps) + 1)

@@ -109,6 +109,15 @@ def _write_episode(out: Path, row: dict, path: Path) -> None:
     except (OSError, json.JSONDecodeError):
         path.write_text(_page(row["task"], f"<p>trace {escape(str(tp))} is missing</p>"))
         return
+    path.write_text(_page(f"{tr['task']} {tr['planner']}", episode_body(tr)))
+
+
+def episode_body(tr: dict) -> str:
+    """One episode's page body from its trace, with links relative to a page in ``episodes/``.
+
+    A running episode's partial trace (no ``verdict`` yet, no ``reference``) gives the steps so far.
+    """
+    v = tr.get("verdict")
     parts = [
         f"<p><a href=\"../report.html\">&larr; all episodes</a></p>",
         f"<h1>{escape(tr['task'])} <small>{escape(tr['category'])}</small></h1>",
@@ -116,12 +125,16 @@ def _write_episode(out: Path, row: dict, path: Path) -> None:
         f"<p><b>Objects:</b> {escape(', '.join(tr['objects']))}</p>",
         f"<p><b>Planner:</b> {escape(tr['planner'])} &nbsp; <b>model:</b> {escape(str(tr.get('model')))} &nbsp; "
         f"<b>seed:</b> {tr['seed']}</p>",
-        f"<h2 id=\"verdict\">Verdict: {_verdict(tr['verdict']['success'])}</h2>",
-        f"<p>{tr['verdict']['steps']} steps, reference {tr['verdict']['reference_steps']}</p>",
-        "<ul id=\"reasons\">" + "".join(f"<li>{escape(x)}</li>" for x in tr["verdict"]["reasons"]) + "</ul>",
-        f"<p><b>Reference answer:</b> {escape(' '.join(tr['reference']))}</p>",
-        f"<p><b>Executed:</b> {escape(' '.join(s['skill'] for s in tr['steps']))}</p>",
     ]
+    if v:
+        parts += [
+            f"<h2 id=\"verdict\">Verdict: {_verdict(v['success'])}</h2>",
+            f"<p>{v['steps']} steps, reference {v['reference_steps']}</p>",
+            "<ul id=\"reasons\">" + "".join(f"<li>{escape(x)}</li>" for x in v["reasons"]) + "</ul>",
+        ]
+    if tr.get("reference") is not None:  # not while a person may be playing the task
+        parts.append(f"<p><b>Reference answer:</b> {escape(' '.join(tr['reference']))}</p>")
+    parts.append(f"<p><b>Executed:</b> {escape(' '.join(s['skill'] for s in tr['steps']))}</p>")
     if tr.get("system_prompt"):
         parts.append(f"<p><a href=\"../{escape(tr['system_prompt'])}\">system prompt</a></p>")
     if tr.get("video"):
@@ -132,7 +145,7 @@ def _write_episode(out: Path, row: dict, path: Path) -> None:
         parts.append(_step_html(s))
     if tr.get("final_image"):
         parts.append(f"<h3>Final state</h3>{_img(tr['final_image'], 'final state')}")
-    path.write_text(_page(f"{tr['task']} {tr['planner']}", "".join(parts)))
+    return "".join(parts)
 
 
 def _step_html(s: dict) -> str:
@@ -156,6 +169,12 @@ def _step_html(s: dict) -> str:
         lines.append(f"<p><span class=tag>affordance</span>{escape(a['skill'])}: {escape(status)}</p>")
     if t.get("replans"):
         lines.append(f"<p><span class=tag>replans</span>{t['replans']}</p>")
+    for key, label in (("buffer_before", "buffer before"), ("buffer_after", "buffer after")):
+        if t.get(key):
+            lines.append(f"<p><span class=tag>{label}</span><code>{escape(json.dumps(t[key]))}</code></p>")
+    if t.get("feedback"):
+        lines.append("<p><span class=tag>feedback so far</span></p><ul class=feedback>"
+                     + "".join(f"<li>{escape(f)}</li>" for f in t["feedback"]) + "</ul>")
     if t.get("policy"):
         lines.append(f"<p><span class=tag>policy</span>{escape(t['policy'])}</p>")
     for c in t.get("calls", []):

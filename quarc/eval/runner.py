@@ -165,6 +165,11 @@ def _run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
     task = _tasks_for(cfg, seed).get(task_id)
     t0 = time.perf_counter()
     world = planner = video = None
+    from quarc.eval.live import LiveEpisode
+
+    live = LiveEpisode(out, eid, {"task": task.id, "category": task.category.title, "planner": planner_name,
+                                  "seed": seed, "instruction": task.instruction, "objects": task.object_list()})
+    ran = False
     try:
         from quarc.eval.episode import run_episode
         from quarc.world.symbolic import make_world
@@ -186,13 +191,18 @@ def _run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
             video.parent.mkdir(parents=True, exist_ok=True)
             world.record_video(str(video), size=(640, 360))
         ep = run_episode(task, planner, world, extra_steps=cfg.extra_steps,
-                         image_size=tuple(cfg.image_size) if cfg.image_size else None, image_sink=sink)
+                         image_size=tuple(cfg.image_size) if cfg.image_size else None, image_sink=sink,
+                         on_step=live.step)
         if video is not None and hasattr(world, "stop_video"):
             world.stop_video()
+        ran = True
     finally:
         if world is not None:
             world.close()
-    return _row_and_trace(cfg, ep, eid, seed, out, time.perf_counter() - t0, video, getattr(planner, "system", None))
+        live.close(remove=not ran)  # an episode that could not run leaves only its error row
+    row = _row_and_trace(cfg, ep, eid, seed, out, time.perf_counter() - t0, video, getattr(planner, "system", None))
+    live.close()  # the trace now holds the steps
+    return row
 
 
 def _row_and_trace(cfg: EvalConfig, ep, eid: str, seed: int, out: Path, wall: float, video, system) -> dict:
@@ -300,7 +310,9 @@ def run_eval(cfg: EvalConfig, log=print) -> dict:
     progress = Progress(total=len(keys), done_rows=done_rows, enabled=cfg.progress, log=log)
     cfg_dict = dataclasses.asdict(cfg)
     rows = list(done_rows)
-    with ResultsWriter(results_path) as writer:
+    from quarc.eval.live import run_marker
+
+    with ResultsWriter(results_path) as writer, run_marker(out, len(keys), len(done_rows), cfg.workers):
         for row in _execute(cfg, cfg_dict, todo):
             writer.write(row)
             rows.append(row)

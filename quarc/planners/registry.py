@@ -16,6 +16,7 @@ _FACTORIES: dict[str, str | Callable] = {
     "cot-sc": "quarc.planners.llm:CoTSCPlanner",
     "cot-sc-sa": "quarc.planners.llm:CoTSCSAPlanner",
     "sc-sample": "quarc.planners.llm:SCSamplePlanner",
+    "human": "quarc.planners.human:HumanPlanner",
 }
 _DESCRIPTIONS: dict[str, str] = {
     "reference": "replays the task's reference answer",
@@ -26,6 +27,7 @@ _DESCRIPTIONS: dict[str, str] = {
     "cot-sc": "whole remaining sequence, vote against the sequence buffer, discrepancy prompt (paper: CoT+SC)",
     "cot-sc-sa": "cot-sc + skill affordance checks, feedback and bounded replanning (paper's method)",
     "sc-sample": "classic self-consistency: k samples per step, majority vote",
+    "human": "a person chooses each skill in the web app, with the affordance check of cot-sc-sa (needs --serve)",
 }
 _plugins_loaded = False
 

@@ -1,0 +1,350 @@
+"""The web app's routes (Starlette). Build it with :func:`create_app`; serve it with :mod:`.server`.
+
+URLs mirror the run folders, so that the report's relative links work unchanged:
+``/runs/<run>/`` is a run, ``/runs/<run>/episodes/<episode>.html`` an episode, and any other
+``/runs/<run>/<file>`` a file of the run (images, video, prompts; see :mod:`.guard`).
+``?part=live`` gives the part of a page that changes, for the page's poller.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import secrets
+from pathlib import Path
+from urllib.parse import parse_qs, quote, urlsplit
+
+from jinja2 import Environment, FileSystemLoader, select_autoescape
+from starlette.applications import Starlette
+from starlette.middleware import Middleware
+from starlette.middleware.trustedhost import TrustedHostMiddleware
+from starlette.requests import Request
+from starlette.responses import FileResponse, HTMLResponse, JSONResponse, RedirectResponse, Response
+from starlette.routing import Route
+
+from quarc.apps.web import compare as cmp
+from quarc.apps.web.guard import inside, media_type
+from quarc.apps.web.runs import Run, discover, fmt_seconds, resolve
+from quarc.eval.report import episode_body, table_html
+from quarc.eval.results import episode_id, file_id
+from quarc.eval.table import success_table
+
+HERE = Path(__file__).parent
+STATIC = {"app.js": "text/javascript; charset=utf-8", "style.css": "text/css; charset=utf-8"}
+#: Every page: no script, style or frame from anywhere else; no Referer leaves for another site.
+SECURITY_HEADERS = {
+    "Content-Security-Policy": "default-src 'self'; img-src 'self'; media-src 'self'; style-src 'self' 'unsafe-inline'; "
+                               "script-src 'self'; frame-ancestors 'none'; form-action 'self'; base-uri 'none'",
+    "X-Content-Type-Options": "nosniff",
+    "Referrer-Policy": "same-origin",
+    "X-Frame-Options": "DENY",
+    "Cache-Control": "no-store",
+}
+LOOPBACK_HOSTS = ["127.0.0.1", "localhost", "::1", "[::1]"]
+
+
+def run_url(rid: str) -> str:
+    return "/runs/" + "/".join(quote(part) for part in rid.split("/")) + "/"
+
+
+class WebApp:
+    """State shared by the routes: the folder served, the templates, and the play desk if any."""
+
+    def __init__(self, root: str | Path, desk=None, play_run: str | None = None):
+        self.root = Path(root)
+        self.desk = desk
+        self.play_run = play_run
+        self.csrf = secrets.token_urlsafe(24)
+        self.env = Environment(loader=FileSystemLoader(str(HERE / "templates")), autoescape=select_autoescape(["html"]))
+        self.env.globals["fmt"] = fmt_seconds
+        self._play_episodes: dict[int, str] = {}  # desk episode number -> episode id, seen while it ran
+
+    def page(self, name: str, status: int = 200, **ctx) -> HTMLResponse:
+        """Render template ``name``; ``live`` in ``ctx`` (the page changes still) also goes in X-Quarc-Live."""
+        ctx.setdefault("play", self.desk is not None)
+        html = self.env.get_template(name).render(**ctx)
+        headers = {"X-Quarc-Live": "1" if ctx["live"] else "0"} if "live" in ctx else {}
+        return HTMLResponse(html, status_code=status, headers=headers)
+
+    def runs(self) -> dict[str, Path]:
+        return discover(self.root)
+
+    def run(self, rid: str) -> Run | None:
+        p = self.runs().get(rid)
+        return Run(rid, p) if p is not None else None
+
+
+def _not_found(what: str = "not found") -> Response:
+    return Response(what + "\n", status_code=404, media_type="text/plain")
+
+
+def _run_summary(run: Run) -> dict:
+    c = run.config
+    model = c.get("model") if any(r.get("model") for r in run.rows) else "none (model-free planners)"
+    world = str(c.get("sim", "?")) + (f" ({c.get('physics')})" if c.get("sim") == "mujoco" else "")
+    return {"id": run.id, "url": run_url(run.id), "status": run.status, "tasks": c.get("tasks", "?"), "world": world,
+            "planners": run.planners, "model": model, "progress": run.progress()}
+
+
+# --- pages ----------------------------------------------------------------------------------
+def runs_page(app: WebApp, request: Request) -> Response:
+    runs = [_run_summary(Run(rid, p)) for rid, p in app.runs().items()]
+    live = any(r["status"] == "running" for r in runs)
+    name = "runs_part.html" if request.query_params.get("part") == "live" else "runs.html"
+    return app.page(name, live=live, runs=runs, root=str(app.root), title="runs")
+
+
+def _run_context(run: Run) -> dict:
+    base = run_url(run.id)
+    rows = [dict(r, fid=file_id(episode_id(r["planner"], r["task"], r["seed"]))) for r in run.sorted_rows()]
+    running = []
+    for lv in run.live:
+        last = lv.steps[-1] if lv.steps else None
+        running.append({"fid": lv.fid, "task": lv.header.get("task"), "planner": lv.header.get("planner"),
+                        "seed": lv.header.get("seed"), "n": len(lv.steps), "latest": last["skill"] if last else None,
+                        "effect": ((last or {}).get("outcome") or {}).get("effect", "")})
+    rows_ok = [r for r in rows if isinstance(r.get("category"), str)]
+    table = table_html(success_table(rows_ok, run.planners)) if rows_ok else "<p>No episode has finished yet.</p>"
+    plots = [p for p in ("success_by_category.png", "calls_per_step.png") if (run.path / p).is_file()]
+    return {"run": run, "base": base, "rows": rows, "running": running, "table": table, "plots": plots,
+            "progress": run.progress(), "info": _run_summary(run), "live": run.status == "running"}
+
+
+def run_page(app: WebApp, request: Request, run: Run) -> Response:
+    ctx = _run_context(run)
+    if request.query_params.get("part") == "live":
+        return app.page("run_part.html", **ctx)
+    text = json.dumps(run.public_record(), indent=1, default=str)
+    return app.page("run.html", config_text=text, title=run.id, **ctx)
+
+
+def _episode_view(run: Run, fid: str) -> dict | None:
+    row = run.row(fid)
+    if row is not None:
+        tr = run.trace(row)
+        body = episode_body(tr) if tr else (f"<h1>{_esc(row['task'])}</h1><p class=fail>"
+                                            f"{_esc(row.get('error') or 'the trace of this episode is missing')}</p>")
+        return {"body": body, "live": False, "title": f"{row['task']} {row['planner']}"}
+    lv = run.live_episode(fid)
+    if lv is not None:
+        last = lv.steps[-1]["skill"] if lv.steps else None
+        return {"body": episode_body(run.live_trace(lv)), "live": True, "nsteps": len(lv.steps), "latest": last,
+                "current_image": run.current_image(lv), "title": f"{lv.header.get('task')} (running)"}
+    trace_file = inside(run.path, f"traces/{fid}.json")
+    if trace_file is not None:  # written, its result row not yet appended: keep watching
+        try:
+            tr = json.loads(trace_file.read_text("utf-8"))
+            return {"body": episode_body(tr), "live": run.status == "running", "title": tr.get("task", fid)}
+        except (OSError, json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError):
+            return None
+    return None
+
+
+def _esc(text) -> str:
+    from html import escape
+
+    return escape(str(text))
+
+
+def episode_page(app: WebApp, request: Request, run: Run, fid: str) -> Response:
+    view = _episode_view(run, fid)
+    if view is None:
+        return _not_found("no such episode")
+    base = run_url(run.id)
+    url = f"{base}episodes/{quote(fid)}.html"
+    ctx = {"nsteps": 0, "latest": None, "current_image": None, **view, "run": run, "base": base, "url": url}
+    if request.query_params.get("part") == "live":
+        return app.page("episode_part.html", **ctx)
+    return app.page("episode.html", **ctx)
+
+
+def run_file(app: WebApp, run: Run, rest: str) -> Response:
+    if rest == "config.json":
+        return JSONResponse(run.public_record())
+    p = inside(run.path, rest)
+    mt = media_type(p) if p is not None else None
+    if mt is None:
+        return _not_found()
+    return FileResponse(p, media_type=mt)
+
+
+def runs_dispatch(app: WebApp, request: Request) -> Response:
+    path = request.path_params["path"]
+    runs = app.runs()
+    hit = resolve(runs, path)
+    if hit is None:
+        return _not_found("no such run")
+    rid, rest = hit
+    run = Run(rid, runs[rid])
+    if path == rid:
+        return RedirectResponse(run_url(rid), status_code=307)
+    if rest == "":
+        return run_page(app, request, run)
+    if rest == "report.html":
+        return RedirectResponse(run_url(rid), status_code=307)
+    if rest.startswith("episodes/") and rest.endswith(".html"):
+        return episode_page(app, request, run, rest[len("episodes/"):-len(".html")])
+    return run_file(app, run, rest)
+
+
+def compare_page(app: WebApp, request: Request) -> Response:
+    runs = {rid: Run(rid, p) for rid, p in app.runs().items()}
+    q = request.query_params
+    ids = list(runs)
+    sel = {"a": q.get("a"), "pa": q.get("pa"), "b": q.get("b"), "pb": q.get("pb")}
+    if not sel["a"] and ids:  # default: the first run with two planners, else the first two runs
+        two = next((r for r in runs.values() if len(r.planners) > 1), None)
+        if two is not None:
+            sel = {"a": two.id, "pa": two.planners[0], "b": two.id, "pb": two.planners[1]}
+        else:
+            sel = {"a": ids[0], "pa": None, "b": ids[min(1, len(ids) - 1)], "pb": None}
+    for side in ("a", "b"):
+        r = runs.get(sel[side] or "")
+        if r is not None and sel["p" + side] not in r.planners:
+            sel["p" + side] = r.planners[0] if r.planners else None
+    choices = sorted({p for r in runs.values() for p in r.planners})
+    ctx = {"run_ids": ids, "planner_choices": choices, "sel": sel, "result": None, "error": None, "title": "compare"}
+    ra, rb = runs.get(sel["a"] or ""), runs.get(sel["b"] or "")
+    if q.get("a") and (ra is None or rb is None):
+        ctx["error"] = "no such run"
+        return app.page("compare.html", status=404, **ctx)
+    if ra is not None and rb is not None and sel["pa"] and sel["pb"]:
+        rows_a = [r for r in ra.sorted_rows() if r["planner"] == sel["pa"]]
+        rows_b = [r for r in rb.sorted_rows() if r["planner"] == sel["pb"]]
+        pairs, only_a, only_b = cmp.compare_rows(rows_a, rows_b)
+        for c in pairs:
+            c.fid_a = file_id(episode_id(c.a["planner"], c.a["task"], c.a["seed"]))
+            c.fid_b = file_id(episode_id(c.b["planner"], c.b["task"], c.b["seed"]))
+        label_a, label_b = f"{ra.id} · {sel['pa']}", f"{rb.id} · {sel['pb']}"
+        ta = success_table([dict(r, planner=label_a) for r in rows_a], [label_a])
+        tb = success_table([dict(r, planner=label_b) for r in rows_b], [label_b])
+        ctx["result"] = {"pairs": pairs, "only_a": only_a, "only_b": only_b, "tally": cmp.tally(pairs),
+                         "label_a": label_a, "label_b": label_b, "table_a": table_html(ta), "table_b": table_html(tb),
+                         "base_a": run_url(ra.id), "base_b": run_url(rb.id)}
+    return app.page("compare.html", **ctx)
+
+
+# --- play -----------------------------------------------------------------------------------
+def _play_context(app: WebApp) -> dict:
+    desk = app.desk
+    snap = desk.snapshot() if desk is not None else {"phase": "idle", "turn": None, "episode": 0, "task_id": None,
+                                                     "last": None, "attached": False}
+    run = app.run(app.play_run) if app.play_run else None
+    ctx = {**snap, "csrf": app.csrf, "base": run_url(run.id) if run else "/", "row": None, "finished": False,
+           "episode_url": None, "title": "play"}
+    if run is None or snap["episode"] == 0:
+        return ctx
+    mine = [lv for lv in run.live if lv.header.get("planner") == "human" and lv.header.get("task") == snap["task_id"]]
+    if mine:
+        app._play_episodes[snap["episode"]] = mine[-1].episode
+    if snap["phase"] in ("checking", "executing", "closed", "idle") and not mine:
+        eid = app._play_episodes.get(snap["episode"])
+        row = run.row(file_id(eid)) if eid else next(
+            (r for r in reversed(run.rows) if r.get("planner") == "human" and r.get("task") == snap["task_id"]), None)
+        if row is not None:
+            fid = file_id(episode_id(row["planner"], row["task"], row["seed"]))
+            ctx.update(phase="over", row=row, finished=snap["phase"] == "closed" or run.status != "running",
+                       episode_url=f"{run_url(run.id)}episodes/{quote(fid)}.html")
+    return ctx
+
+
+def play_page(app: WebApp, request: Request) -> Response:
+    ctx = _play_context(app)
+    settled = (ctx["phase"] == "over" and ctx["finished"]) or (ctx["phase"] == "idle" and not ctx["attached"])
+    live = not settled
+    name = "play_part.html" if request.query_params.get("part") == "live" else "play.html"
+    return app.page(name, live=live, **ctx)
+
+
+def _same_origin(request: Request) -> bool:
+    origin = request.headers.get("origin")
+    if origin is None or origin == "null":
+        return origin is None
+    host = request.headers.get("host", "")
+    return urlsplit(origin).netloc == host
+
+
+async def play_choose(app: WebApp, request: Request) -> Response:
+    if app.desk is None:
+        return _not_found("nobody is playing here")
+    if not _same_origin(request):
+        return Response("refused: a choice must come from this app's own page\n", status_code=403, media_type="text/plain")
+    form = parse_qs((await request.body()).decode("utf-8", "replace"))
+    if form.get("csrf", [""])[0] != app.csrf:
+        return Response("refused: stale or foreign form; reload /play\n", status_code=403, media_type="text/plain")
+    try:
+        number = int(form.get("turn", [""])[0])
+    except ValueError:
+        return Response("refused: no turn number\n", status_code=400, media_type="text/plain")
+    skill = form.get("skill", [""])[0]
+    refused = app.desk.choose(number, skill)
+    if refused and "skill set" in refused:
+        return Response(f"refused: {refused}\n", status_code=400, media_type="text/plain")
+    if refused is None:
+        # the next page shows the next turn (or the verdict) rather than a transient "executing"
+        await asyncio.to_thread(app.desk.wait_change, number, 30.0, skill != "DONE")
+    return RedirectResponse("/play", status_code=303)
+
+
+def static(app: WebApp, request: Request) -> Response:
+    name = request.path_params["name"]
+    if name not in STATIC:
+        return _not_found()
+    return FileResponse(HERE / "static" / name, media_type=STATIC[name])
+
+
+# --- the app --------------------------------------------------------------------------------
+class _SecurityHeaders:
+    """Adds :data:`SECURITY_HEADERS` to every response (pure ASGI, so streaming files stay streamed)."""
+
+    def __init__(self, app):
+        self.app = app
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+
+        async def send_with_headers(message):
+            if message["type"] == "http.response.start":
+                headers = list(message.get("headers", []))
+                present = {k.lower() for k, _ in headers}
+                for k, v in SECURITY_HEADERS.items():
+                    if k.lower().encode() not in present:
+                        headers.append((k.lower().encode(), v.encode()))
+                message = {**message, "headers": headers}
+            await send(message)
+
+        await self.app(scope, receive, send_with_headers)
+
+
+def create_app(root: str | Path, desk=None, play_run: str | None = None, remote: bool = False) -> Starlette:
+    """The app serving the runs under ``root``; with ``desk``, also the play page for ``play_run``.
+
+    Unless ``remote``, requests must name a loopback host (a page of another site that resolves
+    its name to 127.0.0.1 cannot read the runs).
+    """
+    state = WebApp(root, desk, play_run)
+
+    def sync(fn):
+        def endpoint(request):
+            return fn(state, request)
+        return endpoint
+
+    async def choose(request):
+        return await play_choose(state, request)
+
+    routes = [
+        Route("/", sync(runs_page)),
+        Route("/runs/{path:path}", sync(runs_dispatch)),
+        Route("/compare", sync(compare_page)),
+        Route("/play", sync(play_page)),
+        Route("/play/choose", choose, methods=["POST"]),
+        Route("/static/{name}", sync(static)),
+        Route("/favicon.ico", lambda request: Response(status_code=204)),
+    ]
+    middleware = [Middleware(_SecurityHeaders)]
+    if not remote:
+        middleware.append(Middleware(TrustedHostMiddleware, allowed_hosts=LOOPBACK_HOSTS))
+    app = Starlette(routes=routes, middleware=middleware)
+    app.state.web = state
+    return app

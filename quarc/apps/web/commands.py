@@ -1,0 +1,144 @@
+"""``quarc serve``, ``quarc play`` and the ``--serve`` of ``quarc eval``.
+
+Imports nothing heavy at module level: the web stack is imported when a command serves.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from pathlib import Path
+
+DEFAULT_PORT = 8765
+
+
+def add_serve_arguments(p, flag: bool = False) -> None:
+    """``--host --port --allow-remote`` (and ``--serve`` itself when ``flag``)."""
+    g = p.add_argument_group("web app")
+    if flag:
+        g.add_argument("--serve", action="store_true",
+                       help="serve the run in the web app while it is written (and after, until Ctrl-C)")
+    g.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1, this machine only)")
+    g.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"port (default {DEFAULT_PORT}; 0 takes a free one)")
+    g.add_argument("--allow-remote", action="store_true",
+                   help="allow a --host that is not loopback: anyone who reaches it can read the runs")
+
+
+def add_parsers(sub, bench_sub) -> None:
+    s = sub.add_parser("serve", help="the web app: runs (live while written), episodes, compare, play")
+    s.add_argument("folder", nargs="?", default="runs", help="folder of runs, or one run folder (default: runs)")
+    add_serve_arguments(s)
+    s.set_defaults(func=cmd_serve)
+
+    p = sub.add_parser("play", help="be the planner: play tasks in the web app (a human baseline run)")
+    p.add_argument("--tasks", default="quarc", help="suite name (quarc), task file or folder")
+    p.add_argument("--task", action="append", dest="task_ids", required=True, help="task id to play (repeatable)")
+    p.add_argument("--seeds", nargs="+", type=int, default=[0])
+    p.add_argument("--sim", default="mujoco", choices=["mujoco", "symbolic"])
+    p.add_argument("--physics", default="fast", choices=["fast", "full"])
+    p.add_argument("--image-size", default="960x540", help="camera image WxH (MuJoCo), or none")
+    p.add_argument("--out", help="run folder (default runs/play/<task>-<sim>)")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out")
+    p.add_argument("--open", action="store_true", help="open the page in this machine's web browser")
+    add_serve_arguments(p)
+    p.set_defaults(func=cmd_play)
+
+
+def cmd_serve(args) -> int:
+    from quarc.apps.web.app import create_app
+    from quarc.apps.web.server import Server, bind, check_bind, is_loopback, url_of
+    from quarc.errors import QuarcError
+
+    check_bind(args.host, args.allow_remote)
+    folder = Path(args.folder)
+    if not folder.is_dir():
+        raise QuarcError(f"{folder} is not a folder (pass a folder of runs, or one run folder)")
+    sock = bind(args.host, args.port)
+    app = create_app(folder, remote=not is_loopback(args.host))
+    print(f"quarc: serving {folder} at {url_of(sock)} (Ctrl-C to stop)", flush=True)
+    Server(app, sock).run()
+    return 0
+
+
+def cmd_play(args) -> int:
+    from quarc.eval.commands import _size
+    from quarc.eval.runner import EvalConfig
+    from quarc.eval.results import file_id
+    from quarc.tasks import load_tasks
+
+    ts = load_tasks(args.tasks)
+    for tid in args.task_ids:
+        ts.get(tid)  # an unknown id is an error with "did you mean"
+    out = args.out or str(Path("runs") / "play" / f"{file_id(args.task_ids[0])}{'+' if len(args.task_ids) > 1 else ''}-{args.sim}")
+    cfg = EvalConfig(tasks=args.tasks, planners=["human"], task_ids=list(args.task_ids), seeds=args.seeds, sim=args.sim,
+                     physics=args.physics, image_size=_size(args.image_size), out=out, resume=args.resume, cache="off")
+    return serve_eval(cfg, args.host, args.port, args.allow_remote, open_browser=args.open)
+
+
+def check_human(cfg) -> None:
+    """The planner ``human`` plays in the serving process: one worker, local backend, --serve."""
+    from quarc.errors import QuarcError
+
+    if "human" in cfg.planners and (cfg.workers != 1 or cfg.backend != "local"):
+        raise QuarcError("the planner 'human' plays in the serving process: use --workers 1 and --backend local")
+
+
+def serve_eval(cfg, host: str, port: int, allow_remote: bool, open_browser: bool = False, log=None) -> int:
+    """Run (or resume) the evaluation ``cfg`` with the web app serving its run folder.
+
+    With the planner ``human`` the app's play page is where the person chooses. Once the run is
+    finished the app goes on serving until Ctrl-C (or SIGTERM).
+    """
+    from quarc.apps.web.app import create_app, run_url
+    from quarc.apps.web.server import Server, bind, check_bind, is_loopback, url_of
+    from quarc.eval.runner import run_eval
+    from quarc.eval.table import markdown
+
+    log = log or (lambda m: print(m, file=sys.stderr))
+    check_bind(host, allow_remote)
+    check_human(cfg)
+    human = "human" in cfg.planners
+    out = Path(cfg.out)
+    rid = out.resolve().name
+    desk = None
+    if human:
+        from quarc.planners.human import DESK as desk
+    sock = bind(host, port)
+    server = Server(create_app(out, desk=desk, play_run=rid if human else None, remote=not is_loopback(host)), sock)
+    server.start()
+    url = url_of(sock, "/play" if human else run_url(rid))
+    print(f"quarc: {'play at' if human else 'serving the run at'} {url}", flush=True)
+    if open_browser:
+        import webbrowser
+
+        webbrowser.open(url)
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    finished = False
+    try:
+        if desk is not None:
+            desk.attach()
+        try:
+            summary = run_eval(cfg, log=log)
+        finally:
+            if desk is not None:
+                desk.close()
+        finished = True
+        print(markdown(summary["table"]))
+        print(f"\nresults: {cfg.out}/results.jsonl\nreport:  {summary['report']}")
+        print(f"quarc: the run is finished; still serving {url_of(sock, run_url(rid))} (Ctrl-C to stop)", flush=True)
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        if not finished:
+            print(f"\nquarc: interrupted; continue with --resume --out {cfg.out}", file=sys.stderr)
+            return 130
+        return 0
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+        server.stop()
+    return 0
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt

@@ -1,0 +1,79 @@
+"""Comparing two sets of episodes (two runs, or two planners of one run), task by task.
+
+Plans are aligned step by step: step k of one with step k of the other, as both start from the
+task's initial state. The first divergence is the first step where they differ (one plan may
+also simply end there).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class AlignedStep:
+    index: int  # 1-based step number
+    a: str | None  # None: that plan has ended
+    b: str | None
+
+    @property
+    def same(self) -> bool:
+        return self.a == self.b
+
+
+def align(a, b) -> list[AlignedStep]:
+    """Both plans side by side, as long as the longer one."""
+    a, b = list(a), list(b)
+    n = max(len(a), len(b))
+    return [AlignedStep(i + 1, a[i] if i < len(a) else None, b[i] if i < len(b) else None) for i in range(n)]
+
+
+def first_divergence(a, b) -> int | None:
+    """The 1-based step where the plans first differ, or None when they are the same."""
+    for s in align(a, b):
+        if not s.same:
+            return s.index
+    return None
+
+
+@dataclass
+class TaskComparison:
+    task: str
+    seed: int
+    category: str
+    a: dict  # the result rows
+    b: dict
+    steps: list[AlignedStep] = field(default_factory=list)
+    divergence: int | None = None
+
+    @property
+    def outcome(self) -> str:
+        sa, sb = bool(self.a.get("success")), bool(self.b.get("success"))
+        return "both" if sa and sb else "only A" if sa else "only B" if sb else "neither"
+
+
+def compare_rows(rows_a, rows_b) -> tuple[list[TaskComparison], list[dict], list[dict]]:
+    """Episodes matched on (task, seed); returns the pairs and the rows found on one side only."""
+    def key(r):
+        return (r["task"], r["seed"])
+
+    by_b = {key(r): r for r in rows_b}
+    pairs, only_a = [], []
+    for ra in rows_a:
+        rb = by_b.pop(key(ra), None)
+        if rb is None:
+            only_a.append(ra)
+            continue
+        pa, pb = list(ra.get("plan") or []), list(rb.get("plan") or [])
+        pairs.append(TaskComparison(ra["task"], ra["seed"], ra.get("category", ""), ra, rb, align(pa, pb),
+                                    first_divergence(pa, pb)))
+    pairs.sort(key=lambda c: (c.category, c.task, c.seed))
+    return pairs, only_a, list(by_b.values())
+
+
+def tally(pairs) -> dict:
+    out = {"both": 0, "only A": 0, "only B": 0, "neither": 0, "same plan": 0}
+    for c in pairs:
+        out[c.outcome] += 1
+        out["same plan"] += c.divergence is None
+    return out
