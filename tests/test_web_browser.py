@@ -61,12 +61,14 @@ def runs(tmp_path_factory):
     base = tmp_path_factory.mktemp("web")
     root = base / "runs"
     cfg = EvalConfig(tasks="quarc", planners=["oracle", "reference"], task_ids=["obstacles/1"], sim=SIM,
-                     image_size=(320, 180), out=str(root / "tiny"), progress=False, cache="off")
+                     image_size=(480, 270), out=str(root / "tiny"), progress=False, cache="off")
     run_eval(cfg, log=lambda m: None)
     (base / "secret.txt").write_text("TOP-SECRET-OUTSIDE")
     (root / "tiny" / "leak.txt").symlink_to(base / "secret.txt")
     (root / "tiny" / "images" / "leak.png").symlink_to(base / "secret.txt")
-    sec = root / "keys"
+    (root / "tiny" / "videos").mkdir()
+    (root / "tiny" / "videos" / "clip.mp4").write_bytes(bytes(range(256)) * 64)  # served in ranges, as a player asks
+    sec = root / "interrupted"
     sec.mkdir()
     rec = json.loads((root / "tiny" / "config.json").read_text())
     rec["config"]["model_options"] = {"api_key": "sk-in-config-0123456789abcdef", "timeout": 5}
@@ -78,7 +80,7 @@ def runs(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def server(runs):
-    s = Quarc("serve", runs, "--port", "0")
+    s = Quarc("serve", "runs", "--port", "0", cwd=runs.parent)
     yield s
     assert s.stop() in (0, -15)
 
@@ -94,8 +96,7 @@ def test_run_list_run_and_episode_pages_show_what_the_report_shows(page, server,
     page.goto(server.url)
     row = page.locator('#run-list tr[data-run="tiny"]')
     assert "finished" in row.inner_text() and "2/2" in row.inner_text()
-    assert page.locator('#run-list tr[data-run="keys"]').count() == 1
-    screenshot(page, tmp_path, "runs")
+    assert page.locator('#run-list tr[data-run="interrupted"]').count() == 1
     row.locator("a").click()
     page.wait_for_url("**/runs/tiny/")
     table = page.inner_text("#results-table")
@@ -163,21 +164,21 @@ class GatedPlanner:
         return d
 
 
-def test_episodes_and_steps_appear_live_while_eval_writes_the_run(browser, server, runs):
+def test_episodes_and_steps_appear_live_while_eval_writes_the_run(browser, server, runs, tmp_path):
     from quarc.eval.runner import EvalConfig, run_eval
     from quarc.planners import register, registry
 
     gate = threading.Semaphore(0)
     register("gated", lambda **kw: GatedPlanner(gate), "test planner")
     cfg = EvalConfig(tasks="quarc", planners=["gated"], task_ids=["obstacles/1", "distance/1"], sim="symbolic",
-                     image_size=None, out=str(runs / "live"), progress=False, cache="off")
+                     image_size=None, out=str(runs / "sweep"), progress=False, cache="off")
     worker = threading.Thread(target=run_eval, args=(cfg,), kwargs={"log": lambda m: None}, daemon=True)
-    ctx = browser.new_context()
+    ctx = browser.new_context(viewport={"width": 1280, "height": 720})
     try:
         worker.start()
         run_page, ep_page = ctx.new_page(), ctx.new_page()
         for _ in range(100):  # until the run's config.json is there
-            if run_page.goto(server.url + "runs/live/").status == 200:
+            if run_page.goto(server.url + "runs/sweep/").status == 200:
                 break
             time.sleep(0.1)
         run_page.evaluate("() => { window.__same_page = 'yes'; }")
@@ -192,7 +193,12 @@ def test_episodes_and_steps_appear_live_while_eval_writes_the_run(browser, serve
 
         answer = load_tasks("quarc").get(first.first.locator("td a").inner_text()).answer
         assert first.first.locator("td.latest").inner_text() == answer[2]
-        ep_page.goto(server.url + f"runs/live/episodes/{fid}.html")
+        screenshot(run_page, tmp_path, "live")
+        list_page = ctx.new_page()
+        list_page.goto(server.url)
+        assert "running" in list_page.inner_text('#run-list tr[data-run="sweep"]')
+        screenshot(list_page, tmp_path, "runs")
+        ep_page.goto(server.url + f"runs/sweep/episodes/{fid}.html")
         assert ep_page.get_attribute("#now", "data-steps") == "3"
         assert "Reference answer" not in ep_page.inner_text("main")  # not while it runs
         ep_page.evaluate("() => { window.__same_page = 'yes'; }")
@@ -220,7 +226,7 @@ def test_episodes_and_steps_appear_live_while_eval_writes_the_run(browser, serve
         worker.join(timeout=60)
         registry._FACTORIES.pop("gated", None)
         ctx.close()
-    assert not (runs / "live" / "live").exists()  # the live files are gone with the run
+    assert not (runs / "sweep" / "live").exists()  # the live files are gone with the run
 
 
 # --- play -----------------------------------------------------------------------------------
@@ -256,7 +262,7 @@ def test_a_person_plays_a_task_to_success_and_it_matches_replay(page, tmp_path):
 
     answer = list(load_tasks("quarc").get("obstacles/1").answer)
     out = tmp_path / "play"
-    game = Quarc("play", "--tasks", "quarc", "--task", "obstacles/1", "--sim", SIM, "--image-size", "320x180",
+    game = Quarc("play", "--tasks", "quarc", "--task", "obstacles/1", "--sim", SIM, "--image-size", "640x360",
                  "--port", "0", "--out", out)
     try:
         assert game.url.endswith("/play")
@@ -340,18 +346,21 @@ def test_a_person_fails_a_task_in_a_human_baseline_run_and_it_matches_replay(pag
 
 
 # --- safety ---------------------------------------------------------------------------------
-def _get(server, path: str, headers=None) -> tuple[int, str]:
+def _get(server, path: str, headers=None, raw: bool = False):
     host, port = server.origin[len("http://"):].split(":")
     conn = http.client.HTTPConnection(host, int(port), timeout=30)
     conn.request("GET", path, headers=headers or {})  # the path goes as written: no client normalises it
     r = conn.getresponse()
-    return r.status, r.read().decode("utf-8", "replace")
+    body = r.read()
+    return (r.status, body, dict(r.getheaders())) if raw else (r.status, body.decode("utf-8", "replace"))
 
 
 def test_path_traversal_secrets_and_foreign_hosts_are_refused(server, runs):
     before = tree(runs / "tiny")
     status, _ = _get(server, "/runs/tiny/images/reference__obstacles__1__0/step_01.png")
     assert status == (200 if SIM == "mujoco" else 404)
+    status, body, headers = _get(server, "/runs/tiny/videos/clip.mp4", headers={"Range": "bytes=256-511"}, raw=True)
+    assert status == 206 and body == bytes(range(256)) and headers["content-type"] == "video/mp4"
     for path in ["/runs/tiny/../../secret.txt", "/runs/tiny/%2e%2e/%2e%2e/secret.txt", "/runs/tiny/..%2f..%2fsecret.txt",
                  "/runs/tiny/%2E%2E%2F%2E%2E%2Fsecret.txt", "/runs/tiny//etc/passwd", "/runs/tiny/%2Fetc%2Fpasswd",
                  "/runs/tiny/leak.txt", "/runs/tiny/images/leak.png", "/runs/../secret.txt", "/runs/%2e%2e/secret.txt",
@@ -360,7 +369,7 @@ def test_path_traversal_secrets_and_foreign_hosts_are_refused(server, runs):
         status, body = _get(server, path)
         assert status in (307, 404), (path, status)
         assert "TOP-SECRET" not in body and "root:" not in body, path
-    pages = [_get(server, p)[1] for p in ("/", "/runs/keys/", "/runs/keys/config.json", "/runs/tiny/", "/compare",
+    pages = [_get(server, p)[1] for p in ("/", "/runs/interrupted/", "/runs/interrupted/config.json", "/runs/tiny/", "/compare",
                                            "/runs/tiny/episodes/oracle__obstacles__1__0.html", "/runs/tiny/config.json")]
     for body in pages:
         for secret in (FAKE_KEY, "sk-in-config-0123456789abcdef", "pa55word"):
