@@ -244,7 +244,14 @@ def _click(page, skill: str, camera: bool = False) -> None:
                                "return i && i.complete && i.naturalWidth > 0; }", timeout=30000)
 
 
-def _replay(tmp_path, task: str, plan, sim: str) -> dict:
+def _replay(tmp_path, task: str, plan, sim: str, in_process: bool = False) -> dict:
+    """What ``quarc replay`` writes for ``plan`` (in this process: the same two functions it calls)."""
+    if in_process:
+        from quarc.eval.replay import replay, result_row
+        from quarc.tasks import load_tasks
+
+        opts = {"physics": "fast"} if sim == "mujoco" else {}
+        return result_row(*replay(load_tasks("quarc").get(task), plan, sim=sim, **opts))
     plans = tmp_path / "plans.jsonl"
     plans.write_text(json.dumps({"task": task, "plan": plan}) + "\n")
     p = quarc("replay", "--tasks", "quarc", "--plans", plans, "--sim", sim, "--json", "-")
@@ -296,7 +303,7 @@ def test_a_person_plays_a_task_to_success_and_it_matches_replay(page, tmp_path):
     assert rc == 0
     rows = [json.loads(x) for x in (out / "results.jsonl").read_text().splitlines()]
     assert len(rows) == 1 and rows[0]["planner"] == "human" and rows[0]["success"]
-    _same_verdict(rows[0], _replay(tmp_path, "obstacles/1", rows[0]["plan"], SIM))
+    _same_verdict(rows[0], _replay(tmp_path, "obstacles/1", rows[0]["plan"], SIM, in_process=True))
     trace = json.loads((out / rows[0]["trace"]).read_text())
     assert [a["feasible"] for a in trace["steps"][0]["trace"]["affordance"]] == [False, True]
 
@@ -343,6 +350,25 @@ def test_a_person_fails_a_task_in_a_human_baseline_run_and_it_matches_replay(pag
     finally:
         again.stop()
     assert len((out / "results.jsonl").read_text().splitlines()) == 1
+    report = quarc("report", out)
+    assert report.returncode == 0, report.stderr
+    page_html = next((out / "episodes").glob("human__*.html")).read_text()
+    assert "Cannot do scoop" in page_html and "failure" in page_html
+
+
+def test_eval_serve_prints_the_url_of_the_run_it_writes(page, tmp_path):
+    out = tmp_path / "oracle-run"
+    run = Quarc("eval", "--serve", "--port", "0", "--planner", "oracle", "--tasks", "quarc", "--task", "obstacles/1",
+                "--task", "distance/1", "--sim", "symbolic", "--out", out)
+    try:
+        assert run.url.endswith("/runs/oracle-run/")
+        run.wait_for(r"the run is finished", 120)
+        page.goto(run.url)
+        assert page.get_attribute("#progress", "data-status") == "finished"
+        assert page.locator("#episodes tr[data-episode]").count() == 2
+    finally:
+        rc = run.stop()
+    assert rc == 0
 
 
 # --- safety ---------------------------------------------------------------------------------

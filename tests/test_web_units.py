@@ -264,3 +264,10 @@ def test_human_planner_without_a_person_is_a_recorded_failure(builtin):
 
     ep = run_episode(builtin.get("obstacles/1"), HumanPlanner(Desk()))
     assert not ep.verdict.success and "needs a person" in ep.error
+
+
+def test_bench_live_measures_both_ways():
+    from quarc.apps.web.bench import bench_live
+
+    res = bench_live(repeats=1)
+    assert res["steps"] == 47 and res["bytes_per_step"] > 0 and res["ms_per_step_with"] > 0

@@ -58,6 +58,7 @@ class WebApp:
         self.env = Environment(loader=FileSystemLoader(str(HERE / "templates")), autoescape=select_autoescape(["html"]))
         self.env.globals["fmt"] = fmt_seconds
         self._play_episodes: dict[int, str] = {}  # desk episode number -> episode id, seen while it ran
+        self._finished_html: dict[str, tuple] = {}  # run id -> (rows version, table and episode list)
 
     def page(self, name: str, status: int = 200, **ctx) -> HTMLResponse:
         """Render template ``name``; ``live`` in ``ctx`` (the page changes still) also goes in X-Quarc-Live."""
@@ -94,24 +95,35 @@ def runs_page(app: WebApp, request: Request) -> Response:
     return app.page(name, live=live, runs=runs, root=str(app.root), title="runs")
 
 
-def _run_context(run: Run) -> dict:
-    base = run_url(run.id)
+def _finished_part(app: WebApp, run: Run) -> str:
+    """The success table, plots and episode list: rendered again only when results.jsonl changed."""
+    plots = [p for p in ("success_by_category.png", "calls_per_step.png") if (run.path / p).is_file()]
+    key = (run.version, tuple(run.planners), tuple(plots))
+    hit = app._finished_html.get(run.id)
+    if hit is not None and hit[0] == key:
+        return hit[1]
     rows = [dict(r, fid=file_id(episode_id(r["planner"], r["task"], r["seed"]))) for r in run.sorted_rows()]
+    rows_ok = [r for r in rows if isinstance(r.get("category"), str)]
+    table = table_html(success_table(rows_ok, run.planners)) if rows_ok else "<p>No episode has finished yet.</p>"
+    html = app.env.get_template("run_rows.html").render(rows=rows, table=table, plots=plots, base=run_url(run.id))
+    app._finished_html[run.id] = (key, html)
+    return html
+
+
+def _run_context(app: WebApp, run: Run) -> dict:
+    base = run_url(run.id)
     running = []
     for lv in run.live:
         last = lv.steps[-1] if lv.steps else None
         running.append({"fid": lv.fid, "task": lv.header.get("task"), "planner": lv.header.get("planner"),
                         "seed": lv.header.get("seed"), "n": len(lv.steps), "latest": last["skill"] if last else None,
                         "effect": ((last or {}).get("outcome") or {}).get("effect", "")})
-    rows_ok = [r for r in rows if isinstance(r.get("category"), str)]
-    table = table_html(success_table(rows_ok, run.planners)) if rows_ok else "<p>No episode has finished yet.</p>"
-    plots = [p for p in ("success_by_category.png", "calls_per_step.png") if (run.path / p).is_file()]
-    return {"run": run, "base": base, "rows": rows, "running": running, "table": table, "plots": plots,
+    return {"run": run, "base": base, "running": running, "finished": _finished_part(app, run),
             "progress": run.progress(), "info": _run_summary(run), "live": run.status == "running"}
 
 
 def run_page(app: WebApp, request: Request, run: Run) -> Response:
-    ctx = _run_context(run)
+    ctx = _run_context(app, run)
     if request.query_params.get("part") == "live":
         return app.page("run_part.html", **ctx)
     text = json.dumps(run.public_record(), indent=1, default=str)

@@ -44,6 +44,11 @@ def add_parsers(sub, bench_sub) -> None:
     add_serve_arguments(p)
     p.set_defaults(func=cmd_play)
 
+    b = bench_sub.add_parser("web", help="what watching a run costs: the live file per step, page and poll times")
+    b.add_argument("--json", default="-", help="output path or - (default)")
+    b.add_argument("--repeats", type=int, default=7)
+    b.set_defaults(func=cmd_bench_web)
+
 
 def cmd_serve(args) -> int:
     from quarc.apps.web.app import create_app
@@ -74,6 +79,18 @@ def cmd_play(args) -> int:
     cfg = EvalConfig(tasks=args.tasks, planners=["human"], task_ids=list(args.task_ids), seeds=args.seeds, sim=args.sim,
                      physics=args.physics, image_size=_size(args.image_size), out=out, resume=args.resume, cache="off")
     return serve_eval(cfg, args.host, args.port, args.allow_remote, open_browser=args.open)
+
+
+def cmd_bench_web(args) -> int:
+    import json
+
+    from quarc.apps.web.bench import bench_web
+
+    text = json.dumps(bench_web(repeats=args.repeats), indent=1)
+    print(text)
+    if args.json != "-":
+        Path(args.json).write_text(text + "\n")
+    return 0
 
 
 def check_human(cfg) -> None:

@@ -21,6 +21,26 @@ from quarc.eval.results import episode_id, file_id, read_results
 MAX_DEPTH = 4
 
 
+#: results.jsonl -> ((size, mtime), rows): a page polled every second re-reads a file only when it changed.
+_ROWS: dict[Path, tuple[tuple[int, int], list[dict]]] = {}
+
+
+def _results(folder: Path) -> tuple[tuple[int, int] | None, list[dict]]:
+    """The rows of ``folder/results.jsonl`` and the (size, mtime) they were read at."""
+    p = folder / "results.jsonl"
+    try:
+        st = p.stat()
+    except OSError:
+        return None, []
+    key = (st.st_size, st.st_mtime_ns)
+    hit = _ROWS.get(p)
+    if hit is not None and hit[0] == key:
+        return key, hit[1]
+    rows = read_results(p)  # read only: a torn tail is skipped, never cut
+    _ROWS[p] = (key, rows)
+    return key, rows
+
+
 def _record(folder: Path) -> dict | None:
     try:
         rec = json.loads((folder / "config.json").read_text("utf-8"))
@@ -84,7 +104,7 @@ class Run:
         self.id = rid
         self.path = Path(path)
         self.record = _record(self.path) or {"config": {}}
-        self.rows = read_results(self.path / "results.jsonl")  # read only: a torn tail is skipped, never cut
+        self.version, self.rows = _results(self.path)  # shared between views: never modified
         self.marker = read_run_marker(self.path)
         self.writer_alive = process_alive(self.marker) if self.marker else False
         done = {episode_id(r["planner"], r["task"], r["seed"]) for r in self.rows if _is_row(r)}
