@@ -18,6 +18,8 @@ import pytest
 from web_helpers import CHROMIUM, CHROMIUM_ARGS, FAKE_KEY, Quarc, quarc, screenshot, tree
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+for _module in ("starlette", "uvicorn", "jinja2"):  # the web extra
+    pytest.importorskip(_module)
 playwright = pytest.importorskip("playwright.sync_api")
 pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (.ci/run installs it)")
 
@@ -218,6 +220,7 @@ def test_episodes_and_steps_appear_live_while_eval_writes_the_run(browser, serve
         assert not worker.is_alive()
         run_page.wait_for_function("() => document.querySelector('#progress').dataset.status === 'finished'", timeout=15000)
         run_page.wait_for_selector("#live[data-settled='1']", timeout=15000)  # it stops polling
+        run_page.wait_for_selector("#finished[data-settled='1']", timeout=15000)
         assert run_page.locator('#episodes tr[data-episode]').count() == 2
         assert run_page.evaluate("() => window.__same_page") == "yes" == ep_page.evaluate("() => window.__same_page")
     finally:

@@ -124,8 +124,11 @@ def _run_context(app: WebApp, run: Run) -> dict:
 
 def run_page(app: WebApp, request: Request, run: Run) -> Response:
     ctx = _run_context(app, run)
-    if request.query_params.get("part") == "live":
+    part = request.query_params.get("part")
+    if part == "live":  # progress and the running episodes: changes with every step
         return app.page("run_part.html", **ctx)
+    if part == "finished":  # table, plots, episode list: changes with every finished episode
+        return HTMLResponse(ctx["finished"], headers={"X-Quarc-Live": "1" if ctx["live"] else "0"})
     text = json.dumps(run.public_record(), indent=1, default=str)
     return app.page("run.html", config_text=text, title=run.id, **ctx)
 
@@ -177,7 +180,9 @@ def run_file(app: WebApp, run: Run, rest: str) -> Response:
     mt = media_type(p) if p is not None else None
     if mt is None:
         return _not_found()
-    return FileResponse(p, media_type=mt)
+    # a run's files do not change once written (plots at most once more): the browser may keep
+    # them and ask again (ETag) instead of fetching each image whenever a live part is redrawn
+    return FileResponse(p, media_type=mt, headers={"Cache-Control": "no-cache"})
 
 
 def runs_dispatch(app: WebApp, request: Request) -> Response:

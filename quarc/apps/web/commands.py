@@ -50,7 +50,19 @@ def add_parsers(sub, bench_sub) -> None:
     b.set_defaults(func=cmd_bench_web)
 
 
+def _web_stack() -> None:
+    """A clear line, not a traceback, when the web extra is not installed."""
+    from importlib.util import find_spec
+
+    from quarc.errors import QuarcError
+
+    missing = [m for m in ("starlette", "uvicorn", "jinja2") if find_spec(m) is None]
+    if missing:
+        raise QuarcError(f"the web app needs {', '.join(missing)}: pip install 'quarc[web]'")
+
+
 def cmd_serve(args) -> int:
+    _web_stack()
     from quarc.apps.web.app import create_app
     from quarc.apps.web.server import Server, bind, check_bind, is_loopback, url_of
     from quarc.errors import QuarcError
@@ -107,6 +119,7 @@ def serve_eval(cfg, host: str, port: int, allow_remote: bool, open_browser: bool
     With the planner ``human`` the app's play page is where the person chooses. Once the run is
     finished the app goes on serving until Ctrl-C (or SIGTERM).
     """
+    _web_stack()
     from quarc.apps.web.app import create_app, run_url
     from quarc.apps.web.server import Server, bind, check_bind, is_loopback, url_of
     from quarc.eval.runner import run_eval
