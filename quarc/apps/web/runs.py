@@ -12,6 +12,7 @@ import os
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from urllib.parse import quote
 
 from quarc.apps.web.guard import inside
 from quarc.apps.web.redact import public_config
@@ -72,6 +73,11 @@ def discover(root: str | Path) -> dict[str, Path]:
         depth = len(rel.parts)
         dirs[:] = sorted(x for x in dirs if not x.startswith(".") and depth < MAX_DEPTH)
     return dict(sorted(found.items()))
+
+
+def run_url(rid: str) -> str:
+    """The URL path of a run's page (its files lie below it)."""
+    return "/runs/" + "/".join(quote(part) for part in rid.split("/")) + "/"
 
 
 def resolve(runs: dict[str, Path], path: str) -> tuple[str, str] | None:
