@@ -19,6 +19,7 @@ from quarc.registry import Registry
 COMMANDS = Registry("command module", group="quarc.commands")
 for _name in ("tasks", "sim", "models", "eval"):
     COMMANDS.register(_name, f"quarc.apps.{_name}_commands:add_parsers")
+COMMANDS.register("web", "quarc.apps.web.commands:add_parsers")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -10,6 +10,7 @@ from quarc.apps.bench_loop import bench_loop
 from quarc.apps.demo import run_demo
 from quarc.apps.models_commands import add_model_arguments, model_options
 from quarc.apps.output import open_output
+from quarc.apps.web.commands import add_serve_arguments, serve_eval
 from quarc.errors import QuarcError, UnknownNameError
 from quarc.eval.results import read_results
 from quarc.eval.runner import EvalConfig, run_eval
@@ -53,6 +54,7 @@ def add_parsers(sub, bench_sub) -> None:
     e.add_argument("--max-replans", type=int, default=5)
     e.add_argument("--samples", type=int, default=5, help="samples per step of sc-sample")
     e.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_serve_arguments(e, flag=True)
     e.set_defaults(func=cmd_eval)
 
     r = sub.add_parser("report", help="rebuild summary, table, plots and report.html of a run folder")
@@ -95,6 +97,10 @@ def cmd_eval(args) -> int:
     for p in cfg.planners:
         if p not in names():
             raise UnknownNameError("planner", p, names())
+    if args.serve:
+        return serve_eval(cfg, args.host, args.port, args.allow_remote)
+    if "human" in cfg.planners:
+        raise QuarcError("the planner 'human' needs a person at the web app: add --serve (or use quarc play)")
     summary = run_eval(cfg, log=lambda m: print(m, file=sys.stderr))
     print(markdown(summary["table"]))
     print(f"\nresults: {cfg.out}/results.jsonl\nreport:  {summary['report']}")

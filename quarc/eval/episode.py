@@ -176,11 +176,13 @@ def run_episode(
     extra_steps: int = EXTRA_STEPS,
     image_size: tuple[int, int] | None = None,
     image_sink=None,
+    on_step=None,
 ) -> Episode:
     """Run ``planner`` on ``task`` in ``world`` (symbolic by default) and judge the result.
 
     The arguments are those of :class:`EpisodeLoop`. A planner that raises ends the episode;
-    the error is recorded as its reason. Images go to planners that use them.
+    the error is recorded as its reason. Images go to planners that use them. ``on_step(record)``
+    is called with each :class:`StepRecord` as soon as it is complete (to show a running episode).
     """
     loop = EpisodeLoop(task, world, step_limit, extra_steps, image_size, image_sink)
     planner.reset(task)
@@ -193,5 +195,7 @@ def run_episode(
             loop.fail(f"planner {planner.name!r} failed at step {obs.step}: {type(e).__name__}: {e}",
                       traceback.format_exc(limit=5))
             break
-        loop.record(d.skill, d.trace, time.perf_counter() - ts, d.model_calls, d.tokens)
+        rec = loop.record(d.skill, d.trace, time.perf_counter() - ts, d.model_calls, d.tokens)
+        if on_step:
+            on_step(rec)
     return loop.finish(planner.name)

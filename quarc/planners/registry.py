@@ -26,6 +26,8 @@ for _name, _target, _description in (
     ("cot-sc-sa", "quarc.planners.llm:CoTSCSAPlanner",
      "cot-sc + skill affordance checks, feedback and bounded replanning (paper's method)"),
     ("sc-sample", "quarc.planners.llm:SCSamplePlanner", "classic self-consistency: k samples per step, majority vote"),
+    ("human", "quarc.planners.human:HumanPlanner",
+     "a person chooses each skill in the web app, with the affordance check of cot-sc-sa (needs --serve)"),
 ):
     PLANNERS.register(_name, _target, description=_description)
 
