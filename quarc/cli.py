@@ -9,7 +9,8 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from quarc import __version__
-from quarc.errors import QuarcError
+from quarc.argtypes import non_negative_int, output_dir, output_file, positive_int
+from quarc.errors import Interrupted, QuarcError
 
 
 @contextmanager
@@ -75,6 +76,12 @@ def cmd_tasks_show(args) -> int:
 
     ts = _load(args)
     chosen = [ts.get(i) for i in args.ids] if args.ids else ts.tasks
+    if not args.ids:  # a folder's invalid tasks are shown too, never left out without a word
+        for inv in ts.invalid:
+            if args.json:
+                print(json.dumps({"task": inv.id, "invalid": True, "error": inv.error, "source": inv.source}))
+            else:
+                print(f"{inv.id}  INVALID ({inv.source or ts.source})\n  {inv.error}\n")
     for t in chosen:
         d = _show(t, DEFAULT_LAYOUT)
         if args.json:
@@ -95,6 +102,8 @@ def cmd_tasks_show(args) -> int:
         for n in d["notes"] + g["notes"]:
             print(f"  note: {n}")
         print()
+    if ts.invalid and not args.ids and not args.json:
+        print(f"{len(chosen)} tasks from {ts.source}, {len(ts.invalid)} invalid (listed first)")
     return 0
 
 
@@ -115,6 +124,7 @@ def cmd_tasks_generate(args) -> int:
 # --- replay ---------------------------------------------------------------------------------
 def cmd_replay(args) -> int:
     from quarc.eval.replay import read_plans, replay, result_row
+    from quarc.eval.rows import row_line
 
     ts = _load(args)
     invalid = {i.id: i.error for i in ts.invalid}
@@ -123,6 +133,12 @@ def cmd_replay(args) -> int:
     else:
         entries = [(e.task, list(e.plan)) for e in read_plans(args.plans)]
     if args.task:
+        named = {e[0] for e in entries} | {t.id for t in ts.tasks} | set(invalid)
+        for tid in args.task:  # a misspelt id is an error, not an empty selection
+            if tid not in named:
+                from quarc.errors import UnknownNameError
+
+                raise UnknownNameError("task", tid, sorted(named))
         entries = [e for e in entries if e[0] in set(args.task)]
     by_id = {t.id: t for t in ts.tasks}
     n_ok = n_run = 0
@@ -133,13 +149,13 @@ def cmd_replay(args) -> int:
         for tid, plan in entries:
             if tid in invalid or tid not in by_id:
                 err = invalid.get(tid) or f"no task {tid!r} in {ts.source}"
-                row = {"task": tid, "invalid": True, "error": err}
+                row, kind = {"task": tid, "invalid": True, "error": err}, "invalid"
             else:
                 ep, notes = replay(by_id[tid], plan, sim=args.sim, **world_options)
-                row = result_row(ep, notes)
+                row, kind = result_row(ep, notes), "replay"
                 n_run += 1
                 n_ok += row["success"]
-            out.write(json.dumps(row) + "\n")
+            out.write(row_line(row, kind))
             out.flush()
     msg = f"replayed {n_run} plan(s) on {ts.source} in the {args.sim} world: {n_ok} succeeded, {n_run - n_ok} failed"
     if len(entries) - n_run:
@@ -181,14 +197,21 @@ def _register_optional(sub, bench_sub) -> None:
         mod.add_parsers(sub, bench_sub)
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a usage error on one line (and where to look for the usage)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="quarc", description="The QuARC benchmark: tasks, world model, judge, planners.")
+    p = _Parser(prog="quarc", description="The QuARC benchmark: tasks, world model, judge, planners.")
     p.add_argument("--version", action="version", version=f"quarc {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
 
     def tasks_arg(q):
         q.add_argument("--tasks", default="quarc", help="suite name (quarc), task file or folder (default: quarc)")
-        q.add_argument("--seed", type=int, default=0, help="seed for positions given as [min, max] ranges")
+        q.add_argument("--seed", type=non_negative_int, default=0, help="seed for positions given as [min, max] ranges")
 
     t = sub.add_parser("tasks", help="list, show or generate tasks")
     tsub = t.add_subparsers(dest="tasks_command", required=True)
@@ -202,10 +225,10 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_tasks_show)
     q = tsub.add_parser("generate", help="generate a new verified suite")
-    q.add_argument("--seed", type=int, default=0)
-    q.add_argument("--per-category", type=int, default=30)
+    q.add_argument("--seed", type=non_negative_int, default=0)
+    q.add_argument("--per-category", type=positive_int, default=30)
     q.add_argument("--name", default="generated")
-    q.add_argument("--out", required=True, help="output file (.json), or - for stdout")
+    q.add_argument("--out", required=True, type=output_file, help="output file (.json), or - for stdout")
     q.set_defaults(func=cmd_tasks_generate)
 
     r = sub.add_parser("replay", help="execute plans on tasks and judge them")
@@ -214,7 +237,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--sim", default="mujoco", choices=["symbolic", "mujoco"], help="world to execute in (default: mujoco)")
     r.add_argument("--physics", default="fast", choices=["fast", "full"], help="MuJoCo physics mode")
     r.add_argument("--task", action="append", help="only this task id (repeatable)")
-    r.add_argument("--json", default="-", help="output JSONL path, or - for stdout (default)")
+    r.add_argument("--json", default="-", type=output_file, help="output JSONL path, or - for stdout (default)")
     r.set_defaults(func=cmd_replay)
 
     bench = sub.add_parser("bench", help="measure speed (writes JSON)")
@@ -224,7 +247,7 @@ def build_parser() -> argparse.ArgumentParser:
     q = sub.add_parser("planners", help="list the registered planners")
     q.set_defaults(func=cmd_planners)
     q = sub.add_parser("demo", help="run the offline demo")
-    q.add_argument("--out", default="runs/demo", help="folder for the demo's results")
+    q.add_argument("--out", default="runs/demo", type=output_dir, help="folder for the demo's results")
     q.add_argument("--model", default="local", help="model for the closed-loop part (default: the embedded one)")
     q.add_argument("--sim", choices=["mujoco", "symbolic"], help="world (default: mujoco when installed)")
     q.add_argument("--fresh", action="store_true", help="start over instead of reusing runs/demo")
@@ -233,14 +256,26 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """Run a command; every error the user can act on is one line on stderr and a non-zero exit
+    (2: the input cannot be used; 130: interrupted)."""
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
+    except Interrupted as e:
+        print(f"quarc: {e}", file=sys.stderr)
+        return 130
+    except KeyboardInterrupt:
+        print("quarc: interrupted", file=sys.stderr)
+        return 130
     except QuarcError as e:
         print(f"quarc: error: {e}", file=sys.stderr)
         return 2
     except BrokenPipeError:
         return 0
+    except OSError as e:  # a path that cannot be written or read: say which, not a traceback
+        where = f": {e.filename}" if e.filename else ""
+        print(f"quarc: error: {e.strerror or e}{where}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -26,6 +26,10 @@ class PlanFileError(QuarcError):
     """A plan file cannot be read."""
 
 
+class Interrupted(QuarcError):
+    """The user stopped a command (Ctrl-C); the message says what was kept and how to go on."""
+
+
 class UnknownNameError(QuarcError, KeyError):
     """A name looked up in a registry does not exist; the message suggests close names."""
 

@@ -37,7 +37,7 @@ def test_outputs_of_a_run(tmp_path):
     assert conf["config"]["planners"] == ["oracle", "reference"] and "quarc" in conf["versions"]
     assert "git_revision" in conf and conf["episodes"] == 20
     s = json.loads((tmp_path / "summary.json").read_text())
-    assert s["table"]["oracle"]["Average"] == {"success": 10, "episodes": 10, "rate": 100.0}
+    assert s["table"]["oracle"]["Average"] == {"success": 10, "episodes": 10, "rate": 100.0, "errors": 0}
     table = (tmp_path / "table.md").read_text()
     assert "| Collision Avoidance | 100.0 (2/2) | 100.0 (2/2) |" in table
     for png in ("success_by_category.png", "calls_per_step.png"):
@@ -149,11 +149,22 @@ def test_results_writer_appends_whole_lines(tmp_path):
     p = tmp_path / "r.jsonl"
     with ResultsWriter(p) as w:
         for i in range(3):
-            w.write({"task": f"t/{i}", "n": i})
-    assert [r["n"] for r in read_results(p)] == [0, 1, 2]
+            w.write(_row(f"general_easy/{i + 1}"))
+    assert [r["task"] for r in read_results(p)] == [f"general_easy/{i}" for i in (1, 2, 3)]
     with open(p, "ab") as f:
-        f.write(b'{"task": "t/3", "n"')
+        f.write(b'{"task": "general_easy/4", "n"')
     assert len(read_results(p, repair=True)) == 3 and p.read_bytes().endswith(b"}\n")
+    assert "torn last line" in (tmp_path / "results.corrupt.jsonl").read_text()
+    with pytest.raises(ValueError, match="missing"):
+        ResultsWriter(p).write({"task": "t/1", "n": 1})  # a writer's bug raises; it is never written
+
+
+def _row(task, **kw):
+    r = {"task": task, "category": "Semantic Reasoning", "planner": "oracle", "model": None, "seed": 0,
+         "success": True, "reasons": [], "steps": 5, "model_calls": 0, "tokens": 0, "cost_usd": None,
+         "wall_s": 0.1, "trace": None}
+    r.update(kw)
+    return r
 
 
 class _Broken:
@@ -226,10 +237,15 @@ def test_eval_against_a_dead_server_records_failures_and_ends(tmp_path, capsys):
                f"http://127.0.0.1:{port}/v1", "--max-retries", "0", "--timeout", "2", "--cache", "off",
                "--categories", "general_easy", "--limit", "1", "--sim", "symbolic", "--image-size", "none",
                "--out", str(out), "--quiet"])
-    assert rc == 0
+    assert rc == 1  # an episode ended in an error: the run did not do all it was asked
     rows = {r["planner"]: r for r in read_results(out / "results.jsonl")}
     assert rows["oracle"]["success"] and not rows["naive-llm"]["success"]
     assert "127.0.0.1" in rows["naive-llm"]["error"] or "connect" in rows["naive-llm"]["error"].lower()
+    assert rows["naive-llm"]["model"] == "served-model" and rows["naive-llm"]["error_kind"] == "unavailable"
+    assert rows["oracle"]["model"] is None  # a model-free planner
+    captured = capsys.readouterr()
+    assert "| Semantic Reasoning | 0/0 (1 error) | 100.0 (1/1) |" in captured.out
+    assert "ended in errors" in captured.err
     conf = json.loads((out / "config.json").read_text())["config"]
     assert conf["model_options"]["max_retries"] == 0
 

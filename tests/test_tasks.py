@@ -82,8 +82,10 @@ def test_malformed_tasks_are_invalid_with_reasons(tmp_path):
         "  1: {instruction: hi, answer: [DONE]}\n"
         "  2: {instruction: hi, answer: [grasp_spoon, DONE], containers: [{x: 0.4, y: 0.0, color: red,"
         " food: {type: ball, foodname: [bubble], amount: lots}}]}\n"
-        "  3: {instruction: hi, answer: [DONE], containers: [{x: [0.4, 0.5], y: 0.0, color: red,"
-        " food: {type: None}}]}\n"
+        "  3: {instruction: hi, answer: [grasp_spoon, move_to_blue_bowl, scoop, move_to_red_bowl, drop_food,"
+        " put_spoon_back, DONE], containers: [{x: [0.4, 0.5], y: 0.0, color: red, food: {type: None}},"
+        " {x: 0.45, y: 0.2, color: blue, food: {type: ball, foodname: [bubble], amount: 1600}}]}\n"
+        "  4: {instruction: hi, answer: [DONE], containers: [{x: 0.4, y: 0.0, color: red, food: {type: None}}]}\n"
         "nonsense:\n  1: {}\n"
     )
     ts = load_tasks(p)
@@ -91,6 +93,7 @@ def test_malformed_tasks_are_invalid_with_reasons(tmp_path):
     assert "no containers" in errs["obstacles/1"]
     assert "amount" in errs["obstacles/2"]
     assert "unknown category key" in errs["nonsense"]
+    assert "achieves nothing the judge checks" in errs["obstacles/4"]
     t = ts.get("obstacles/3")
     assert 0.4 <= t.bowls[0].x <= 0.5 and any("sampled" in n for n in t.notes)
     assert load_tasks(p).get("obstacles/3").bowls[0].x == t.bowls[0].x  # same seed, same sample

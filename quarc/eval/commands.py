@@ -5,12 +5,7 @@ from __future__ import annotations
 import json
 import sys
 
-
-def _size(text: str) -> tuple[int, int] | None:
-    if text in ("none", "off", "0"):
-        return None
-    w, _, h = text.lower().partition("x")
-    return int(w), int(h)
+from quarc.argtypes import image_size, non_negative_int, output_dir, output_file, positive_int, temperature
 
 
 def add_parsers(sub, bench_sub) -> None:
@@ -22,24 +17,26 @@ def add_parsers(sub, bench_sub) -> None:
     add_model_arguments(e, default="local", cache_default="readwrite")
     e.add_argument("--categories", nargs="+", default=[], help="category keys or names (default: all)")
     e.add_argument("--task", action="append", dest="task_ids", default=[], help="only this task id (repeatable)")
-    e.add_argument("--limit", type=int, help="at most N tasks per category")
-    e.add_argument("--seeds", nargs="+", type=int, default=[0])
-    e.add_argument("--workers", type=int, default=1, help="episodes run at once")
+    e.add_argument("--limit", type=positive_int, help="at most N tasks per category")
+    e.add_argument("--seeds", nargs="+", type=non_negative_int, default=[0], help="seeds (each once)")
+    e.add_argument("--workers", type=positive_int, default=1, help="episodes run at once")
     e.add_argument("--backend", default="local", choices=["local", "ray"], help="local processes or a Ray cluster")
     e.add_argument("--ray-address", help="address of an existing Ray cluster (default: start a local one)")
-    e.add_argument("--out", default="runs/eval", help="output folder")
+    e.add_argument("--out", default="runs/eval", type=output_dir, help="output folder (new or empty; --resume: a run's)")
     e.add_argument("--resume", action="store_true", help="continue an interrupted run in --out")
     e.add_argument("--retry-errors", action="store_true", help="with --resume: rerun episodes that ended in an error")
     e.add_argument("--sim", default="mujoco", choices=["mujoco", "symbolic"])
     e.add_argument("--physics", default="fast", choices=["fast", "full"])
-    e.add_argument("--image-size", default="960x540", help="observation image WxH, or none")
+    e.add_argument("--image-size", default=(960, 540), type=image_size, help="observation image WxH, or none")
     e.add_argument("--video", action="store_true", help="record an mp4 of every episode (MuJoCo)")
-    e.add_argument("--temperature", type=float, default=0.0)
-    e.add_argument("--max-tokens", type=int)
+    e.add_argument("--temperature", type=temperature, default=0.0)
+    e.add_argument("--max-tokens", type=positive_int)
     e.add_argument("--constrain", choices=["auto", "on", "off"], default="auto",
                    help="grammar-constrained answers (auto: on for the embedded model)")
-    e.add_argument("--max-replans", type=int, default=5)
-    e.add_argument("--samples", type=int, default=5, help="samples per step of sc-sample")
+    e.add_argument("--max-replans", type=non_negative_int, default=5)
+    e.add_argument("--samples", type=positive_int, default=5, help="samples per step of sc-sample")
+    e.add_argument("--stop-after-unreachable", type=non_negative_int, default=3, metavar="N",
+                   help="stop scheduling episodes after N in a row could not reach the model (0: never; default 3)")
     e.add_argument("--quiet", action="store_true", help="no progress lines")
     e.set_defaults(func=cmd_eval)
 
@@ -48,13 +45,13 @@ def add_parsers(sub, bench_sub) -> None:
     r.set_defaults(func=cmd_report)
 
     b = bench_sub.add_parser("loop", help="the harness's own cost per planning step, with a zero-latency replayed model")
-    b.add_argument("--json", default="-", help="output path or - (default)")
+    b.add_argument("--json", default="-", type=output_file, help="output path or - (default)")
     b.add_argument("--sim", default="mujoco", choices=["mujoco", "symbolic"])
     b.add_argument("--physics", default="fast", choices=["fast", "full"])
-    b.add_argument("--image-size", default="960x540")
+    b.add_argument("--image-size", default=(960, 540), type=image_size)
     b.add_argument("--planner", default="cot-sc-sa")
     b.add_argument("--tasks", default="quarc")
-    b.add_argument("--episodes", type=int, default=5, help="one task of each category, this many in all")
+    b.add_argument("--episodes", type=positive_int, default=5, help="one task of each category, this many in all")
     b.set_defaults(func=cmd_bench_loop)
 
 
@@ -80,52 +77,67 @@ def config_from_args(args):
         model_options=_model_options(args),
         categories=args.categories, task_ids=args.task_ids, limit=args.limit, seeds=args.seeds, workers=args.workers,
         backend=args.backend, ray_address=args.ray_address, out=args.out, resume=args.resume, retry_errors=args.retry_errors, sim=args.sim,
-        physics=args.physics, image_size=_size(args.image_size), video=args.video, temperature=args.temperature,
+        physics=args.physics, image_size=args.image_size, video=args.video, temperature=args.temperature,
         max_tokens=args.max_tokens, constrain={"auto": None, "on": True, "off": False}[args.constrain],
         cache=args.cache, cache_path=args.cache_path or _default_cache_path(), max_replans=args.max_replans, samples=args.samples,
-        progress=not args.quiet,
+        progress=not args.quiet, stop_after_unreachable=args.stop_after_unreachable,
     )
 
 
 def cmd_eval(args) -> int:
     from quarc.eval.runner import run_eval
-    from quarc.planners import names
-    from quarc.errors import UnknownNameError
 
     cfg = config_from_args(args)
-    for p in cfg.planners:
-        if p not in names():
-            raise UnknownNameError("planner", p, names())
     summary = run_eval(cfg, log=lambda m: print(m, file=sys.stderr))
     from quarc.eval.table import markdown
 
     print(markdown(summary["table"]))
     print(f"\nresults: {cfg.out}/results.jsonl\nreport:  {summary['report']}")
-    return 0
+    return _exit_code(summary, lambda m: print(m, file=sys.stderr))
+
+
+def _exit_code(summary: dict, say) -> int:
+    """0 when every episode ran and was judged; 1 when some ended in errors or were not run."""
+    errors = sum(v.get("errors", 0) for v in summary["planners"].values())
+    rc = 0
+    if errors:
+        say(f"quarc: {errors} episode(s) ended in errors (not scored; see their 'error'); "
+            "--resume --retry-errors runs them again")
+        rc = 1
+    if summary.get("not_run"):
+        say(f"quarc: {summary['not_run']} episode(s) not run; --resume continues")
+        rc = 1
+    return rc
 
 
 def cmd_report(args) -> int:
     from pathlib import Path
 
-    from quarc.errors import QuarcError
     from quarc.eval.results import read_results
+    from quarc.eval.runconfig import read_run_record
     from quarc.eval.runner import EvalConfig
     from quarc.eval.summary import write_outputs
+    from quarc.eval.table import markdown
 
     out = Path(args.out)
-    if not (out / "config.json").exists():
-        raise QuarcError(f"{out} holds no run (no config.json)")
-    cfg = EvalConfig(**json.loads((out / "config.json").read_text())["config"])
+    say = lambda m: print(m, file=sys.stderr)  # noqa: E731
+    rec, rc_cfg = read_run_record(out)
+    cfg = EvalConfig(**rc_cfg.model_dump())
     rows = read_results(out / "results.jsonl")
-    summary = write_outputs(cfg, rows, out)
-    print(summary["report"])
-    return 0
+    for w in rows.warnings:  # the same lines --resume reports (and sets aside)
+        say(f"warning: {w}")
+    summary = write_outputs(cfg, rows, out, log=say)
+    summary["not_run"] = max(0, rec.episodes - len(rows))
+    print(markdown(summary["table"]))
+    print(f"\nreport:  {summary['report']}")
+    rc = _exit_code(summary, say)
+    return 1 if rows.warnings else rc
 
 
 def cmd_bench_loop(args) -> int:
     from quarc.eval.bench import bench_loop
 
-    res = bench_loop(sim=args.sim, physics=args.physics, image_size=_size(args.image_size), planner=args.planner,
+    res = bench_loop(sim=args.sim, physics=args.physics, image_size=args.image_size, planner=args.planner,
                      tasks=args.tasks, episodes=args.episodes)
     text = json.dumps(res, indent=1)
     if args.json == "-":

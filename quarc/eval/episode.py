@@ -56,6 +56,7 @@ class Episode:
     tokens: int = 0
     error_trace: str | None = None
     final_image: str | None = None
+    error_kind: str | None = None  # quarc.eval.rows.ErrorKind of ``error``
 
     @property
     def plan(self) -> list[str]:
@@ -96,7 +97,7 @@ def run_episode(
     planner.reset(task)
     skills = skill_set(task.colors)
     steps: list[StepRecord] = []
-    done, error, error_trace, calls, tokens = False, None, None, 0, 0
+    done, error, error_trace, calls, tokens, kind = False, None, None, 0, 0, None
 
     def observe_image(step: int):
         if image_size is None:
@@ -123,6 +124,9 @@ def run_episode(
         except Exception as e:  # a planner's failure is a recorded task failure, not a crash
             error = f"planner {planner.name!r} failed at step {obs.step}: {type(e).__name__}: {e}"
             error_trace = traceback.format_exc(limit=5)
+            from quarc.eval.rows import error_kind
+
+            kind = error_kind(e)
             break
         calls += d.model_calls
         tokens += d.tokens
@@ -141,4 +145,4 @@ def run_episode(
     if error:
         verdict = Verdict(False, (error, *verdict.reasons), verdict.steps, verdict.reference_steps, verdict.achieved, verdict.notes)
     return Episode(task, planner.name, steps, verdict, done, error, time.perf_counter() - t0, calls, tokens,
-                   error_trace, final_image)
+                   error_trace, final_image, kind)

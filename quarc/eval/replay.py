@@ -2,49 +2,12 @@
 
 from __future__ import annotations
 
-import json
-from dataclasses import dataclass
-from pathlib import Path
-
-from quarc.errors import PlanFileError
 from quarc.eval.episode import Episode, run_episode
+from quarc.eval.planfile import PlanEntry, read_plans  # noqa: F401  (the plan file reader, re-exported)
 from quarc.planners.scripted import ScriptedPlanner
 from quarc.tasks.model import Task
 from quarc.world.skills import DONE, PLACEHOLDER, normalise_skill
 from quarc.world.symbolic import make_world
-
-
-@dataclass(frozen=True)
-class PlanEntry:
-    task: str
-    plan: tuple[str, ...]
-    line: int = 0
-
-
-def read_plans(path: str | Path) -> list[PlanEntry]:
-    """Read a JSONL file of ``{"task": "<id>", "plan": ["skill", ...]}`` (other keys ignored)."""
-    p = Path(path)
-    try:
-        lines = p.read_text("utf-8").splitlines()
-    except (OSError, UnicodeDecodeError) as e:
-        raise PlanFileError(f"cannot read plan file {p}: {e}") from e
-    out = []
-    for n, line in enumerate(lines, 1):
-        if not line.strip():
-            continue
-        try:
-            obj = json.loads(line)
-        except json.JSONDecodeError as e:
-            raise PlanFileError(f"{p}:{n}: not a JSON object: {e.msg}") from e
-        if not isinstance(obj, dict) or not isinstance(obj.get("task"), str):
-            raise PlanFileError(f'{p}:{n}: each line needs a "task" id string')
-        plan = obj.get("plan")
-        if not isinstance(plan, list) or not all(isinstance(s, str) for s in plan):
-            raise PlanFileError(f'{p}:{n}: "plan" must be a list of skill names')
-        out.append(PlanEntry(obj["task"], tuple(plan), n))
-    if not out:
-        raise PlanFileError(f"plan file {p} holds no plans")
-    return out
 
 
 def normalise_plan(plan, colors) -> tuple[list[str], list[str]]:

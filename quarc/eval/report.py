@@ -48,11 +48,20 @@ def table_html(table: dict) -> str:
     for c in cats:
         cells = []
         for p in planners:
-            v = table[p].get(c)
-            cells.append("<td>-</td>" if not v or v["rate"] is None else
-                         f"<td>{v['rate']:.1f}% <small>({v['success']}/{v['episodes']})</small></td>")
+            cells.append(_cell(table[p].get(c)))
         rows.append(f"<tr><th>{escape(c)}</th>{''.join(cells)}</tr>")
     return f'<table id="results-table">{head}{"".join(rows)}</table>'
+
+
+def _cell(v: dict | None) -> str:
+    """A success rate, with the episodes that ended in errors apart (they are no score)."""
+    if not v or (not v["episodes"] and not v.get("errors")):
+        return "<td>-</td>"
+    text = f"{v['rate']:.1f}% <small>({v['success']}/{v['episodes']})</small>" if v["episodes"] else "<small>0/0</small>"
+    e = v.get("errors") or 0
+    if e:
+        text += f' <small class="fail">({e} error{"s" if e != 1 else ""})</small>'
+    return f"<td>{text}</td>"
 
 
 def write_report(out: Path, rows, summary: dict, cfg) -> Path:
@@ -71,7 +80,7 @@ def write_report(out: Path, rows, summary: dict, cfg) -> Path:
     plots = "".join(f'<img src="{escape(p)}" alt="{escape(p)}" style="max-width:48%">' for p in summary.get("plots", []))
     per = summary.get("planners", {})
     per_rows = "".join(
-        f"<tr><td>{escape(p)}</td><td>{v['success']}/{v['episodes']}</td><td>{v['model_calls']}</td>"
+        f"<tr><td>{escape(p)}</td><td>{v['success']}/{v.get('scored', v['episodes'])}</td><td>{v['model_calls']}</td>"
         f"<td>{v['calls_per_step']}</td><td>{v['tokens']}</td><td>{_cost(v['cost_usd'])}</td>"
         f"<td>{v['discrepancies']}</td><td>{v['replans']}</td><td>{v['errors']}</td></tr>" for p, v in per.items())
     body = (

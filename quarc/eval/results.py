@@ -1,21 +1,32 @@
 """The results stream: ``results.jsonl``, one line per finished episode, safe against kills.
 
 Lines are appended with one ``write`` on an ``O_APPEND`` descriptor and fsynced, so a kill leaves
-at most one torn last line; :func:`read_results` drops it (and truncates the file when asked),
-so that a resumed run appends after the last complete line.
+at most one torn last line. Every line is validated as an eval row (:mod:`quarc.eval.rows`) when
+it is written and when it is read. Reading skips nothing silently (:func:`read_results`):
+
+- a line that is not a valid row (torn by a kill, garbled, edited by hand) is *set aside*: it
+  does not count, it never hides the valid rows after it, and with ``repair`` it is moved to
+  ``results.corrupt.jsonl`` (with its line number and the reason) so that the run folder holds
+  only valid rows and nothing is lost;
+- a second row for the same episode (task, planner, model, seed) counts once: the first is
+  kept; with ``repair`` the others are moved aside too;
+- every such line is reported (:attr:`Results.warnings`), by ``--resume`` and by ``report``.
 """
 
 from __future__ import annotations
 
 import json
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
+from quarc.eval.rows import REQUIRED, parse_row, row_line
+
 #: Keys every result line has.
-RESULT_KEYS = ("task", "category", "planner", "model", "seed", "success", "reasons", "steps", "model_calls",
-               "tokens", "cost_usd", "wall_s", "trace")
+RESULT_KEYS = REQUIRED["eval"]
 #: Keys that vary between identical runs (timings); ignored when comparing runs.
 VOLATILE_KEYS = ("wall_s", "cached_calls")
+CORRUPT_NAME = "results.corrupt.jsonl"
 
 
 def episode_id(planner: str, task: str, seed: int) -> str:
@@ -26,32 +37,86 @@ def file_id(eid: str) -> str:
     return eid.replace("/", "__")
 
 
-def read_results(path: str | Path, repair: bool = False) -> list[dict]:
-    """Every complete line of ``path``; with ``repair`` a torn or garbled tail is cut off."""
+@dataclass(frozen=True)
+class SetAside:
+    line: int  # 1-based line number in results.jsonl
+    reason: str
+    text: str  # the line as it was (decoded with replacement characters)
+
+
+class Results(list):
+    """The valid rows of a results file (a list of dicts), and the lines that were set aside."""
+
+    def __init__(self, rows=(), aside: list[SetAside] | None = None, path: Path | None = None):
+        super().__init__(rows)
+        self.aside = list(aside or [])
+        self.path = path
+
+    @property
+    def warnings(self) -> list[str]:
+        """One line per line set aside, naming its line number."""
+        return [f"{self.path}:{a.line}: {a.reason}; not counted" for a in self.aside]
+
+
+def _key(r: dict) -> tuple:
+    return (r["task"], r["planner"], r.get("model"), r["seed"])
+
+
+def read_results(path: str | Path, repair: bool = False) -> Results:
+    """Every valid row of ``path``, each episode once; the rest set aside (see the module doc).
+
+    With ``repair`` the file is rewritten to hold exactly the returned rows, and what was set
+    aside is appended to ``results.corrupt.jsonl`` beside it.
+    """
     p = Path(path)
     if not p.exists():
-        return []
+        return Results(path=p)
     data = p.read_bytes()
     rows: list[dict] = []
-    good_end = start = 0
-    while True:
-        nl = data.find(b"\n", start)
-        if nl == -1:  # what follows the last newline is a torn write (or nothing)
-            break
-        line, start = data[start:nl], nl + 1
-        if line.strip():
-            try:
-                row = json.loads(line)
-            except (json.JSONDecodeError, UnicodeDecodeError):
-                break
-            if not isinstance(row, dict) or "task" not in row:
-                break
-            rows.append(row)
-        good_end = start
-    if repair and good_end < len(data):
-        with p.open("r+b") as f:
-            f.truncate(good_end)
-    return rows
+    aside: list[SetAside] = []
+    first: dict[tuple, int] = {}
+    lines = data.split(b"\n")
+    torn = lines.pop() if lines else b""  # what follows the last newline: a torn write, or nothing
+    for n, raw in enumerate(lines, 1):
+        if not raw.strip():
+            continue
+        try:
+            row = parse_row(raw, "eval")
+        except ValueError as e:
+            aside.append(SetAside(n, f"not a valid result row ({e})", raw.decode("utf-8", "replace")))
+            continue
+        k = _key(row)
+        if k in first:
+            aside.append(SetAside(n, f"a second row for the episode {k[1]}/{k[0]} seed {k[3]} "
+                                     f"(model {k[2]}); the row of line {first[k]} counts",
+                                  raw.decode("utf-8", "replace")))
+            continue
+        first[k] = n
+        rows.append(row)
+    if torn.strip():
+        aside.append(SetAside(len(lines) + 1, "a torn last line (the run was killed while writing it)",
+                              torn.decode("utf-8", "replace")))
+    out = Results(rows, aside, p)
+    if repair and (aside or torn):
+        _set_aside(p, out)
+    return out
+
+
+def _set_aside(p: Path, res: Results) -> None:
+    """Move what was set aside to ``results.corrupt.jsonl`` (first), then rewrite ``p`` with the
+    valid rows only (atomically): a kill in between loses nothing."""
+    if res.aside:
+        with (p.parent / CORRUPT_NAME).open("a", encoding="utf-8") as f:
+            for a in res.aside:
+                f.write(json.dumps({"line": a.line, "reason": a.reason, "text": a.text}) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+    tmp = p.with_name(p.name + f".tmp{os.getpid()}")
+    with tmp.open("w", encoding="utf-8") as f:
+        f.write("".join(row_line(r, "eval") for r in res))
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, p)
 
 
 class ResultsWriter:
@@ -61,7 +126,7 @@ class ResultsWriter:
         self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
 
     def write(self, row: dict) -> None:
-        line = (json.dumps(row, sort_keys=False) + "\n").encode("utf-8")
+        line = row_line(row, "eval").encode("utf-8")
         os.write(self._fd, line)
         os.fsync(self._fd)
 

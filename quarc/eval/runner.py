@@ -19,8 +19,9 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from quarc.errors import QuarcError
+from quarc.errors import Interrupted, QuarcError
 from quarc.eval.results import ResultsWriter, episode_id, file_id, read_results, write_json_atomic
+from quarc.eval.rows import row_line
 
 #: Fields that decide which episodes a run holds; a resumed run must match them.
 _IDENTITY = ("tasks", "planners", "model", "base_url", "categories", "task_ids", "limit", "seeds", "sim", "physics",
@@ -61,6 +62,7 @@ class EvalConfig:
     samples: int = 5
     extra_steps: int = 3
     progress: bool = True
+    stop_after_unreachable: int = 3  # stop scheduling after this many episodes in a row cannot reach the model (0: never)
 
     def identity(self) -> dict:
         d = dataclasses.asdict(self)
@@ -149,12 +151,27 @@ def run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
         planner_name, task_id, seed = key
         from quarc.tasks.model import Category
 
-        cat = Category.parse(task_id.split("/")[0]).title if "/" in task_id else ""
+        from quarc.eval.rows import error_kind
+
+        try:
+            cat = Category.parse(task_id.split("/")[0]).title if "/" in task_id else ""
+        except QuarcError:
+            cat = ""
         msg = f"{type(e).__name__}: {e}"
-        return {"task": task_id, "category": cat, "planner": planner_name, "model": cfg.model, "seed": seed,
-                "success": False, "reasons": [f"the episode could not run: {msg}"], "steps": 0, "reference_steps": None,
-                "model_calls": 0, "tokens": 0, "cost_usd": None, "wall_s": 0.0, "trace": None, "plan": [],
-                "done": False, "error": msg, "calls_per_step": 0.0}
+        return {"task": task_id, "category": cat, "planner": planner_name, "model": _model_name(cfg, planner_name),
+                "seed": seed, "success": False, "reasons": [f"the episode could not run: {msg}"], "steps": 0,
+                "reference_steps": None, "model_calls": 0, "tokens": 0, "cost_usd": None, "wall_s": 0.0, "trace": None,
+                "plan": [], "done": False, "error": msg, "error_kind": error_kind(e), "calls_per_step": 0.0}
+
+
+def _model_name(cfg: EvalConfig, planner_name: str) -> str | None:
+    """The model a planner of this run talks to: recorded on every row (None: a model-free planner)."""
+    from quarc.planners.registry import needs_model
+
+    try:
+        return cfg.model if needs_model(planner_name) else None
+    except QuarcError:
+        return None
 
 
 def _run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
@@ -192,17 +209,19 @@ def _run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
     finally:
         if world is not None:
             world.close()
-    return _row_and_trace(cfg, ep, eid, seed, out, time.perf_counter() - t0, video, getattr(planner, "system", None))
+    return _row_and_trace(cfg, ep, eid, seed, out, time.perf_counter() - t0, video, getattr(planner, "system", None),
+                          cfg.model if model is not None else None)
 
 
-def _row_and_trace(cfg: EvalConfig, ep, eid: str, seed: int, out: Path, wall: float, video, system) -> dict:
+def _row_and_trace(cfg: EvalConfig, ep, eid: str, seed: int, out: Path, wall: float, video, system,
+                   model_name: str | None = None) -> dict:
     calls = [c for s in ep.steps for c in s.trace.get("calls", [])]
     costs = [c.get("cost_usd") for c in calls]
     cost = None if any(c is None for c in costs) and calls else round(sum(c or 0.0 for c in costs), 6)
     trace_rel = f"traces/{file_id(eid)}.json"
     trace = {
         "episode": eid, "task": ep.task.id, "category": ep.task.category.title, "instruction": ep.task.instruction,
-        "objects": ep.task.object_list(), "reference": list(ep.task.answer), "planner": ep.planner, "model": cfg.model if calls else None,
+        "objects": ep.task.object_list(), "reference": list(ep.task.answer), "planner": ep.planner, "model": model_name,
         "seed": seed, "verdict": ep.verdict.to_dict(), "done": ep.done, "error": ep.error, "error_trace": ep.error_trace,
         "steps": [s.to_dict() for s in ep.steps], "final_image": ep.final_image,
         "video": str(Path(video).relative_to(out)) if video and Path(video).exists() else None,
@@ -218,12 +237,12 @@ def _row_and_trace(cfg: EvalConfig, ep, eid: str, seed: int, out: Path, wall: fl
     write_json_atomic(out / trace_rel, trace)
     steps = max(ep.verdict.steps, 1)
     return {
-        "task": ep.task.id, "category": ep.task.category.title, "planner": ep.planner, "model": cfg.model if calls else None,
+        "task": ep.task.id, "category": ep.task.category.title, "planner": ep.planner, "model": model_name,
         "seed": seed, "success": ep.verdict.success, "reasons": list(ep.verdict.reasons), "steps": ep.verdict.steps,
         "reference_steps": ep.verdict.reference_steps, "model_calls": len(calls),
         "tokens": sum(c.get("prompt_tokens", 0) + c.get("completion_tokens", 0) for c in calls),
         "cost_usd": cost, "wall_s": round(wall, 3), "trace": trace_rel, "plan": ep.plan, "done": ep.done,
-        "error": ep.error, "calls_per_step": round(len(calls) / steps, 3),
+        "error": ep.error, "error_kind": ep.error_kind if ep.error else None, "calls_per_step": round(len(calls) / steps, 3),
         "cached_calls": sum(1 for c in calls if c.get("cached")),
         "images_dropped": sum(c.get("images_dropped", 0) for c in calls),
         "discrepancies": sum(1 for s in ep.steps if "discrepancy" in s.trace),
@@ -259,56 +278,86 @@ def _git_revision() -> str | None:
     return None
 
 
-def _config_record(cfg: EvalConfig, n_episodes: int) -> dict:
+def _config_record(cfg: EvalConfig, n_episodes: int, ts=None) -> dict:
+    from quarc.eval.runconfig import RUN_FORMAT
+
     d = dataclasses.asdict(cfg)
     d.pop("progress", None)
-    return {"config": d, "episodes": n_episodes, "versions": _versions(), "git_revision": _git_revision(),
+    suite = {"source": ts.source, "version": ts.version, "tasks": len(ts.tasks), "invalid": len(ts.invalid)} if ts else None
+    return {"format": RUN_FORMAT, "config": d, "episodes": n_episodes, "suite": suite, "versions": _versions(), "git_revision": _git_revision(),
             "machine": {"cpus": os.cpu_count(), "node": platform.node()}, "api_key_set": bool(os.environ.get((cfg.model_options or {}).get("key_env") or "OPENAI_API_KEY"))}
 
 
 def run_eval(cfg: EvalConfig, log=print) -> dict:
-    """Run (or resume) the evaluation ``cfg``; returns the summary. Writes everything under ``cfg.out``."""
-    from quarc.eval.progress import Progress
+    """Run (or resume) the evaluation ``cfg``; returns the summary. Writes everything under ``cfg.out``.
 
+    Refuses (:class:`QuarcError`, one line) a configuration that cannot run or has options that
+    would do nothing, a folder it may not write into, and a resume with other settings. A
+    Ctrl-C keeps every finished episode and raises :class:`~quarc.errors.Interrupted`.
+    """
+    from quarc.eval.breaker import CircuitBreaker
+    from quarc.eval.progress import Progress
+    from quarc.eval.runconfig import check_config, prepare_folder, read_run_record
+
+    check_config(cfg)
     out = Path(cfg.out)
     results_path = out / "results.jsonl"
     ts, tasks = select_tasks(cfg)
     keys = episode_keys(cfg, tasks)
-    if results_path.exists() and not cfg.resume:
-        raise QuarcError(f"{results_path} already exists: pass --resume to continue that run, or choose another --out")
-    if cfg.resume and (out / "config.json").exists():
-        old = json.loads((out / "config.json").read_text())["config"]
-        names = {f.name for f in dataclasses.fields(EvalConfig)}
-        old_cfg = EvalConfig(**{k: v for k, v in old.items() if k in names})
-        old_cfg.model_options = old.get("model_options") or {}
+    if prepare_folder(out, cfg.resume, log):
+        _, old = read_run_record(out)
+        old_cfg = EvalConfig(**old.model_dump())
         old_id = old_cfg.identity()
         if old_id != cfg.identity():
             diff = [k for k in _IDENTITY if old_id.get(k) != cfg.identity().get(k)]
             raise QuarcError(f"--resume: the run in {out} was made with other settings ({', '.join(diff)})")
-    out.mkdir(parents=True, exist_ok=True)
+    _writable_folder(out)
     done_rows = read_results(results_path, repair=True)
+    for w in done_rows.warnings:
+        log(f"warning: {w} (kept in {out / 'results.corrupt.jsonl'})")
     if cfg.retry_errors and any(r.get("error") for r in done_rows):
         done_rows = [r for r in done_rows if not r.get("error")]
         tmp = results_path.with_suffix(".jsonl.tmp")
-        tmp.write_text("".join(json.dumps(r) + "\n" for r in done_rows))
+        tmp.write_text("".join(row_line(r, "eval") for r in done_rows))
         os.replace(tmp, results_path)
     done = {episode_id(r["planner"], r["task"], r["seed"]) for r in done_rows}
     todo = [k for k in keys if episode_id(*k) not in done]
-    write_json_atomic(out / "config.json", _config_record(cfg, len(keys)))
+    write_json_atomic(out / "config.json", _config_record(cfg, len(keys), ts))
     if ts.invalid:
         write_json_atomic(out / "invalid_tasks.json", [dataclasses.asdict(i) for i in ts.invalid])
     progress = Progress(total=len(keys), done_rows=done_rows, enabled=cfg.progress, log=log)
     cfg_dict = dataclasses.asdict(cfg)
     rows = list(done_rows)
-    with ResultsWriter(results_path) as writer:
-        for row in _execute(cfg, cfg_dict, todo):
-            writer.write(row)
-            rows.append(row)
-            progress.update(row)
+    breaker = CircuitBreaker(cfg.stop_after_unreachable)
+    try:
+        with ResultsWriter(results_path) as writer:
+            for row in _execute(cfg, cfg_dict, todo, stop=breaker.tripped):
+                writer.write(row)
+                rows.append(row)
+                progress.update(row)
+                breaker.record(row)
+    except KeyboardInterrupt:
+        progress.close()
+        raise Interrupted(f"interrupted; {len(rows)} episode(s) kept in {results_path}; --resume continues") from None
     progress.close()
     from quarc.eval.summary import write_outputs
 
-    return write_outputs(cfg, rows, out, log=log)
+    summary = write_outputs(cfg, rows, out, log=log)
+    summary["not_run"] = len(keys) - len(rows)
+    summary["stopped"] = breaker.message(len(keys) - len(rows)) if breaker.open else None
+    if summary["stopped"]:
+        log(summary["stopped"])
+    return summary
+
+
+def _writable_folder(out: Path) -> None:
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / f".quarc-write-test-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as e:
+        raise QuarcError(f"cannot write into --out {out}: {e.strerror or e}") from None
 
 
 def _init_worker(workers: int) -> None:
@@ -321,37 +370,61 @@ def _init_worker(workers: int) -> None:
         os.environ[THREADS_ENV] = str(max(1, cpu_count() // max(1, workers)))
 
 
-def _execute(cfg: EvalConfig, cfg_dict: dict, todo):
-    """Yield result rows as episodes finish."""
+def _worker_start(workers: int) -> None:
+    """The initializer of a pool worker: Ctrl-C is the parent's to handle (it ends the workers
+    and keeps what finished), not a traceback from every worker."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _init_worker(workers)
+
+
+def _execute(cfg: EvalConfig, cfg_dict: dict, todo, stop=lambda: False):
+    """Yield result rows as episodes finish; no new episode starts once ``stop()`` is true.
+
+    At most ``workers`` episodes are in flight (so that a stop acts at once, and an interrupt
+    loses at most those)."""
     if not todo:
         return
     if cfg.backend == "ray":
-        yield from _execute_ray(cfg, cfg_dict, todo)
+        yield from _execute_ray(cfg, cfg_dict, todo, stop)
         return
     if cfg.backend != "local":
         raise QuarcError(f"unknown backend {cfg.backend!r} (local or ray)")
     if cfg.workers <= 1:
         for key in todo:
+            if stop():
+                return
             yield run_one(cfg_dict, key)
         return
     import multiprocessing as mp
 
-    with ProcessPoolExecutor(max_workers=cfg.workers, mp_context=mp.get_context("spawn"),
-                             initializer=_init_worker, initargs=(cfg.workers,)) as pool:
-        pending = {pool.submit(run_one, cfg_dict, k): k for k in todo}
-        try:
-            while pending:
-                finished, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for f in finished:
-                    pending.pop(f)
-                    yield f.result()
-        except BaseException:
-            for f in pending:
-                f.cancel()
-            raise
+    pool = ProcessPoolExecutor(max_workers=cfg.workers, mp_context=mp.get_context("spawn"),
+                               initializer=_worker_start, initargs=(cfg.workers,))
+    queue = list(todo)
+    pending: dict = {}
+    try:
+        while queue or pending:
+            while queue and len(pending) < cfg.workers and not stop():
+                k = queue.pop(0)
+                pending[pool.submit(run_one, cfg_dict, k)] = k
+            if not pending:
+                break
+            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for f in finished:
+                pending.pop(f)
+                yield f.result()
+    except BaseException:
+        # Ctrl-C or a stop from the consumer: the episodes in flight are not recorded (--resume
+        # reruns them); the workers ignore SIGINT, so they are ended here.
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            proc.terminate()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
 
 
-def _execute_ray(cfg: EvalConfig, cfg_dict: dict, todo):
+def _execute_ray(cfg: EvalConfig, cfg_dict: dict, todo, stop=lambda: False):
     try:
         import ray
     except ImportError as e:
@@ -366,8 +439,14 @@ def _execute_ray(cfg: EvalConfig, cfg_dict: dict, todo):
         started = True
     try:
         remote = ray.remote(num_cpus=1)(run_one)
-        refs = [remote.remote(cfg_dict, k) for k in todo]
-        while refs:
+        queue = list(todo)
+        refs: list = []
+        window = max(1, cfg.workers) * 2
+        while queue or refs:
+            while queue and len(refs) < window and not stop():
+                refs.append(remote.remote(cfg_dict, queue.pop(0)))
+            if not refs:
+                break
             ready, refs = ray.wait(refs, num_returns=1)
             for r in ready:
                 yield ray.get(r)

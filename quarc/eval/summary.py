@@ -25,6 +25,7 @@ def summarise(rows, planners) -> dict:
             "replans": sum(r.get("replans", 0) for r in eps),
             "infeasible_executed": sum(r.get("infeasible_executed", 0) for r in eps),
             "errors": sum(1 for r in eps if r.get("error")),
+            "scored": sum(1 for r in eps if not r.get("error")),
             "wall_s": round(sum(r.get("wall_s", 0.0) for r in eps), 2),
         }
     return {"table": table, "planners": per, "episodes": len(rows)}

@@ -10,25 +10,40 @@ from quarc.tasks.model import TABLE_ORDER
 def success_table(rows, planners=None) -> dict:
     """``rows``: dicts with ``category`` (paper title), ``planner`` and ``success``.
 
-    Returns ``{planner: {category: {"success": k, "episodes": n, "rate": pct}, "Average": ...}}``;
-    the average is over episodes.
+    Returns ``{planner: {category: {"success": k, "episodes": n, "rate": pct, "errors": e},
+    "Average": ...}}``; the average is over episodes. An episode that ended in an error (a dead
+    server, a crash) is no score of the planner: it is counted in ``errors``, not in ``episodes``.
     """
-    acc: dict = defaultdict(lambda: defaultdict(lambda: [0, 0]))
+    acc: dict = defaultdict(lambda: defaultdict(lambda: [0, 0, 0]))
     for r in rows:
         if r.get("invalid"):
             continue
         cell = acc[r["planner"]][r["category"]]
+        if r.get("error"):
+            cell[2] += 1
+            continue
         cell[0] += bool(r["success"])
         cell[1] += 1
+
+    def entry(k, n, e):
+        return {"success": k, "episodes": n, "rate": round(100.0 * k / n, 1) if n else None, "errors": e}
+
     out = {}
     for p in planners or sorted(acc):
         cats = acc.get(p, {})
-        table = {c: {"success": k, "episodes": n, "rate": round(100.0 * k / n, 1) if n else None} for c, (k, n) in cats.items()}
-        k = sum(v[0] for v in cats.values())
-        n = sum(v[1] for v in cats.values())
-        table["Average"] = {"success": k, "episodes": n, "rate": round(100.0 * k / n, 1) if n else None}
+        table = {c: entry(*v) for c, v in cats.items()}
+        table["Average"] = entry(*(sum(v[i] for v in cats.values()) for i in range(3)))
         out[p] = table
     return out
+
+
+def cell_text(v: dict | None) -> str:
+    """``75.0 (3/4)``; errored episodes apart: ``50.0 (1/2) (3 errors)``, ``0/0 (5 errors)``."""
+    if not v or (not v["episodes"] and not v.get("errors")):
+        return "-"
+    text = f"{v['rate']:.1f} ({v['success']}/{v['episodes']})" if v["episodes"] else "0/0"
+    e = v.get("errors") or 0
+    return text + (f" ({e} error{'s' if e != 1 else ''})" if e else "")
 
 
 def markdown(table: dict) -> str:
@@ -38,7 +53,6 @@ def markdown(table: dict) -> str:
     for c in cats:
         cells = []
         for p in planners:
-            v = table[p].get(c)
-            cells.append("-" if not v or v["rate"] is None else f"{v['rate']:.1f} ({v['success']}/{v['episodes']})")
+            cells.append(cell_text(table[p].get(c)))
         lines.append(f"| {c} | " + " | ".join(cells) + " |")
     return "\n".join(lines)

@@ -15,6 +15,8 @@ import argparse
 import json
 import sys
 
+from quarc.argtypes import non_negative_int, output_file, positive_float, positive_int
+
 CACHE_MODES = ("off", "read", "write", "readwrite")
 
 
@@ -28,8 +30,8 @@ def add_model_arguments(p, default: str = "local", cache_default: str = "off") -
     g.add_argument("--api-key-env", default="OPENAI_API_KEY",
                    help="environment variable that holds the API key (default OPENAI_API_KEY); keys are never "
                         "taken on the command line")
-    g.add_argument("--timeout", type=float, default=None, help="seconds per request attempt (default 120)")
-    g.add_argument("--max-retries", type=int, default=None, help="retries on 429/5xx/timeouts/connection errors (default 4)")
+    g.add_argument("--timeout", type=positive_float, default=None, help="seconds per request attempt (default 120)")
+    g.add_argument("--max-retries", type=non_negative_int, default=None, help="retries on 429/5xx/timeouts/connection errors (default 4)")
     g.add_argument("--model-option", action="append", default=[], metavar="KEY=VALUE",
                    help="a backend option, e.g. vision=false, grammar_field=guided_grammar, n_ctx=4096 (repeatable)")
     g.add_argument("--cache", default=cache_default, choices=CACHE_MODES,
@@ -192,7 +194,7 @@ def add_parsers(sub, bench_sub) -> None:
     q = msub.add_parser("check", help="reach the model and get one short answer")
     add_model_arguments(q)
     q.add_argument("--prompt", default="Say OK.")
-    q.add_argument("--max-tokens", type=int, default=8)
+    q.add_argument("--max-tokens", type=positive_int, default=8)
     q.set_defaults(func=cmd_models_check)
 
     q = msub.add_parser("try", help="run a model planner closed loop on a few tasks")
@@ -202,22 +204,22 @@ def add_parsers(sub, bench_sub) -> None:
     q.add_argument("--planner", default="cot-sc-sa")
     q.add_argument("--constrain", action=argparse.BooleanOptionalAction, default=None,
                    help="grammar-constrained answers (llama.cpp backends; default: on for --model local)")
-    q.add_argument("--max-tokens", type=int, default=None)
-    q.add_argument("--step-limit", type=int, default=None)
-    q.add_argument("--max-replans", type=int, default=None, help="cot-sc-sa: replans per step (default 5)")
-    q.add_argument("--json", default=None, help="write the episodes with their traces to this JSONL file")
+    q.add_argument("--max-tokens", type=positive_int, default=None)
+    q.add_argument("--step-limit", type=positive_int, default=None)
+    q.add_argument("--max-replans", type=non_negative_int, default=None, help="cot-sc-sa: replans per step (default 5)")
+    q.add_argument("--json", default=None, type=output_file, help="write the episodes with their traces to this JSONL file")
     q.set_defaults(func=cmd_models_try)
 
     q = msub.add_parser("export", help="write a cache database as JSONL for the replay backend")
     q.add_argument("--cache-path", default=None, help="cache database (default $QUARC_CACHE or .quarc-cache/models.sqlite)")
-    q.add_argument("--out", required=True)
+    q.add_argument("--out", required=True, type=output_file)
     q.set_defaults(func=cmd_models_export)
 
     q = bench_sub.add_parser("model", help="model speed and answer-format quality with and without the grammar")
     add_model_arguments(q)
     q.add_argument("--planner", default="cot-sc-sa")
-    q.add_argument("--prompts", type=int, default=20)
-    q.add_argument("--max-tokens", type=int, default=160)
-    q.add_argument("--speed-runs", type=int, default=3)
-    q.add_argument("--json", default="-", help="output file, or - for stdout")
+    q.add_argument("--prompts", type=positive_int, default=20)
+    q.add_argument("--max-tokens", type=positive_int, default=160)
+    q.add_argument("--speed-runs", type=positive_int, default=3)
+    q.add_argument("--json", default="-", type=output_file, help="output file, or - for stdout")
     q.set_defaults(func=cmd_bench_model)

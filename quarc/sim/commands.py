@@ -10,13 +10,21 @@ import json
 import sys
 from pathlib import Path
 
+from quarc.argtypes import non_negative_int, output_file, positive_int, side
+
 
 def _plan(text: str | None) -> list[str] | None:
     if text is None:
         return None
     t = text.strip()
     if t.startswith("["):
-        return [str(s) for s in json.loads(t)]
+        try:
+            plan = json.loads(t)
+        except json.JSONDecodeError as e:
+            from quarc.errors import QuarcError
+
+            raise QuarcError(f"--plan is not a JSON list of skills: {e.msg}") from None
+        return [str(s) for s in plan]
     return [s.strip() for s in t.split(",") if s.strip()]
 
 
@@ -51,23 +59,23 @@ def cmd_bench_sim(args) -> int:
 def add_parsers(sub, bench_sub) -> None:
     r = sub.add_parser("render", help="render a task's scene (initial, or after a plan) to a PNG, optionally a video")
     r.add_argument("--tasks", default="quarc", help="suite name (quarc), task file or folder (default: quarc)")
-    r.add_argument("--seed", type=int, default=0, help="seed for positions given as [min, max] ranges")
+    r.add_argument("--seed", type=non_negative_int, default=0, help="seed for positions given as [min, max] ranges")
     r.add_argument("--task", required=True, help="task id, e.g. obstacles/19")
-    r.add_argument("--out", required=True, help="output PNG")
+    r.add_argument("--out", required=True, type=output_file, help="output PNG")
     g = r.add_mutually_exclusive_group()
     g.add_argument("--plan", help="skills to execute first: comma-separated or a JSON list")
-    g.add_argument("--steps", type=int, help="execute the first N steps of the reference answer first")
-    r.add_argument("--width", type=int, default=1920)
-    r.add_argument("--height", type=int, default=1080)
+    g.add_argument("--steps", type=non_negative_int, help="execute the first N steps of the reference answer first")
+    r.add_argument("--width", type=side, default=1920)
+    r.add_argument("--height", type=side, default=1080)
     r.add_argument("--physics", default="fast", choices=["fast", "full"])
-    r.add_argument("--video", help="also record the executed steps into this mp4")
+    r.add_argument("--video", type=output_file, help="also record the executed steps into this mp4")
     r.set_defaults(func=cmd_render)
 
     b = bench_sub.add_parser("sim", help="simulation speed per physics mode: real-time factor, ms per skill, ms per frame")
-    b.add_argument("--json", required=True, help="output JSON path, or - for stdout")
+    b.add_argument("--json", required=True, type=output_file, help="output JSON path, or - for stdout")
     b.add_argument("--tasks", default="quarc", help="task source (default: the built-in suite)")
-    b.add_argument("--per-category", type=int, default=1, help="reference answers replayed per category and mode")
-    b.add_argument("--frames", type=int, default=10, help="frames rendered per resolution")
+    b.add_argument("--per-category", type=positive_int, default=1, help="reference answers replayed per category and mode")
+    b.add_argument("--frames", type=positive_int, default=10, help="frames rendered per resolution")
     b.add_argument("--modes", default="fast,full", help="physics modes, comma-separated")
     b.add_argument("--all-references", metavar="SRC",
                    help="also replay every reference answer of SRC in fast mode with a 960x540 frame per step")

@@ -46,7 +46,8 @@ TYPO_DISTANCE = 1
 
 def closest(word: str, candidates, max_distance: int = TYPO_DISTANCE) -> str | None:
     """The unique candidate within ``max_distance`` edits of ``word`` that is nearest, else None."""
-    scored = sorted((edit_distance(word, c), c) for c in candidates)
+    # a length difference is a lower bound of the distance: skip what cannot be close (bounded work)
+    scored = sorted((edit_distance(word, c), c) for c in candidates if abs(len(word) - len(c)) <= max_distance)
     if not scored or scored[0][0] > max_distance:
         return None
     if len(scored) > 1 and scored[1][0] == scored[0][0]:

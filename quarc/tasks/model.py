@@ -163,6 +163,7 @@ class TaskSet:
     tasks: list[Task]
     invalid: list[InvalidTask]
     source: str
+    version: int | None = None  # the suite's version, when the file names one (the built-in suite does)
 
     def __iter__(self):
         return iter(self.tasks)
@@ -189,6 +190,8 @@ class TaskSet:
             cats = {Category.parse(c) if isinstance(c, str) else c for c in categories}
             out = [t for t in out if t.category in cats]
         if ids:
+            for i in ids:  # an id that names no usable task is an error, not an empty selection
+                self.get(i)
             wanted = set(ids)
             out = [t for t in out if t.id in wanted]
         if limit is not None:

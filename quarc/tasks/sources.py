@@ -4,12 +4,18 @@ Two file formats are read: the original QuARC YAML (``category_key -> index -> t
 project's own JSON suite format (written by ``quarc tasks generate``). A folder is every
 ``*.yaml``, ``*.yml`` and ``*.json`` file in it, in name order; a file in it that cannot be read
 is recorded as invalid and the others are still read.
+
+Nothing is dropped without a word: a key given twice in one file refuses the file (YAML and JSON
+would silently keep the last one); a task id defined twice (in one suite or in two files of a
+folder) makes every copy invalid, each naming the others; and a task whose reference answer
+achieves nothing the judge checks, or fails the judge itself, is invalid with that reason
+(:mod:`quarc.world.validity`, looked up by name: the judge lives in a layer above this one).
 """
 
 from __future__ import annotations
 
 import json
-from importlib import resources
+from importlib import import_module, resources
 from pathlib import Path
 
 import yaml
@@ -21,6 +27,8 @@ from quarc.tasks.model import Category, InvalidTask, Task, TaskSet
 FORMAT = "quarc-tasks/1"
 BUILTIN_SUITES = {"quarc": "quarc.json"}
 _EXTS = (".yaml", ".yml", ".json")
+#: Checks every task read goes through, as ``"module:function"`` (task -> reason or None).
+TASK_CHECKS = ("quarc.world.validity:reference_problem",)
 
 
 def load_tasks(src: str | Path, seed: int = 0) -> TaskSet:
@@ -29,7 +37,7 @@ def load_tasks(src: str | Path, seed: int = 0) -> TaskSet:
     if name in BUILTIN_SUITES:
         text = resources.files("quarc.tasks").joinpath("data", BUILTIN_SUITES[name]).read_text("utf-8")
         tasks, invalid = parse_text(text, f"suite:{name}", ".json", seed)
-        return TaskSet(tasks, invalid, f"suite:{name}")
+        return _finish(tasks, invalid, f"suite:{name}", suite_version(text))
     path = Path(src)
     if not path.exists():
         if "/" not in name and "." not in name:
@@ -48,20 +56,64 @@ def load_tasks(src: str | Path, seed: int = 0) -> TaskSet:
                 continue
             tasks += t
             invalid += i
-        _check_unique(tasks, invalid)
-        return TaskSet(tasks, invalid, str(path))
+        return _finish(tasks, invalid, str(path), None)
     tasks, invalid = read_file(path, seed)
-    _check_unique(tasks, invalid)
-    return TaskSet(tasks, invalid, str(path))
+    return _finish(tasks, invalid, str(path), None)
 
 
-def _check_unique(tasks: list[Task], invalid: list[InvalidTask]) -> None:
-    seen: set[str] = set()
-    for t in list(tasks):
-        if t.id in seen:
-            tasks.remove(t)
-            invalid.append(InvalidTask(t.id, f"duplicate task id {t.id} (also in an earlier file); this copy is skipped", t.source))
-        seen.add(t.id)
+def _finish(tasks: list[Task], invalid: list[InvalidTask], source: str, version) -> TaskSet:
+    tasks, invalid = _unique(tasks, invalid)
+    tasks, invalid = _checked(tasks, invalid)
+    return TaskSet(tasks, invalid, source, version)
+
+
+def _unique(tasks: list[Task], invalid: list[InvalidTask]) -> tuple[list[Task], list[InvalidTask]]:
+    """Every copy of an id defined more than once becomes invalid, naming where the others are."""
+    where: dict[str, list[str]] = {}
+    for t in tasks:
+        where.setdefault(t.id, []).append(t.source)
+    for i in invalid:
+        if "/" in i.id:  # a task id (not a file or a category key)
+            where.setdefault(i.id, []).append(i.source)
+    dup = {k for k, v in where.items() if len(v) > 1}
+    if not dup:
+        return tasks, invalid
+
+    def reason(tid: str) -> str:
+        places = ", ".join(dict.fromkeys(where[tid]))
+        return (f"task id {tid} is defined {len(where[tid])} times ({places}); no copy is used: "
+                "give each task its own id")
+
+    out_invalid = [InvalidTask(i.id, f"{reason(i.id)} [this copy: {i.error}]", i.source) if i.id in dup else i
+                   for i in invalid]
+    out_invalid += [InvalidTask(t.id, reason(t.id), t.source) for t in tasks if t.id in dup]
+    return [t for t in tasks if t.id not in dup], out_invalid
+
+
+def _checked(tasks: list[Task], invalid: list[InvalidTask]) -> tuple[list[Task], list[InvalidTask]]:
+    checks = []
+    for spec in TASK_CHECKS:
+        mod, _, attr = spec.partition(":")
+        try:
+            checks.append(getattr(import_module(mod), attr))
+        except ImportError:  # a tasks-only install: the judge is not there to ask
+            continue
+    keep = []
+    for t in tasks:
+        why = next((w for w in (c(t) for c in checks) if w), None)
+        if why:
+            invalid.append(InvalidTask(t.id, why, t.source))
+        else:
+            keep.append(t)
+    return keep, invalid
+
+
+def suite_version(text: str):
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError:
+        return None
+    return doc.get("version") if isinstance(doc, dict) else None
 
 
 def read_file(path: Path, seed: int = 0) -> tuple[list[Task], list[InvalidTask]]:
@@ -72,51 +124,134 @@ def read_file(path: Path, seed: int = 0) -> tuple[list[Task], list[InvalidTask]]
     return parse_text(text, str(path), path.suffix.lower(), seed)
 
 
+class _BadJSON(ValueError):
+    pass
+
+
+def _no_duplicate_pairs(pairs):
+    out = {}
+    for k, v in pairs:
+        if k in out:
+            raise _BadJSON(f"the key {k!r} is given twice in one object")
+        out[k] = v
+    return out
+
+
+class _UniqueKeyLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
+    """PyYAML's safe loader (libyaml's when present), refusing a mapping that names a key twice
+    (YAML forbids it; PyYAML would keep the last)."""
+
+    def construct_mapping(self, node, deep=False):
+        seen: dict = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=deep)
+            try:
+                hash(key)
+            except TypeError:
+                continue  # the base class reports unhashable keys
+            if key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"the key {key!r} is given twice (first at line {seen[key] + 1}, again at line "
+                                f"{key_node.start_mark.line + 1}); only one can be meant", key_node.start_mark)
+            seen[key] = key_node.start_mark.line
+        return super().construct_mapping(node, deep=deep)
+
+
 def parse_text(text: str, source: str, suffix: str, seed: int = 0) -> tuple[list[Task], list[InvalidTask]]:
+    kind = "JSON" if suffix == ".json" else "YAML"
     try:
-        doc = json.loads(text) if suffix == ".json" else yaml.safe_load(text)
-    except (json.JSONDecodeError, yaml.YAMLError) as e:
-        raise TaskSourceError(f"{source} is not valid {'JSON' if suffix == '.json' else 'YAML'}: {e}") from e
+        if suffix == ".json":
+            doc = json.loads(text, object_pairs_hook=_no_duplicate_pairs,
+                             parse_constant=lambda c: _raise(f"{c} is not a number"))
+        else:
+            doc = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+    except (json.JSONDecodeError, yaml.YAMLError, _BadJSON, RecursionError) as e:
+        raise TaskSourceError(f"{source} is not valid {kind}: {_first_line(e)}") from None
     if doc is None:
         raise TaskSourceError(f"{source} is empty")
     try:
-        if isinstance(doc, dict) and "tasks" in doc and isinstance(doc["tasks"], list):
+        if isinstance(doc, dict) and "tasks" in doc:
             return parse_suite(doc, source, seed)
         return v1.parse_document(doc, source, seed)
     except TaskFormatError as e:
         raise TaskSourceError(str(e)) from e
 
 
+def _raise(msg: str):
+    raise _BadJSON(msg)
+
+
+def _first_line(e: Exception) -> str:
+    text = " ".join(str(e).split())
+    return text[:300]
+
+
 def parse_suite(doc: dict, source: str, seed: int = 0) -> tuple[list[Task], list[InvalidTask]]:
-    """Read the project's JSON suite format."""
+    """Read the project's JSON suite format (:class:`quarc.tasks.schema.SuiteDoc`)."""
+    from pydantic import ValidationError
+
+    from quarc.strict import one_line
+    from quarc.tasks.schema import SuiteDoc
+
     fmt = doc.get("format", FORMAT)
     if fmt != FORMAT:
         raise TaskFormatError(f"{source}: unsupported format {fmt!r} (this version reads {FORMAT!r})")
+    try:
+        head = SuiteDoc.model_validate(doc)
+    except ValidationError as e:
+        raise TaskFormatError(one_line(e, source)) from None
     tasks, invalid = [], []
-    for n, raw in enumerate(doc["tasks"], 1):
-        tid = raw.get("id", f"task #{n}") if isinstance(raw, dict) else f"task #{n}"
+    for n, raw in enumerate(head.tasks, 1):
+        tid = raw.get("id") if isinstance(raw, dict) and isinstance(raw.get("id"), str) else f"task #{n}"
         try:
-            if not isinstance(raw, dict):
-                raise TaskFormatError("the task is not an object")
-            category = Category.parse(str(raw.get("category") or tid.split("/")[0]))
-            containers = []
-            for b in raw.get("bowls") or []:
-                tops = b.get("toppings") or []
-                containers.append({
-                    "x": b.get("x"), "y": b.get("y"), "type": "bowl", "color": b.get("color"),
-                    "colorcode": b.get("colorcode"),
-                    "food": {
-                        "type": None if b.get("tofu") else "ball",
-                        "foodname": [t.get("name") for t in tops],
-                        "colorcode": [t.get("colorcode") for t in tops],
-                        "amount": sum(int(t.get("amount", 0)) for t in tops),
-                    },
-                })
-            task = v1.parse_task(tid, category, {**raw, "containers": containers}, source, seed)
-            tasks.append(task)
-        except (TaskFormatError, UnknownNameError, TypeError, ValueError, AttributeError) as e:
+            tasks.append(_suite_task(raw, tid, source, seed))
+        except TaskFormatError as e:
             invalid.append(InvalidTask(tid, str(e), source))
     return tasks, invalid
+
+
+def _suite_task(raw, tid: str, source: str, seed: int) -> Task:
+    from pydantic import ValidationError
+
+    from quarc.strict import one_line
+    from quarc.tasks.colors import DEFAULT_COLORCODES, normalise_container_color
+    from quarc.tasks.model import Bowl, Topping
+    from quarc.tasks.schema import SuiteTask
+
+    if not isinstance(raw, dict):
+        raise TaskFormatError("the task is not an object")
+    try:
+        spec = SuiteTask.model_validate(raw)
+    except ValidationError as e:
+        raise TaskFormatError(one_line(e)) from None
+    key, sep, index = spec.id.partition("/")
+    if not sep or not index:
+        raise TaskFormatError(f"task id {spec.id!r} should be <category key>/<number>, e.g. obstacles/3")
+    try:
+        category = Category.parse(key)
+    except UnknownNameError as e:
+        raise TaskFormatError(f"task id {spec.id!r}: {e}") from None
+    if category.key != key:
+        raise TaskFormatError(f"task id {spec.id!r} should start with the category key {category.key!r}")
+    if spec.category is not None and spec.category != category.key:
+        raise TaskFormatError(f"its category {spec.category!r} is not the one its id names ({category.key!r})")
+    if not spec.instruction.strip():
+        raise TaskFormatError("the task has no instruction")
+    if not spec.bowls:
+        raise TaskFormatError("the task has no bowls")
+    notes: list[str] = []
+    bowls = []
+    for b in spec.bowls:
+        color, note = normalise_container_color(b.color)
+        if note:
+            notes.append(note)
+        tops = tuple(Topping(t.name, t.colorcode, t.amount) for t in b.toppings)
+        bowls.append(Bowl(color, b.colorcode or DEFAULT_COLORCODES.get(color, "grey"), b.x, b.y, tofu=b.tofu,
+                          toppings=tops))
+    v1.check_bowls(bowls)
+    answer = v1.normalise_answer(spec.answer, [b.color for b in bowls], notes)
+    return Task(id=spec.id, category=category, instruction=spec.instruction.strip(), answer=answer,
+                bowls=tuple(bowls), tool=tuple(spec.tool or ["spoon"]), source=source, notes=tuple(notes))
 
 
 def task_to_dict(t: Task) -> dict:

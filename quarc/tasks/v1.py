@@ -1,24 +1,30 @@
 """Reader for the original QuARC task files (``category_key -> index -> task``, YAML).
 
-Every quirk of the published files is handled here and reported as a note on the task:
-placeholder ``empty`` steps are dropped, ``gray`` is read as ``grey``, colour typos within two
-edits of a known colour (containers) or of a colour on the table (answers) are repaired, answers
-that end without ``DONE`` get one, and tofu bowls that still list toppings keep only their tofu.
-A task that stays inconsistent (its answer names a bowl that is not on the table) is returned as
-an :class:`~quarc.tasks.model.InvalidTask` with the reason; reading goes on with the rest.
+Every task is first checked against the v1 schema (:class:`quarc.tasks.schema.V1Task`: unknown
+keys, wrong types, NaN, bowls off the table and amounts out of range make the task invalid with
+the reason). Every quirk of the published files is then handled here and reported as a note on
+the task: placeholder ``empty`` steps are dropped, ``gray`` is read as ``grey``, colour typos
+within two edits of a known colour (containers) or of a colour on the table (answers) are
+repaired, answers that end without ``DONE`` get one, and tofu bowls that still list toppings
+keep only their tofu. A task that stays inconsistent (its answer names a bowl that is not on the
+table) is returned as an :class:`~quarc.tasks.model.InvalidTask` with the reason; reading goes
+on with the rest.
 """
 
 from __future__ import annotations
 
+import math
 import random
 from collections.abc import Mapping
 
 from quarc.errors import TaskFormatError
 from quarc.tasks.colors import DEFAULT_COLORCODES, normalise_container_color
+from quarc.tasks.limits import BOWL_RADIUS
 from quarc.tasks.model import Bowl, Category, InvalidTask, Task, Topping
 from quarc.world.skills import DONE, PLACEHOLDER, normalise_skill
 
 _TOFU_TYPES = {None, "none", "null", "tofu", "tofu pudding", "tofu_pudding"}
+_BALL_TYPES = ("ball", "balls", "topping", "toppings")
 
 
 def parse_document(doc, source: str, seed: int = 0) -> tuple[list[Task], list[InvalidTask]]:
@@ -31,14 +37,20 @@ def parse_document(doc, source: str, seed: int = 0) -> tuple[list[Task], list[In
         try:
             category = Category(str(key))
         except ValueError:
-            known = ", ".join(c.value for c in Category)
-            invalid.append(InvalidTask(str(key), f"unknown category key {key!r} (known: {known})", source))
+            from quarc.strict import did_you_mean
+
+            known = [c.value for c in Category]
+            invalid.append(InvalidTask(str(key), f"unknown category key {key!r}{did_you_mean(key, known)} "
+                                                 f"(known: {', '.join(known)})", source))
             continue
         if not isinstance(entries, Mapping):
             invalid.append(InvalidTask(str(key), f"category {key!r} should map task numbers to tasks", source))
             continue
         for index, raw in entries.items():
             task_id = f"{category.key}/{index}"
+            if isinstance(index, bool) or not isinstance(index, (int, str)) or not str(index).strip():
+                invalid.append(InvalidTask(task_id, f"task number {index!r} is not a number or a name", source))
+                continue
             try:
                 tasks.append(parse_task(task_id, category, raw, source, seed))
             except TaskFormatError as e:
@@ -47,49 +59,32 @@ def parse_document(doc, source: str, seed: int = 0) -> tuple[list[Task], list[In
 
 
 def _coord(value, name: str, rng: random.Random, notes: list[str], color: str) -> float:
-    if isinstance(value, bool):
-        raise TaskFormatError(f"bowl {color!r}: {name} must be a number or a [min, max] range")
-    if isinstance(value, (int, float)):
-        return float(value)
-    if isinstance(value, (list, tuple)) and len(value) == 2 and all(isinstance(v, (int, float)) for v in value):
+    if isinstance(value, list):
         lo, hi = sorted(float(v) for v in value)
         v = rng.uniform(lo, hi)
         notes.append(f"bowl {color!r}: {name} sampled as {v:.3f} from the range [{lo}, {hi}]")
         return v
-    raise TaskFormatError(f"bowl {color!r}: {name} must be a number or a [min, max] range, got {value!r}")
+    return float(value)
 
 
 def _bowl(raw, i: int, rng: random.Random, notes: list[str]) -> Bowl:
-    if not isinstance(raw, Mapping):
-        raise TaskFormatError(f"container {i + 1} is not a mapping")
-    if raw.get("type", "bowl") != "bowl":
-        raise TaskFormatError(f"container {i + 1} has type {raw.get('type')!r}; only bowls are supported")
-    if "color" not in raw:
-        raise TaskFormatError(f"container {i + 1} has no 'color'")
-    color, note = normalise_container_color(str(raw["color"]))
+    if raw.type != "bowl":
+        raise TaskFormatError(f"container {i + 1} has type {raw.type!r}; only bowls are supported")
+    color, note = normalise_container_color(raw.color)
     if note:
         notes.append(note)
-    for k in ("x", "y"):
-        if k not in raw:
-            raise TaskFormatError(f"bowl {color!r} has no {k!r} position")
-    x = _coord(raw["x"], "x", rng, notes, color)
-    y = _coord(raw["y"], "y", rng, notes, color)
-    colorcode = str(raw.get("colorcode") or DEFAULT_COLORCODES.get(color, "grey"))
-    food = raw.get("food") or {}
-    if not isinstance(food, Mapping):
-        raise TaskFormatError(f"bowl {color!r}: 'food' must be a mapping")
-    ftype = food.get("type")
-    ftype = ftype.strip().lower() if isinstance(ftype, str) else ftype
-    names = food.get("foodname") or []
-    if isinstance(names, str):
-        names = [names]
-    codes = food.get("colorcode") or []
-    if isinstance(codes, str):
-        codes = [codes]
-    amount = food.get("amount", 0)
-    if isinstance(amount, bool) or not isinstance(amount, (int, float)) or amount < 0:
-        raise TaskFormatError(f"bowl {color!r}: food amount must be a number >= 0, got {amount!r}")
-    amount = int(amount)
+    x = _coord(raw.x, "x", rng, notes, color)
+    y = _coord(raw.y, "y", rng, notes, color)
+    colorcode = raw.colorcode or DEFAULT_COLORCODES.get(color, "grey")
+    food = raw.food
+    if food is None:
+        return Bowl(color, colorcode, x, y)
+    if food.position is not None and food.position != [1, 1]:
+        notes.append(f"bowl {color!r}: pile position {food.position} ignored; piles are centred in their bowl")
+    ftype = food.type.strip().lower() if isinstance(food.type, str) else food.type
+    names = [food.foodname] if isinstance(food.foodname, str) else list(food.foodname)
+    codes = [food.colorcode] if isinstance(food.colorcode, str) else list(food.colorcode)
+    amount = food.amount
     if ftype in _TOFU_TYPES:
         if names:
             notes.append(
@@ -97,12 +92,14 @@ def _bowl(raw, i: int, rng: random.Random, notes: list[str]) -> Bowl:
                 "ignored: food type None means the bowl holds tofu pudding"
             )
         return Bowl(color, colorcode, x, y, tofu=True)
-    if ftype not in ("ball", "balls", "topping", "toppings"):
-        raise TaskFormatError(f"bowl {color!r}: unknown food type {food.get('type')!r} (expected 'ball' or None)")
+    if ftype not in _BALL_TYPES:
+        raise TaskFormatError(f"bowl {color!r}: unknown food type {food.type!r} (expected 'ball' or None)")
     if not names:
         if amount:
             raise TaskFormatError(f"bowl {color!r} holds {amount} balls but names no topping")
         return Bowl(color, colorcode, x, y)
+    if len(set(names)) != len(names):
+        raise TaskFormatError(f"bowl {color!r} lists the same topping twice")
     share, rest = divmod(amount, len(names))
     tops = tuple(
         Topping(str(n), str(codes[j]) if j < len(codes) else "grey", share + (1 if j < rest else 0))
@@ -111,26 +108,22 @@ def _bowl(raw, i: int, rng: random.Random, notes: list[str]) -> Bowl:
     return Bowl(color, colorcode, x, y, toppings=tops)
 
 
-def parse_task(task_id: str, category: Category, raw, source: str = "", seed: int = 0) -> Task:
-    """Read one task of the v1 schema; raises TaskFormatError when it cannot be used."""
-    if not isinstance(raw, Mapping):
-        raise TaskFormatError("the task is not a mapping")
-    notes: list[str] = []
-    instruction = raw.get("instruction")
-    if not isinstance(instruction, str) or not instruction.strip():
-        raise TaskFormatError("the task has no instruction")
-    containers = raw.get("containers")
-    if not isinstance(containers, list) or not containers:
-        raise TaskFormatError("the task has no containers")
-    rng = random.Random(f"{task_id}:{seed}")
-    bowls = tuple(_bowl(c, i, rng, notes) for i, c in enumerate(containers))
+def check_bowls(bowls) -> None:
+    """Bowls that share a colour or a spot make a task that cannot be set up."""
     colors = [b.color for b in bowls]
     dup = sorted({c for c in colors if colors.count(c) > 1})
     if dup:
         raise TaskFormatError(f"two bowls share the colour {dup[0]!r}, so skill names would be ambiguous")
-    answer = raw.get("answer")
-    if not isinstance(answer, list) or not all(isinstance(a, str) for a in answer):
-        raise TaskFormatError("the task's answer must be a list of skill names")
+    for i, a in enumerate(bowls):
+        for b in bowls[i + 1:]:
+            d = math.hypot(a.x - b.x, a.y - b.y)
+            if d < 2 * BOWL_RADIUS:
+                raise TaskFormatError(f"the {a.color} and {b.color} bowls overlap (centres {d:.3f} m apart; "
+                                      f"bowls of radius {BOWL_RADIUS} m need {2 * BOWL_RADIUS:.2f} m)")
+
+
+def normalise_answer(answer, colors, notes: list[str]) -> tuple[str, ...]:
+    """The reference answer in canonical skill names; repairs are added to ``notes``."""
     steps: list[str] = []
     placeholders = 0
     for pos, a in enumerate(answer, 1):
@@ -154,14 +147,38 @@ def parse_task(task_id: str, category: Category, raw, source: str = "", seed: in
     if steps[-1] != DONE:
         steps.append(DONE)
         notes.append("the answer ends without DONE; DONE appended")
-    tool = raw.get("tool") or ["spoon"]
+    return tuple(steps)
+
+
+def parse_task(task_id: str, category: Category, raw, source: str = "", seed: int = 0) -> Task:
+    """Read one task of the v1 schema; raises TaskFormatError when it cannot be used."""
+    from pydantic import ValidationError
+
+    from quarc.strict import one_line
+    from quarc.tasks.schema import V1Task
+
+    if not isinstance(raw, Mapping):
+        raise TaskFormatError("the task is not a mapping")
+    try:
+        spec = V1Task.model_validate(dict(raw))
+    except ValidationError as e:
+        raise TaskFormatError(one_line(e)) from None
+    notes: list[str] = []
+    if not spec.instruction.strip():
+        raise TaskFormatError("the task has no instruction")
+    if not spec.containers:
+        raise TaskFormatError("the task has no containers")
+    rng = random.Random(f"{task_id}:{seed}")
+    bowls = tuple(_bowl(c, i, rng, notes) for i, c in enumerate(spec.containers))
+    check_bowls(bowls)
+    answer = normalise_answer(spec.answer, [b.color for b in bowls], notes)
     return Task(
         id=task_id,
         category=category,
-        instruction=instruction.strip(),
-        answer=tuple(steps),
+        instruction=spec.instruction.strip(),
+        answer=answer,
         bowls=bowls,
-        tool=tuple(str(t) for t in tool),
+        tool=tuple(spec.tool or ["spoon"]),
         source=source,
         notes=tuple(notes),
     )

@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 
 from quarc.tasks.colors import canonical, closest
+from quarc.tasks.limits import MAX_SKILL_CHARS
 
 DONE = "DONE"
 GRASP_SPOON = "grasp_spoon"
@@ -86,6 +87,8 @@ def normalise_skill(raw: str, colors, fuzzy: bool = True) -> tuple[str | None, s
     repaired, a spelling variant). ``"move to grey bowl"`` and ``"grasp spoon"`` are accepted.
     """
     colors = tuple(colors)
+    if len(raw) > MAX_SKILL_CHARS:  # bounded work: no skill is this long
+        return None, f"{raw[:40]!r}... ({len(raw)} characters) is not a skill"
     s = _squash(raw)
     if s == PLACEHOLDER:
         return None, f"placeholder step {raw!r} dropped"

@@ -1,0 +1,140 @@
+"""One row type for every result quarc writes: eval episodes, replayed plans, model trials,
+episodes that could not run, and tasks that could not be used.
+
+:class:`ResultRow` is the schema; :func:`check_row` validates a row (a dict, as the writers
+build it) for its kind and :func:`row_line` turns it into the JSON line that is written, so that
+everything written can be read back by :func:`parse_row` with the same schema. A row that does
+not validate is a bug of the writer (raised) or a corrupt line of a file (set aside by the
+readers, never scored).
+
+Kinds and what they must carry:
+
+- ``eval``: ``task, category, planner, model, seed, success, reasons, steps, model_calls,
+  tokens, cost_usd, wall_s, trace`` (``model`` is the model's name for the planners that use one,
+  null for the model-free planners; an episode that could not run has ``error`` and
+  ``error_kind`` and is not a success);
+- ``replay``: ``task, category, success, steps, reference_steps, reasons, plan``;
+- ``trial``: ``task, planner, model, success, reasons, steps``;
+- ``invalid``: ``task, invalid: true, error`` (a task or a plan that could not be used).
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Annotated, Any, Literal
+
+from pydantic import Field, ValidationError, model_validator
+
+from quarc.strict import Strict, one_line
+
+Count = Annotated[int, Field(ge=0)]
+Seconds = Annotated[float, Field(ge=0)]
+
+#: Why an episode could not be scored: the model server could not be reached (``unavailable``),
+#: it answered with an error (``model``), or something else failed (``harness``).
+ErrorKind = Literal["unavailable", "model", "harness"]
+
+REQUIRED = {
+    "eval": ("task", "category", "planner", "model", "seed", "success", "reasons", "steps", "model_calls",
+             "tokens", "cost_usd", "wall_s", "trace"),
+    "replay": ("task", "category", "success", "steps", "reference_steps", "reasons", "plan"),
+    "trial": ("task", "planner", "model", "success", "reasons", "steps"),
+    "invalid": ("task", "invalid", "error"),
+}
+Kind = Literal["eval", "replay", "trial", "invalid"]
+
+
+class ResultRow(Strict):
+    task: Annotated[str, Field(min_length=1, max_length=200)]
+    category: str | None = None
+    category_key: str | None = None
+    planner: str | None = None
+    model: str | None = None
+    seed: int | None = None
+    success: bool | None = None
+    reasons: list[str] = []
+    steps: Count | None = None
+    reference_steps: Count | None = None
+    plan: list[str] = []
+    done: bool | None = None
+    error: str | None = None
+    error_kind: ErrorKind | None = None
+    invalid: bool | None = None
+    model_calls: Count = 0
+    tokens: Count = 0
+    cost_usd: Annotated[float, Field(ge=0)] | None = None
+    wall_s: Seconds = 0.0
+    trace: str | None = None
+    calls_per_step: Annotated[float, Field(ge=0)] = 0.0
+    cached_calls: Count = 0
+    images_dropped: Count = 0
+    discrepancies: Count = 0
+    replans: Count = 0
+    infeasible_executed: Count = 0
+    notes: list[str] = []
+    effects: list[str] = []
+    backend_config: dict[str, Any] | None = None  # trial rows: the model's settings (no secrets)
+    steps_trace: list[dict[str, Any]] | None = None  # trial rows: every step with its trace
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        if self.invalid:
+            if not self.error:
+                raise ValueError("an invalid row must say why (error)")
+            return self
+        if self.error and self.success:
+            raise ValueError("a row with an error cannot be a success")
+        if self.success and self.done is False:
+            raise ValueError("a success must have ended with DONE")
+        return self
+
+
+def _missing(d: dict, kind: str) -> list[str]:
+    return [k for k in REQUIRED[kind] if k not in d]
+
+
+def check_row(d: dict, kind: Kind) -> ResultRow:
+    """Validate ``d`` as a row of ``kind``; ``ValueError`` with one line when it is not one."""
+    if not isinstance(d, dict):
+        raise ValueError(f"a result row is a JSON object, not a {type(d).__name__}")
+    missing = _missing(d, kind)
+    if missing:
+        raise ValueError(f"not a {kind} row: missing {', '.join(missing)}")
+    try:
+        return ResultRow.model_validate(d)
+    except ValidationError as e:
+        raise ValueError(one_line(e)) from None
+
+
+def row_line(d: dict, kind: Kind) -> str:
+    """The JSON line (with its newline) that stores row ``d``; validates it first (a writer bug
+    raises here instead of writing a row that could not be read back)."""
+    check_row(d, kind)
+    return json.dumps(d, allow_nan=False) + "\n"
+
+
+def parse_row(line: str | bytes, kind: Kind) -> dict:
+    """The row stored in ``line``; ``ValueError`` with the reason when it is not one."""
+    try:
+        d = json.loads(line, parse_constant=_no_constant)
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise ValueError(f"not JSON: {e}") from None
+    except RecursionError:
+        raise ValueError("not JSON: nested too deeply") from None
+    check_row(d, kind)
+    return d
+
+
+def _no_constant(name: str):
+    raise ValueError(f"{name} is not a number")
+
+
+def error_kind(exc: BaseException | None, message: str = "") -> str:
+    """The :data:`ErrorKind` of an exception an episode ended with."""
+    from quarc.models.base import ModelError, ModelUnavailable
+
+    if isinstance(exc, ModelUnavailable):
+        return "unavailable"
+    if isinstance(exc, ModelError):
+        return "model"
+    return "harness"

@@ -1,0 +1,193 @@
+"""The schema of a run's configuration, and the rules for the folder a run writes into.
+
+:func:`check_config` validates an :class:`~quarc.eval.runner.EvalConfig` before anything runs:
+types and ranges (``workers >= 1``, ``samples >= 1``, ``0 <= temperature <= 2``, image sizes,
+unique seeds, planners and task ids, known planner names) and options that would do nothing in
+this combination (``retry_errors`` without ``resume``, ``video`` in the symbolic world,
+``physics`` other than the default in the symbolic world, ``ray_address`` without the Ray
+backend, ``max_replans`` without ``cot-sc-sa``, ``samples`` without ``sc-sample``, model
+settings with model-free planners only). Each problem is one line.
+
+:func:`read_run_record` reads ``config.json`` of a run folder through the same schema.
+:func:`prepare_folder` decides whether a run may write into its folder: a new run needs a new or
+empty folder (it never overwrites what it did not write); ``--resume`` needs a folder that holds
+a quarc run (its ``config.json``), or an empty or missing one (then there is nothing to resume).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+from pydantic import Field, ValidationError, model_validator
+
+from quarc.errors import QuarcError
+from quarc.strict import Strict, did_you_mean, one_line
+
+RUN_FORMAT = "quarc-run/1"
+Positive = Annotated[int, Field(ge=1)]
+NonNegative = Annotated[int, Field(ge=0)]
+Side = Annotated[int, Field(ge=16, le=7680)]
+_DEFAULT_MAX_REPLANS = 5
+_DEFAULT_SAMPLES = 5
+
+
+def _unique(name: str, values) -> None:
+    seen = set()
+    for v in values:
+        if v in seen:
+            raise ValueError(f"{name}: {v!r} is given twice")
+        seen.add(v)
+
+
+class RunConfig(Strict):
+    """Every field of :class:`~quarc.eval.runner.EvalConfig`, typed and bounded."""
+
+    tasks: Annotated[str, Field(min_length=1)]
+    planners: Annotated[list[str], Field(min_length=1)]
+    model: Annotated[str, Field(min_length=1)]
+    base_url: str | None = None
+    model_options: dict[str, Any] = {}
+    categories: list[str] = []
+    task_ids: list[str] = []
+    limit: Positive | None = None
+    seeds: Annotated[list[NonNegative], Field(min_length=1)]
+    workers: Positive = 1
+    backend: Literal["local", "ray"] = "local"
+    ray_address: str | None = None
+    out: Annotated[str, Field(min_length=1)]
+    resume: bool = False
+    retry_errors: bool = False
+    sim: Literal["mujoco", "symbolic"] = "mujoco"
+    physics: Literal["fast", "full"] = "fast"
+    image_size: tuple[Side, Side] | None = (960, 540)
+    video: bool = False
+    temperature: Annotated[float, Field(ge=0.0, le=2.0)] = 0.0
+    max_tokens: Positive | None = None
+    constrain: bool | None = None
+    cache: Literal["off", "read", "write", "readwrite"] = "readwrite"
+    cache_path: str = ".quarc-cache/models.sqlite"
+    max_replans: NonNegative = _DEFAULT_MAX_REPLANS
+    samples: Positive = _DEFAULT_SAMPLES
+    extra_steps: NonNegative = 3
+    progress: bool = True
+    stop_after_unreachable: NonNegative = 3
+
+    @model_validator(mode="after")
+    def _sensible(self):
+        _unique("planners", self.planners)
+        _unique("seeds", self.seeds)
+        _unique("task ids", self.task_ids)
+        _unique("categories", self.categories)
+        return self
+
+
+def _model_planners(planners) -> list[str]:
+    from quarc.planners.registry import needs_model
+
+    return [p for p in planners if needs_model(p)]
+
+
+def idle_options(c: RunConfig) -> list[str]:
+    """Options set to something that changes nothing in this combination (one line each)."""
+    out = []
+    if c.retry_errors and not c.resume:
+        out.append("--retry-errors only acts with --resume (it reruns the errored episodes of a run)")
+    if c.video and c.sim != "mujoco":
+        out.append("--video records MuJoCo episodes; the symbolic world has no images (use --sim mujoco)")
+    if c.physics != "fast" and c.sim != "mujoco":
+        out.append(f"--physics {c.physics} is a MuJoCo setting; the symbolic world has no physics")
+    if c.ray_address and c.backend != "ray":
+        out.append("--ray-address only acts with --backend ray")
+    if c.max_replans != _DEFAULT_MAX_REPLANS and "cot-sc-sa" not in c.planners:
+        out.append("--max-replans only acts on the cot-sc-sa planner, which this run does not use")
+    if c.samples != _DEFAULT_SAMPLES and "sc-sample" not in c.planners:
+        out.append("--samples only acts on the sc-sample planner, which this run does not use")
+    users = _model_planners(c.planners)
+    if not users:
+        for name, value in (("--base-url", c.base_url), ("--model-option/--timeout/--max-retries", c.model_options or None),
+                            ("--max-tokens", c.max_tokens), ("--constrain", c.constrain)):
+            if value is not None:
+                out.append(f"{name} only acts on model planners, and {', '.join(c.planners)} use no model")
+        if c.temperature != 0.0:
+            out.append(f"--temperature only acts on model planners, and {', '.join(c.planners)} use no model")
+    elif c.temperature != 0.0 and users == ["sc-sample"]:
+        out.append("--temperature does not act on sc-sample (it samples at its own temperature, 0.7)")
+    return out
+
+
+def check_config(cfg) -> RunConfig:
+    """Validate ``cfg`` (an EvalConfig); :class:`QuarcError` with one line when it cannot run."""
+    import dataclasses
+
+    from quarc.planners.registry import names
+
+    d = dataclasses.asdict(cfg)
+    if isinstance(d.get("image_size"), list):
+        d["image_size"] = tuple(d["image_size"])
+    try:
+        c = RunConfig.model_validate(d)
+    except ValidationError as e:
+        raise QuarcError(one_line(e, "run configuration")) from None
+    known = names()
+    for p in c.planners:
+        if p not in known:
+            raise QuarcError(f"unknown planner {p!r}{did_you_mean(p, known)} (known: {', '.join(known)})")
+    idle = idle_options(c)
+    if idle:
+        raise QuarcError("; ".join(idle))
+    return c
+
+
+class RunRecord(Strict):
+    """``config.json`` of a run folder."""
+
+    format: Literal["quarc-run/1"] | None = None  # absent in runs made before the format was named
+    config: dict[str, Any]
+    episodes: NonNegative
+    versions: dict[str, Any] = {}
+    git_revision: str | None = None
+    machine: dict[str, Any] = {}
+    api_key_set: bool = False
+    suite: dict[str, Any] | None = None
+
+
+def read_run_record(folder: Path) -> tuple[RunRecord, RunConfig]:
+    """The record and the configuration of the run in ``folder``; :class:`QuarcError` when
+    ``folder/config.json`` is not a quarc run's."""
+    p = Path(folder) / "config.json"
+    try:
+        text = p.read_text("utf-8")
+    except FileNotFoundError:
+        raise QuarcError(f"{folder} holds no quarc run (no config.json)") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise QuarcError(f"cannot read {p}: {e}") from None
+    try:
+        rec = RunRecord.model_validate_json(text)
+        cfg = RunConfig.model_validate_json(json.dumps(rec.config))
+    except ValidationError as e:
+        raise QuarcError(one_line(e, f"{p} is not the configuration of a quarc run")) from None
+    return rec, cfg
+
+
+def prepare_folder(out: Path, resume: bool, log=print) -> bool:
+    """Check that a run may write into ``out``; returns whether there is a run to resume."""
+    if out.exists() and not out.is_dir():
+        raise QuarcError(f"--out {out} is a file, not a folder")
+    entries = sorted(x.name for x in out.iterdir()) if out.is_dir() else []
+    has_run = (out / "config.json").is_file()
+    if not resume:
+        if (out / "results.jsonl").exists() or has_run:
+            raise QuarcError(f"{out} already holds a run: pass --resume to continue it, or choose another --out")
+        if entries:
+            shown = ", ".join(entries[:4]) + (", ..." if len(entries) > 4 else "")
+            raise QuarcError(f"{out} is not empty ({shown}) and holds no quarc run: choose a new or empty --out "
+                             "(a run does not overwrite files it did not write)")
+        return False
+    if not entries:
+        log(f"nothing to resume in {out}: starting a new run there")
+        return False
+    if not has_run:
+        raise QuarcError(f"--resume: {out} holds no quarc run (no config.json); refusing to write into it")
+    return True

@@ -1,0 +1,126 @@
+"""The schemas of the two task file formats: QuARC v1 YAML and the project's JSON suite.
+
+Each task is validated on its own (a bad task is an invalid task with the reason; the others are
+read): unknown keys are refused with "did you mean", types must be the file's own (``"false"``
+is not a boolean, ``"1400"`` not an amount), numbers must be finite and in the scene's range
+(:mod:`quarc.tasks.limits`: bowls stand on the table, amounts from 0 to a bowl's fill).
+Repairs of the published v1 quirks (placeholder steps, colour typos, ``[min, max]`` positions,
+tofu bowls that list toppings) are the readers' business and are reported as notes; the schema
+only decides what is well-formed.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from pydantic import Field, StringConstraints, model_validator
+
+from quarc.strict import Strict
+from quarc.tasks.limits import MAX_AMOUNT, MAX_ANSWER_STEPS, MAX_BOWLS, MAX_TEXT, bowl_x_range, bowl_y_range, off_table
+
+FORMAT = "quarc-tasks/1"
+
+Text = Annotated[str, StringConstraints(max_length=MAX_TEXT)]
+NonEmptyText = Annotated[str, StringConstraints(min_length=1, max_length=MAX_TEXT)]
+Amount = Annotated[int, Field(ge=0, le=MAX_AMOUNT)]
+Answer = Annotated[list[Text], Field(max_length=MAX_ANSWER_STEPS)]
+Coord = float | Annotated[list[float], Field(min_length=2, max_length=2)]
+Strings = Annotated[list[Text], Field(max_length=MAX_BOWLS)] | Text
+
+
+def _range_problem(name: str, value, lo: float, hi: float) -> str | None:
+    values = value if isinstance(value, list) else [value]
+    bad = [v for v in values if not lo <= v <= hi]
+    if not bad:
+        return None
+    return (f"{name}={bad[0]:.3f} does not put the bowl on the table (a bowl's centre must lie within "
+            f"{name} {lo:.2f}..{hi:.2f} m)")
+
+
+# --- QuARC v1 -------------------------------------------------------------------------------
+class V1Food(Strict):
+    type: Text | None = None  # "ball"; "None" (the string) or null: the bowl holds tofu pudding
+    foodname: Strings = []
+    colorcode: Strings = []
+    amount: Amount = 0
+    position: Annotated[list[int], Field(min_length=2, max_length=2)] | None = None  # pile cell; always centred
+
+
+class V1Container(Strict):
+    x: Coord
+    y: Coord
+    type: Text = "bowl"
+    color: NonEmptyText
+    colorcode: Text | None = None
+    food: V1Food | None = None
+
+    @model_validator(mode="after")
+    def _on_table(self):
+        for name, value, (lo, hi) in (("x", self.x, bowl_x_range()), ("y", self.y, bowl_y_range())):
+            why = _range_problem(name, value, lo, hi)
+            if why:
+                raise ValueError(f"bowl {self.color!r}: {why}")
+        return self
+
+
+class V1Task(Strict):
+    instruction: Text
+    answer: Answer
+    tool: Annotated[list[Text], Field(max_length=4)] | None = None
+    containers: Annotated[list[V1Container], Field(max_length=MAX_BOWLS)] = []
+
+
+# --- the project's suite format -------------------------------------------------------------
+class SuiteTopping(Strict):
+    name: NonEmptyText
+    colorcode: Text = "grey"
+    amount: Amount
+
+
+class SuiteBowl(Strict):
+    color: NonEmptyText
+    colorcode: Text | None = None
+    x: float
+    y: float
+    tofu: bool = False
+    toppings: Annotated[list[SuiteTopping], Field(max_length=MAX_BOWLS)] = []
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        why = off_table(self.x, self.y)
+        if why:
+            raise ValueError(f"bowl {self.color!r}: {why}")
+        if self.tofu and self.toppings:
+            raise ValueError(f"bowl {self.color!r} holds tofu pudding and also lists toppings; "
+                             "a tofu bowl holds nothing else")
+        names = [t.name for t in self.toppings]
+        if len(set(names)) != len(names):
+            raise ValueError(f"bowl {self.color!r} lists the same topping twice")
+        if sum(t.amount for t in self.toppings) > MAX_AMOUNT:
+            raise ValueError(f"bowl {self.color!r} holds more than {MAX_AMOUNT} balls in all")
+        return self
+
+
+class SuiteTask(Strict):
+    id: NonEmptyText
+    category: Text | None = None
+    instruction: Text
+    answer: Answer
+    bowls: Annotated[list[SuiteBowl], Field(max_length=MAX_BOWLS)] = []
+    tool: Annotated[list[Text], Field(max_length=4)] | None = None
+
+
+class GeneratorInfo(Strict):
+    seed: int
+    per_category: Annotated[int, Field(ge=1)]
+    quarc: Text
+
+
+class SuiteDoc(Strict):
+    """The document; its tasks are validated one by one (:class:`SuiteTask`)."""
+
+    format: Text = FORMAT
+    name: Text | None = None
+    version: Annotated[int, Field(ge=1)] | None = None
+    generator: GeneratorInfo | None = None
+    tasks: list[Any]
