@@ -5,7 +5,10 @@
 
 - action: ``Discrete(MAX_SKILLS)``, an index into the task's skill set in lettering order
   (``A. scoop`` = 0 ...), padded; an index past the task's skills is a skill that does not exist
-  (it has no effect).
+  (it has no effect). An action outside the space (``17``, ``-1``, ``1.9``, ``"3"``, ``True``)
+  raises :class:`gymnasium.error.InvalidAction`; ``step`` before ``reset`` or after the episode
+  ended (terminated or truncated) raises :class:`gymnasium.error.ResetNeeded`.
+- reset options: ``{"task": id or Task}``; any other key raises :class:`gymnasium.error.Error`.
 - observation: ``{"text": the prompt-style scenario and the iterations so far}``, plus ``"image"``
   (H x W x 3 uint8) when the world renders (MuJoCo).
 - reward: 1.0 when the episode ends and the judge says success, else 0.0. ``terminated`` when
@@ -20,7 +23,7 @@ import string
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
+from gymnasium import error, spaces
 
 from quarc.tasks.model import Task
 from quarc.world.goal import goal_for
@@ -32,6 +35,7 @@ MAX_BOWLS = 6
 MAX_SKILLS = 11 + MAX_BOWLS
 CHARSET = string.printable
 ENV_ID = "quarc/QuARC-v0"
+RESET_OPTIONS = ("task",)
 
 
 class QuarcEnv(gym.Env):
@@ -55,6 +59,7 @@ class QuarcEnv(gym.Env):
         self.observation_space = spaces.Dict(obs)
         self.world = None
         self.task = None
+        self._ended = True  # no episode yet: step() needs reset() first
 
     # --- helpers ---------------------------------------------------------------------------
     def _text(self) -> str:
@@ -86,6 +91,15 @@ class QuarcEnv(gym.Env):
         from quarc.world.symbolic import make_world
 
         options = options or {}
+        if not isinstance(options, dict):
+            raise error.Error(f"reset options must be a dict, not {type(options).__name__}")
+        from quarc.strict import unknown_key_message
+
+        for k in options:
+            if k not in RESET_OPTIONS:
+                raise error.Error(f"reset: {unknown_key_message(k, RESET_OPTIONS, 'option')}")
+        if options.get("task") is not None and not isinstance(options["task"], (str, Task)):
+            raise error.Error(f"reset option 'task' must be a task id or a Task, not {type(options['task']).__name__}")
         if options.get("task"):
             self.task = self._suite.get(options["task"]) if isinstance(options["task"], str) else options["task"]
         elif self._fixed is not None:
@@ -101,11 +115,23 @@ class QuarcEnv(gym.Env):
         self.goal = goal_for(self.task)  # from the symbolic model, whatever the world
         self.history: list[str] = []
         self.limit = self.task.reference_steps + self.extra_steps
+        self._ended = False
         return self._obs(), self._info()
 
+    def _index(self, action) -> int:
+        """The action as an index into the space; InvalidAction for anything else (no coercion)."""
+        ok = (isinstance(action, (int, np.integer)) and not isinstance(action, (bool, np.bool_))) or (
+            isinstance(action, np.ndarray) and action.shape == () and np.issubdtype(action.dtype, np.integer))
+        if not ok or not self.action_space.contains(action):
+            raise error.InvalidAction(f"action {action!r} is not in {self.action_space} (a whole number from 0 to "
+                                      f"{self.action_space.n - 1})")
+        return int(action)
+
     def step(self, action):
+        if self._ended:
+            raise error.ResetNeeded("the episode has ended (or not started): call reset() before step()")
+        a = self._index(action)
         skills = skill_set(self.task.colors)
-        a = int(action)
         skill = skills[a] if 0 <= a < len(skills) else f"<no skill {a}>"
         info_extra: dict = {"skill": skill}
         self.history.append(skill)
@@ -123,6 +149,7 @@ class QuarcEnv(gym.Env):
         reward = 0.0
         info = {**self._info(), **info_extra}
         if terminated or truncated:
+            self._ended = True
             v = judge(self.task, self.world.state, len(self.history), done=terminated, goal=self.goal,
                       layout=self.world.layout, extra_steps=self.extra_steps)
             info["verdict"] = v.to_dict()

@@ -14,7 +14,7 @@ refused).
 from __future__ import annotations
 
 import difflib
-from typing import Any
+from typing import Any, ClassVar
 
 from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
 from pydantic_core import PydanticCustomError
@@ -26,8 +26,8 @@ def did_you_mean(word: str, known) -> str:
     return f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
 
 
-def unknown_key_message(key, known) -> str:
-    return f"unknown key {key!r}{did_you_mean(key, known)} (known: {', '.join(sorted(known))})"
+def unknown_key_message(key, known, noun: str = "key") -> str:
+    return f"unknown {noun} {key!r}{did_you_mean(key, known)} (known: {', '.join(sorted(known)) or 'none'})"
 
 
 class Strict(BaseModel):
@@ -35,6 +35,8 @@ class Strict(BaseModel):
 
     model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True,
                               hide_input_in_errors=False)
+    #: what a key of this schema is called in messages ("key", "option", ...)
+    noun: ClassVar[str] = "key"
 
     @model_validator(mode="before")
     @classmethod
@@ -44,7 +46,7 @@ class Strict(BaseModel):
             for key in data:
                 if key not in known:
                     raise PydanticCustomError("unknown_key", "{message}",
-                                              {"message": unknown_key_message(key, known)})
+                                              {"message": unknown_key_message(key, known, cls.noun)})
         return data
 
 

@@ -73,6 +73,7 @@ def model_options(args) -> dict:
         opts[k.replace("-", "_")] = _value(v)
     spec = getattr(args, "model", "local") or "local"
     remote = bool(getattr(args, "base_url", None)) or not (spec == "local" or spec.startswith(("local:", "replay:", "scripted:")))
+    _refuse_idle_model_arguments(args, spec, remote)
     if remote:
         opts.setdefault("base_url", getattr(args, "base_url", None))
         opts.setdefault("timeout", getattr(args, "timeout", None))
@@ -81,6 +82,24 @@ def model_options(args) -> dict:
         if env and env != "OPENAI_API_KEY":
             opts.setdefault("key_env", env)
     return opts
+
+
+def _refuse_idle_model_arguments(args, spec: str, remote: bool) -> None:
+    """Request options for a backend that makes no requests, or a cache path without a cache,
+    would do nothing: refused in one line."""
+    from quarc.errors import QuarcError
+
+    if not remote:
+        given = [flag for flag, v in (("--timeout", getattr(args, "timeout", None)),
+                                      ("--max-retries", getattr(args, "max_retries", None))) if v is not None]
+        env = getattr(args, "api_key_env", None)
+        if env and env != "OPENAI_API_KEY":
+            given.append("--api-key-env")
+        if given:
+            raise QuarcError(f"{', '.join(given)} only act on OpenAI-compatible servers (--base-url or a remote model); "
+                             f"--model {spec} sends no requests")
+    if getattr(args, "cache", "off") == "off" and getattr(args, "cache_path", None):
+        raise QuarcError("--cache-path only acts with --cache read, write or readwrite")
 
 
 def model_from_args(args):

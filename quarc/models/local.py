@@ -184,8 +184,7 @@ class LocalModel:
     """The embedded model. ``prefix_cache=False`` re-evaluates the whole prompt every call (to measure)."""
 
     def __init__(self, model_path: str | Path | None = None, n_ctx: int = DEFAULT_N_CTX, n_threads: int | None = None,
-                 seed: int = 0, prefix_cache: bool = True, fast_grammar: bool = True, name: str | None = None,
-                 **_ignored):
+                 seed: int = 0, prefix_cache: bool = True, fast_grammar: bool = True, name: str | None = None):
         self.model_path = Path(model_path) if model_path else None
         self.n_ctx = int(n_ctx)
         self.n_threads = n_threads

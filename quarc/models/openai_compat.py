@@ -88,7 +88,7 @@ class OpenAICompatModel:
                  json_schema_style: str = "openai", image_detail: str | None = None,
                  max_tokens_field: str | None = None, extra_body: dict | None = None,
                  organization: str | None = None, key_env: str = KEY_ENV,
-                 sleep=time.sleep, rng=None, **_ignored):
+                 sleep=None, rng=None):
         from quarc.models.registry import model_info
 
         if not model:
@@ -123,7 +123,7 @@ class OpenAICompatModel:
         self.organization = organization
         self.timeout = float(timeout)
         self.policy = RetryPolicy(max_retries=int(max_retries), base_delay=float(backoff), max_delay=float(max_backoff))
-        self._sleep = sleep
+        self._sleep = sleep or time.sleep
         self._rng = rng
         self._client = None
         self.calls = 0

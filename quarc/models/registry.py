@@ -90,7 +90,9 @@ class Backend:
 
 def _local(arg=None, **options):
     from quarc.models.local import LocalModel
+    from quarc.models.options import check_backend_options
 
+    options = check_backend_options("local", options)
     if arg:
         options.setdefault("model_path", arg)
     return LocalModel(**options)
@@ -98,8 +100,10 @@ def _local(arg=None, **options):
 
 def _replay(arg=None, **options):
     from quarc.errors import QuarcError
+    from quarc.models.options import check_backend_options
     from quarc.models.replay import ReplayModel
 
+    options = check_backend_options("replay", options)
     if not arg:
         raise QuarcError("the replay backend needs a file: replay:<path to .sqlite or .jsonl>")
     return ReplayModel(arg, **options)
@@ -107,13 +111,17 @@ def _replay(arg=None, **options):
 
 def _openai(arg=None, **options):
     from quarc.models.openai_compat import OpenAICompatModel
+    from quarc.models.options import check_backend_options
 
+    options = check_backend_options("openai", options)
     return OpenAICompatModel(arg, **options)
 
 
 def _scripted(arg=None, **options):
+    from quarc.models.options import check_backend_options
     from quarc.models.scripted import ScriptedModel
 
+    options = check_backend_options("scripted", options)
     answers = options.pop("answers", None)
     if answers is None:
         answers = (arg or "").split("|") if arg else []

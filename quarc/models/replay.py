@@ -48,7 +48,7 @@ class ReplayModel:
     """Answers from a recording; ``calls`` counts requests, ``missing`` those not recorded."""
 
     def __init__(self, source: str | Path, model: str | None = None, vision: bool = True,
-                 name: str | None = None, **_ignored):
+                 name: str | None = None):
         self.path = Path(source)
         self.only_model = model
         records = _load(self.path)

@@ -27,6 +27,7 @@ from collections import Counter
 from quarc.errors import QuarcError
 from quarc.models.base import Completion, GenerationParams, Message
 from quarc.planners.base import Decision, Observation, Planner
+from quarc.planners.options import CoTSCSAOptions, ModelPlannerOptions, SCSampleOptions
 from quarc.planners.parsing import ParsedAnswer, display, lettered, parse_answer
 from quarc.planners.prompts import PromptMode, PromptSet, pick_examples, prompt_hash, render_system, render_user
 from quarc.tasks.model import Task
@@ -40,8 +41,10 @@ class ModelPlanner(Planner):
     mode = PromptMode("single", feedback=False, image=False)
     needs_model = True
 
+    option_schema = ModelPlannerOptions
+
     def __init__(self, model=None, prompt_dir=None, temperature: float = 0.0, max_tokens: int | None = None,
-                 parse_retries: int = 1, constrain: bool = False, **_ignored):
+                 parse_retries: int = 1, constrain: bool = False):
         if model is None:
             raise QuarcError(f"planner {self.name!r} needs a model (for example --model local)")
         self.model = model
@@ -247,6 +250,7 @@ class CoTSCSAPlanner(CoTSCPlanner):
 
     name = "cot-sc-sa"
     mode = PromptMode("sequence", feedback=True, image=True)
+    option_schema = CoTSCSAOptions
 
     def __init__(self, *args, max_replans: int = 5, on_replan_exhausted: str = "stop", **kw):
         super().__init__(*args, **kw)
@@ -294,6 +298,7 @@ class SCSamplePlanner(ModelPlanner):
 
     name = "sc-sample"
     mode = PromptMode("cot", feedback=False, image=True)
+    option_schema = SCSampleOptions
 
     def __init__(self, *args, samples: int = 5, temperature: float = 0.7, **kw):
         super().__init__(*args, temperature=temperature, **kw)

@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections import deque
 
 from quarc.planners.base import Decision, Observation, Planner
+from quarc.planners.options import OracleOptions
 from quarc.tasks.model import Task
 from quarc.world.dynamics import apply
 from quarc.world.goal import Goal, goal_for
@@ -91,6 +92,7 @@ class OraclePlanner(Planner):
     """Privileged planner: reads the world state and the goal derived from the reference."""
 
     name = "oracle"
+    option_schema = OracleOptions
 
     def __init__(self, layout: Layout = DEFAULT_LAYOUT, extra_steps: int = EXTRA_STEPS):
         self.layout = layout

@@ -71,4 +71,8 @@ def needs_model(name: str) -> bool:
 
 
 def create(name: str, **options):
-    return factory(name)(**options)
+    """The planner ``name`` with ``options``; an unknown or ill-typed option is a QuarcError."""
+    from quarc.planners.options import check_planner_options
+
+    f = factory(name)
+    return f(**check_planner_options(name, f, options))

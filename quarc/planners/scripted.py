@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from quarc.planners.base import Decision, Observation, Planner
+from quarc.planners.options import NoOptions, ScriptedOptions
 from quarc.tasks.model import Task
 from quarc.world.skills import DONE
 
@@ -11,6 +12,7 @@ class ScriptedPlanner(Planner):
     """Emits ``plan`` one skill per step, then DONE."""
 
     name = "scripted"
+    option_schema = ScriptedOptions
 
     def __init__(self, plan=()):
         self.plan = list(plan)
@@ -31,6 +33,10 @@ class ReferencePlanner(ScriptedPlanner):
     """Replays the task's reference answer."""
 
     name = "reference"
+    option_schema = NoOptions  # the plan is the task's reference answer
+
+    def __init__(self):
+        super().__init__()
 
     def reset(self, task: Task) -> None:
         self.plan = list(task.answer)
