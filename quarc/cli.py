@@ -54,6 +54,7 @@ def cmd_tasks_list(args) -> int:
 
 def _show(t, layout) -> dict:
     from quarc.planners.oracle import search
+    from quarc.world.amounts import budget_problem
     from quarc.world.goal import goal_for
     from quarc.world.predicates import evaluate
     from quarc.world.state import initial_state
@@ -67,7 +68,8 @@ def _show(t, layout) -> dict:
         "bowls": [{"color": b.color, "x": round(b.x, 3), "y": round(b.y, 3), "food": b.food_label, "amount": b.amount}
                   for b in t.bowls],
         "answer": list(t.answer), "reference_steps": t.reference_steps,
-        "goal": goal.to_dict(), "oracle_plan": plan, "predicates": evaluate(s0, layout), "notes": list(t.notes),
+        "goal": goal.to_dict(), "oracle_plan": plan, "predicates": evaluate(s0, layout),
+        "notes": list(t.notes) + [f"unfair budget: {w}" for w in [budget_problem(t)] if w],
     }
 
 
@@ -108,11 +110,12 @@ def cmd_tasks_show(args) -> int:
 
 
 def cmd_tasks_generate(args) -> int:
-    from quarc.tasks.generator import generate
+    from quarc.tasks.generator import SUITE_VERSION, generate
     from quarc.tasks.sources import dump_suite
 
     tasks = generate(seed=args.seed, per_category=args.per_category)
-    text = dump_suite(tasks, args.name, {"generator": {"seed": args.seed, "per_category": args.per_category,
+    text = dump_suite(tasks, args.name, {"version": SUITE_VERSION,
+                                         "generator": {"seed": args.seed, "per_category": args.per_category,
                                                        "quarc": __version__}})
     with _output(args.out) as f:
         f.write(text)

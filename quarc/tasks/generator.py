@@ -4,7 +4,14 @@ Every generated task is checked before it is kept: its reference answer must suc
 judge, the oracle must solve it in no more steps, and the mistake the category is about must
 fail (scooping the far bowl without pulling it, grasping the spoon past the blocking bowl,
 opening the door into a bowl, taking from the less full bowl, using the runner-up bowl of a
-spatial phrase). A sample that fails a check is drawn again.
+spatial phrase), and the instruction's amount words must not admit a reading that the step
+budget cannot fit (:func:`quarc.world.amounts.budget_problem`). A sample that fails a check is
+drawn again.
+
+:data:`SUITE_VERSION` is the version of the generator's output (written into every generated
+suite; the built-in suite is its output for seed 0). Version 2 no longer phrases an open amount
+as "a few spoonfuls" (read as two or more scoops, more than the budget of a one-scoop reference
+fits); README.md ("Task sources") keeps the changelog.
 """
 
 from __future__ import annotations
@@ -35,6 +42,10 @@ BOWL_COLORS = {
     "pink": ["pink", "hotpink"], "orange": ["coral", "orange"], "grey": ["slategrey", "darkgrey"],
 }
 COUNT_WORDS = {1: ["a", "one", "a single"], 2: ["two"], 3: ["three"]}
+#: Open amounts, each satisfied by a single scoop. Version 1 drew "a few spoonfuls of" as the
+#: third option; the draw stays three-way so that the other tasks of a seed stay the same.
+OPEN_AMOUNTS = ["some", "some", "some"]
+SUITE_VERSION = 2
 MIN_GAP = 0.20  # metres between bowl centres
 
 
@@ -108,7 +119,7 @@ def _dumbwaiter_tail(bowl: str) -> list[str]:
 
 def _amount_phrase(rng, n: int | None, food: str) -> str:
     if n is None:
-        return rng.choice(["some", "some", "a few spoonfuls of"]) + f" {food}"
+        return rng.choice(OPEN_AMOUNTS) + f" {food}"
     w = rng.choice(COUNT_WORDS[n])
     unit = rng.choice(["scoop", "spoonful"]) + ("s" if n > 1 else "")
     return f"{w} {unit} of {food}"
@@ -427,6 +438,11 @@ def _verify(task: Task, draft: Draft, layout: Layout) -> None:
     got = sum(n_ for _, n_ in goal.scoops)
     if n is not None and n != got:
         raise Reject("the instruction's count does not match the answer")
+    from quarc.world.amounts import budget_problem
+
+    unfair = budget_problem(task)
+    if unfair:
+        raise Reject(unfair)
 
 
 def generate(seed: int = 0, per_category: int = 30, layout: Layout = DEFAULT_LAYOUT,
