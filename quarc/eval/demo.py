@@ -60,11 +60,11 @@ def run_demo(out: str | Path = "runs/demo", model: str = "local", planners=("cot
     common = dict(tasks="quarc", sim=sim, physics="fast", cache="readwrite", cache_path=str(out / "cache.sqlite"))
     model_cfg = EvalConfig(planners=list(planners), model=model, task_ids=demo_tasks(), out=str(out / "model"),
                            max_replans=2, max_tokens=DEMO_MAX_TOKENS, workers=workers,
-                           resume=resume and (out / "model" / "results.jsonl").exists(), image_size=(960, 540),
+                           resume=resume and (out / "model" / "config.json").exists(), image_size=(960, 540),
                            **common)
     s1 = run_eval(model_cfg, log=log)
     oracle_cfg = EvalConfig(planners=["oracle"], out=str(out / "oracle"), workers=workers, image_size=None,
-                            resume=resume and (out / "oracle" / "results.jsonl").exists(), **common)
+                            resume=resume and (out / "oracle" / "config.json").exists(), **common)
     s2 = run_eval(oracle_cfg, log=log)
     print("\nClosed loop on the embedded model (one task per category):\n")
     print(markdown(s1["table"]))

@@ -171,11 +171,17 @@ def read_run_record(folder: Path) -> tuple[RunRecord, RunConfig]:
     return rec, cfg
 
 
+def _own_scratch(name: str) -> bool:
+    """A scratch file quarc leaves when killed at the wrong moment (a write probe, a temp file)."""
+    return name.startswith(".quarc-write-test-") or (".tmp" in name and name.split(".tmp")[0] in (
+        "config.json", "results.jsonl", "summary.json", "invalid_tasks.json"))
+
+
 def prepare_folder(out: Path, resume: bool, log=print) -> bool:
     """Check that a run may write into ``out``; returns whether there is a run to resume."""
     if out.exists() and not out.is_dir():
         raise QuarcError(f"--out {out} is a file, not a folder")
-    entries = sorted(x.name for x in out.iterdir()) if out.is_dir() else []
+    entries = sorted(x.name for x in out.iterdir() if not _own_scratch(x.name)) if out.is_dir() else []
     has_run = (out / "config.json").is_file()
     if not resume:
         if (out / "results.jsonl").exists() or has_run:

@@ -338,7 +338,8 @@ def run_eval(cfg: EvalConfig, log=print) -> dict:
                 breaker.record(row)
     except KeyboardInterrupt:
         progress.close()
-        raise Interrupted(f"interrupted; {len(rows)} episode(s) kept in {results_path}; --resume continues") from None
+        kept = len(read_results(results_path))  # what is on disk, whenever the interrupt came
+        raise Interrupted(f"interrupted; {kept} episode(s) kept in {results_path}; --resume continues") from None
     progress.close()
     from quarc.eval.summary import write_outputs
 

@@ -8,7 +8,6 @@ key.
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -20,6 +19,7 @@ def try_model(model, task_ids: Sequence[str] | None = None, planner: str = "cot-
               say: Callable[[str], None] = print) -> list[dict]:
     """Run ``planner`` on ``model`` for each task; one result row (with traces) per episode."""
     from quarc.eval.episode import run_episode
+    from quarc.eval.rows import row_line
     from quarc.planners import create
     from quarc.tasks import load_tasks
 
@@ -35,11 +35,14 @@ def try_model(model, task_ids: Sequence[str] | None = None, planner: str = "cot-
             p = create(planner, model=model, constrain=constrain, max_tokens=max_tokens, **(planner_options or {}))
             ep = run_episode(ts.get(tid), p, step_limit=step_limit)
             row = ep.to_dict()
-            row["model"] = model.config() if hasattr(model, "config") else {"model": getattr(model, "name", "?")}
+            row["model"] = getattr(model, "name", None) or "?"
+            row["backend_config"] = model.config() if hasattr(model, "config") else None
             row["steps_trace"] = [s.to_dict() for s in ep.steps]
+            if ep.error:
+                row["error_kind"] = ep.error_kind
             rows.append(row)
             if f:
-                f.write(json.dumps(row) + "\n")
+                f.write(row_line(row, "trial"))
                 f.flush()
             calls = [c for s in ep.steps for c in s.trace.get("calls", [])]
             cached = sum(1 for c in calls if c.get("cached"))

@@ -4,7 +4,9 @@ The parser accepts a skill by letter, by name or both, in the formatting noise r
 produce (markdown bold, quotes, backticks, bullets, "Output - J) grasp spoon", skills written
 with spaces or underscores, the iteration and the output on one line). When letter and name
 disagree the name wins and a note says so. Nothing here raises on a bad answer: the result says
-what could not be read, and the raw text is kept.
+what could not be read, and the raw text is kept. Work is bounded: only the first
+:data:`MAX_ANSWER_CHARS` characters of an answer and :data:`MAX_LINE_CHARS` of each line are read
+(a note says when more was cut).
 """
 
 from __future__ import annotations
@@ -20,6 +22,8 @@ _DESC = re.compile(r"^\s*description\s*[:\-]\s*(.*)$", re.IGNORECASE)
 _LETTERED = re.compile(r"^\(?([A-Za-z]{1,2})\s*[.):\]]\s*(.*)$")
 _LETTER_ONLY = re.compile(r"^\(?([A-Z]{1,2})\)?\s*[.):]?$")
 _NOISE = str.maketrans({c: " " for c in "*`\"'[]{}#>|"})
+MAX_ANSWER_CHARS = 64_000
+MAX_LINE_CHARS = 2_000
 
 
 def display(skill: str) -> str:
@@ -97,9 +101,12 @@ def parse_answer(text: str, skills) -> ParsedAnswer:
     if not text or not text.strip():
         ans.problems.append("empty answer")
         return ans
+    if len(text) > MAX_ANSWER_CHARS:
+        ans.problems.append(f"the answer is {len(text)} characters long; only the first {MAX_ANSWER_CHARS} are read")
+        text = text[:MAX_ANSWER_CHARS]
     current_iter = None
     for line in text.splitlines():
-        clean = line.translate(_NOISE).strip()
+        clean = line[:MAX_LINE_CHARS].translate(_NOISE).strip()
         if not clean:
             continue
         d = _DESC.match(clean)

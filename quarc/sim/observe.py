@@ -12,6 +12,12 @@ Everything the judge and the predicates use comes from the physics, by geometry:
 What physics cannot say is kept in a :class:`Ledger`, filled as skills execute: where each ball
 was last seen in a bowl (the source of a spoonful), why a ball or a bowl ended on the table
 (the cause of a spill), the transfers of food by drops, the door operations and starts.
+
+A spill is for good, as in the symbolic world: a ball that lies on the table clear of every bowl
+when a skill ends (:func:`settle_spills`) stays spilled, even if a bowl later slides over it
+(pulling a bowl across the food its far scoop flicked onto the table does not put the food back).
+A ball that is loose only while a skill runs (in flight during a pour) is not spilled when it
+lands in a bowl.
 """
 
 from __future__ import annotations
@@ -47,6 +53,7 @@ class Ledger:
     order: int = 0
     tofu_load: str | None = None  # source bowl of a piece of tofu pudding on the spoon
     tofu_spills: list[tuple[int, str, str]] = field(default_factory=list)
+    settled: set[int] = field(default_factory=set)  # balls spilled for good (see settle_spills)
 
     def next(self) -> int:
         self.order += 1
@@ -81,6 +88,25 @@ def containers(sim: Sim, knocked: set[int]) -> np.ndarray:
     return out
 
 
+def settle_spills(sim: Sim, ledger: Ledger, where: np.ndarray) -> None:
+    """At the end of a skill: every loose ball that lies on the table (not on a rim, a spoon or
+    a knocked bowl) clear of every bowl's rim is spilled for good."""
+    loose = [i for i in np.flatnonzero(where == LOOSE) if int(i) not in ledger.settled]
+    if not loose:
+        return
+    cfg = sim.cfg
+    P = sim.ball_positions()[loose]
+    r = cfg.ball_radius
+    on_table = P[:, 2] < cfg.table_top + 2.5 * r
+    centres = np.array([sim.d.xpos[b.body][:2] for b in sim.h.bowls])
+    if len(centres):
+        d = np.linalg.norm(P[:, None, :2] - centres[None, :, :], axis=2).min(axis=1)
+        clear = d > cfg.bowl.rim_radius + r
+    else:
+        clear = np.ones(len(loose), dtype=bool)
+    ledger.settled.update(int(i) for i, ok in zip(loose, on_table & clear) if ok)
+
+
 def _food_words(contents) -> str:
     return ", ".join(t for t, _ in contents)
 
@@ -91,6 +117,8 @@ def read_state(sim: Sim, ledger: Ledger, hand_at: str | None, tofu=None) -> tupl
     cfg, h, info = sim.cfg, sim.h, sim.scene.balls
     knocked = {k for k in range(len(h.bowls)) if sim.bowl_tilt(k) > KNOCK_TILT}
     where = containers(sim, knocked)
+    if ledger.settled:  # spilled for good: on the table, whatever lies over them now
+        where[sorted(ledger.settled)] = LOOSE
     for i, c in enumerate(where):
         if c >= 0 and c not in knocked:
             ledger.last_bowl[i] = h.bowls[c].color

@@ -26,7 +26,7 @@ from quarc.sim import food as F
 from quarc.sim.config import DEFAULT_CONFIG, SceneConfig
 from quarc.sim.handles import DOOR_OWNER, SPOON_OWNER
 from quarc.sim.pieces import BALL
-from quarc.sim.observe import SPOON, Ledger, read_state
+from quarc.sim.observe import SPOON, Ledger, read_state, settle_spills
 from quarc.sim.physics import Sim
 from quarc.sim.reach import IKLayout, engine
 from quarc.sim.render import Renderer, VideoWriter
@@ -136,6 +136,7 @@ class MujocoWorld:
             self.executor.hold(SETTLE[self.physics], tick=self._tick)
         self._dirty = True
         s1 = self.state
+        settle_spills(self.sim, self.ledger, self._where)  # what lies on the table now stays spilled
         knocked = tuple(c for c in s1.knocked if c not in s0.knocked)
         spilled = len(s1.spills) > len(s0.spills)
         self.stats["skills"] += 1

@@ -170,7 +170,7 @@ def parse_text(text: str, source: str, suffix: str, seed: int = 0) -> tuple[list
     if doc is None:
         raise TaskSourceError(f"{source} is empty")
     try:
-        if isinstance(doc, dict) and "tasks" in doc:
+        if isinstance(doc, dict) and ("tasks" in doc or "format" in doc):
             return parse_suite(doc, source, seed)
         return v1.parse_document(doc, source, seed)
     except TaskFormatError as e:

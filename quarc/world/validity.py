@@ -24,9 +24,6 @@ def reference_problem(task: Task) -> str | None:
 
     goal = goal_for(task)
     s = initial_state(task)
-    if judge(task, s, 1, done=True, goal=goal).success:
-        why = "; ".join(goal.notes) or "no food is moved and no bowl is sent"
-        return f"its reference answer achieves nothing the judge checks (DONE alone would succeed): {why}"
     steps = 0
     for skill in task.answer:
         steps += 1
@@ -36,4 +33,7 @@ def reference_problem(task: Task) -> str | None:
     v = judge(task, s, steps, done=True, goal=goal)
     if not v.success:
         return "its reference answer fails the judge: " + "; ".join(v.reasons)
+    if judge(task, initial_state(task), 1, done=True, goal=goal).success:
+        why = "; ".join(goal.notes) or "no food is moved and no bowl is sent"
+        return f"its reference answer achieves nothing the judge checks (DONE alone would succeed): {why}"
     return None
