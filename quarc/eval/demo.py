@@ -49,6 +49,19 @@ def _sim() -> str:
         return "symbolic"
 
 
+def _clear_run(folder: Path) -> None:
+    """Remove a run folder of the demo; only one that holds a quarc run (its config.json)."""
+    import shutil
+
+    from quarc.errors import QuarcError
+
+    if not folder.exists() or not any(folder.iterdir()):
+        return
+    if not (folder / "config.json").is_file():
+        raise QuarcError(f"--fresh: {folder} holds no quarc run; not removing it")
+    shutil.rmtree(folder)
+
+
 def run_demo(out: str | Path = "runs/demo", model: str = "local", planners=("cot-sc-sa", "naive-llm"),
              sim: str | None = None, workers: int = 2, resume: bool = True) -> int:
     out = Path(out)
@@ -57,6 +70,9 @@ def run_demo(out: str | Path = "runs/demo", model: str = "local", planners=("cot
     t0 = time.perf_counter()
     print(f"quarc demo: {', '.join(planners)} on one task per category (model {model}), "
           f"then the oracle on all 150 tasks; world: {sim}\n", flush=True)
+    if not resume:  # --fresh: the demo's own runs start over (a folder that holds no run is refused)
+        for sub in ("model", "oracle"):
+            _clear_run(out / sub)
     common = dict(tasks="quarc", sim=sim, physics="fast", cache="readwrite", cache_path=str(out / "cache.sqlite"))
     model_cfg = EvalConfig(planners=list(planners), model=model, task_ids=demo_tasks(), out=str(out / "model"),
                            max_replans=2, max_tokens=DEMO_MAX_TOKENS, workers=workers,

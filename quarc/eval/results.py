@@ -8,8 +8,9 @@ it is written and when it is read. Reading skips nothing silently (:func:`read_r
   does not count, it never hides the valid rows after it, and with ``repair`` it is moved to
   ``results.corrupt.jsonl`` (with its line number and the reason) so that the run folder holds
   only valid rows and nothing is lost;
-- a second row for the same episode (task, planner, model, seed) counts once: the first is
-  kept; with ``repair`` the others are moved aside too;
+- a second row for the same episode (task, planner, model, seed; a run has one model, so rows
+  that differ only in the model are the same episode) counts once: the first is kept; with
+  ``repair`` the others are moved aside too;
 - every such line is reported (:attr:`Results.warnings`), by ``--resume`` and by ``report``.
 """
 
@@ -59,7 +60,9 @@ class Results(list):
 
 
 def _key(r: dict) -> tuple:
-    return (r["task"], r["planner"], r.get("model"), r["seed"])
+    """An episode of a run: its model is the run's, so a second row with another model is a
+    second row for the same episode too."""
+    return (r["task"], r["planner"], r["seed"])
 
 
 def read_results(path: str | Path, repair: bool = False) -> Results:
@@ -87,8 +90,8 @@ def read_results(path: str | Path, repair: bool = False) -> Results:
             continue
         k = _key(row)
         if k in first:
-            aside.append(SetAside(n, f"a second row for the episode {k[1]}/{k[0]} seed {k[3]} "
-                                     f"(model {k[2]}); the row of line {first[k]} counts",
+            aside.append(SetAside(n, f"a second row for the episode {k[1]}/{k[0]} seed {k[2]} "
+                                     f"(model {row.get('model')}); the row of line {first[k]} counts",
                                   raw.decode("utf-8", "replace")))
             continue
         first[k] = n
