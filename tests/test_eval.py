@@ -155,8 +155,8 @@ def test_results_writer_appends_whole_lines(tmp_path):
         f.write(b'{"task": "general_easy/4", "n"')
     assert len(read_results(p, repair=True)) == 3 and p.read_bytes().endswith(b"}\n")
     assert "torn last line" in (tmp_path / "results.corrupt.jsonl").read_text()
-    with pytest.raises(ValueError, match="missing"):
-        ResultsWriter(p).write({"task": "t/1", "n": 1})  # a writer's bug raises; it is never written
+    with ResultsWriter(p) as w, pytest.raises(ValueError, match="missing"):
+        w.write({"task": "t/1", "n": 1})  # a writer's bug raises; it is never written
 
 
 def _row(task, **kw):

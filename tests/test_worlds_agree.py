@@ -34,7 +34,9 @@ def _corpus(builtin):
 
 def test_the_corpus_meets_every_kind_of_mistake(builtin):
     kinds = {k for _, k, _ in _corpus(builtin)}
-    assert kinds == {"no_pull", "wrong_bowl", "drop_step", "swap_adjacent", "double_scoop", "only_done"}
+    from wrong_plans import MUTATIONS
+
+    assert kinds == set(MUTATIONS)
 
 
 @pytest.mark.parametrize("i", range(20))

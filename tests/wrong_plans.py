@@ -2,7 +2,7 @@
 
 Each mutation is a mistake a planner makes (skipping the pull of a far or blocking bowl, moving
 to the wrong bowl, leaving out or swapping a step, scooping twice without dropping, stopping at
-once); :func:`compact_corpus` takes a few tasks of each category and cycles the mutations over
+once, scooping a far bowl before pulling it and then recovering); :func:`compact_corpus` takes a few tasks of each category and cycles the mutations over
 them, so that every category meets every kind of mistake in a few dozen plans.
 """
 
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import random
 
-MUTATIONS = ("no_pull", "wrong_bowl", "drop_step", "swap_adjacent", "double_scoop", "only_done")
+MUTATIONS = ("no_pull", "wrong_bowl", "drop_step", "swap_adjacent", "double_scoop", "only_done", "far_scoop_first")
 
 
 def mutate(task, kind: str) -> list[str] | None:
@@ -43,6 +43,11 @@ def mutate(task, kind: str) -> list[str] | None:
         return a[: i + 1] + ["scoop"] + a[i + 1:]
     if kind == "only_done":
         return ["DONE"]
+    if kind == "far_scoop_first":  # scoops the far bowl before pulling it (a flick), then does the reference
+        if "pull_bowl_closer" not in a:
+            return None
+        far = a[a.index("pull_bowl_closer") - 1]
+        return ["grasp_spoon", far, "scoop", "put_spoon_back", *a]
     raise ValueError(kind)
 
 

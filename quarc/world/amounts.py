@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import re
 
-from quarc.world.goal import goal_for, named_scoops
+from quarc.world.goal import _SCOOPS, _TIMES, goal_for, named_scoops
 from quarc.world.judge import EXTRA_STEPS
 
 #: The fewest steps one more scoop takes: move to the source, scoop, move to the target, drop.
@@ -39,7 +39,8 @@ def fewest_scoops(instruction: str) -> tuple[int | None, str]:
     words that decide it."""
     n = named_scoops(instruction)
     if n is not None:
-        return n, "a named number"
+        m = _SCOOPS.search(instruction) or _TIMES.search(instruction)
+        return n, m.group(0)
     m = _UNBOUNDED.search(instruction)
     if m:
         return None, m.group(0)

@@ -11,26 +11,20 @@ task they read (by name: :data:`quarc.tasks.sources.TASK_CHECKS`).
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 from quarc.tasks.model import Task
 
 
+@lru_cache(maxsize=4096)  # a task is immutable; the same suite is read again and again in one process
 def reference_problem(task: Task) -> str | None:
     """Why ``task`` cannot be scored, or None when it can."""
-    from quarc.world.dynamics import apply
     from quarc.world.goal import goal_for
     from quarc.world.judge import judge
-    from quarc.world.skills import DONE
     from quarc.world.state import initial_state
 
-    goal = goal_for(task)
-    s = initial_state(task)
-    steps = 0
-    for skill in task.answer:
-        steps += 1
-        if skill == DONE:
-            break
-        s, _ = apply(s, skill)
-    v = judge(task, s, steps, done=True, goal=goal)
+    goal = goal_for(task)  # replays the reference once; its final state is the reference's outcome
+    v = judge(task, goal.reference_state, task.reference_steps, done=True, goal=goal)
     if not v.success:
         return "its reference answer fails the judge: " + "; ".join(v.reasons)
     if judge(task, initial_state(task), 1, done=True, goal=goal).success:
