@@ -128,6 +128,7 @@ def cmd_tasks_generate(args) -> int:
 def cmd_replay(args) -> int:
     from quarc.eval.replay import read_plans, replay, result_row
     from quarc.eval.rows import row_line
+    from quarc.strict import did_you_mean
 
     ts = _load(args)
     invalid = {i.id: i.error for i in ts.invalid}
@@ -151,7 +152,7 @@ def cmd_replay(args) -> int:
     with _output(args.json) as out:
         for tid, plan in entries:
             if tid in invalid or tid not in by_id:
-                err = invalid.get(tid) or f"no task {tid!r} in {ts.source}"
+                err = invalid.get(tid) or f"no task {tid!r} in {ts.source}{did_you_mean(tid, by_id)}"
                 row, kind = {"task": tid, "invalid": True, "error": err}, "invalid"
             else:
                 ep, notes = replay(by_id[tid], plan, sim=args.sim, **world_options)

@@ -30,6 +30,10 @@ class Interrupted(QuarcError):
     """The user stopped a command (Ctrl-C); the message says what was kept and how to go on."""
 
 
+#: How many known names an "unknown name" message lists (a suite has 150 task ids).
+_MAX_KNOWN = 12
+
+
 class UnknownNameError(QuarcError, KeyError):
     """A name looked up in a registry does not exist; the message suggests close names."""
 
@@ -39,7 +43,8 @@ class UnknownNameError(QuarcError, KeyError):
         msg = f"unknown {kind} {name!r}"
         if close:
             msg += f"; did you mean {', '.join(repr(c) for c in close)}?"
-        msg += f" (known: {', '.join(known) if known else 'none'})"
+        shown = known if len(known) <= _MAX_KNOWN else known[:_MAX_KNOWN] + [f"... {len(known)} in all"]
+        msg += f" (known: {', '.join(shown) if known else 'none'})"
         super().__init__(msg)
         self.kind, self.name, self.known = kind, name, known
 

@@ -235,3 +235,39 @@ def test_a_dead_backend_trips_the_breaker(tmp_path, capsys):
     # the server is still dead: --resume --retry-errors tries again and stops again, nothing counted twice
     rc, stdout, err = _cli([*argv, "--resume", "--retry-errors"], capsys)
     assert rc == 1 and len(read_results(out / "results.jsonl")) == 2
+
+
+@pytest.mark.parametrize("size", [[], ["--image-size", "320x180"]], ids=["default image size", "320x180"])
+def test_a_run_with_images_is_reported_and_resumed(tmp_path, capsys, size):
+    # config.json holds the image size as a JSON list: it reads back as the same run's
+    argv = [a for a in ARGS if a not in ("--image-size", "none")] + size
+    argv = [*argv[:argv.index("--limit")], "--task", "distance/1", "--task", "obstacles/2", *argv[argv.index("--limit"):]]
+    out = tmp_path / "run"
+    rc, first, err = _cli([*argv, "--out", str(out)], capsys)
+    assert rc == 0, err
+    rc, again, err = _cli(["report", str(out)], capsys)
+    assert rc == 0 and _table(again) == _table(first), err
+    rc, resumed, err = _cli([*argv, "--out", str(out), "--resume"], capsys)
+    assert rc == 0 and _table(resumed) == _table(first), err
+    assert len(read_results(out / "results.jsonl")) == 4
+
+
+def test_invalid_tasks_of_the_source_are_reported_not_dropped_silently(tmp_path, capsys):
+    import yaml
+
+    from test_trust_tasks import V1_TASK
+
+    src = tmp_path / "tasks"
+    src.mkdir()
+    (src / "good.yaml").write_text(yaml.safe_dump({"general_easy": {1: V1_TASK}}))
+    bad = json.loads(json.dumps(V1_TASK))
+    bad["containers"][0]["x"] = 3.54  # a digit typo: the bowl is off the table
+    (src / "bad.yaml").write_text(yaml.safe_dump({"distance": {1: bad}}))
+    argv = ["eval", "--tasks", str(src), "--planner", "reference", "--sim", "symbolic", "--image-size", "none",
+            "--quiet", "--out", str(tmp_path / "run")]
+    for cmd in (argv, ["report", str(tmp_path / "run")]):
+        rc, out, err = _cli(cmd, capsys)
+        assert rc == 0 and "| Average | 100.0 (1/1) |" in out
+        assert "warning: 1 task(s) of" in err and "(distance/1)" in err and "invalid_tasks.json" in err
+    assert json.loads((tmp_path / "run" / "summary.json").read_text())["invalid_tasks"] == 1
+    assert "does not put the bowl on the table" in (tmp_path / "run" / "report.html").read_text()

@@ -88,6 +88,7 @@ def write_report(out: Path, rows, summary: dict, cfg) -> Path:
         f"model <b>{escape(str(cfg.model)) if any(r.get('model') for r in rows) else 'none (model-free planners)'}</b>, "
         f"world <b>{escape(cfg.sim)}</b>{' (' + escape(cfg.physics) + ')' if cfg.sim == 'mujoco' else ''}, "
         f"{summary['episodes']} episodes</p>"
+        f"{_invalid_html(out)}"
         f"<h2>Success rate (%)</h2>{table_html(summary['table'])}"
         "<h2>Planners</h2><table><tr><th>planner</th><th>success</th><th>model calls</th><th>calls/step</th>"
         f"<th>tokens</th><th>cost</th><th>discrepancies</th><th>replans</th><th>errors</th></tr>{per_rows}</table>"
@@ -98,6 +99,18 @@ def write_report(out: Path, rows, summary: dict, cfg) -> Path:
     index = out / "report.html"
     index.write_text(_page("QuARC evaluation", body))
     return index
+
+
+def _invalid_html(out: Path) -> str:
+    from quarc.eval.summary import invalid_tasks
+
+    items = invalid_tasks(out)
+    if not items:
+        return ""
+    lis = "".join(f"<li><b>{escape(str(i.get('id')))}</b> {escape(str(i.get('source') or ''))}: "
+                  f"{escape(str(i.get('error')))}</li>" for i in items)
+    return (f'<div id="invalid-tasks"><p class="fail">{len(items)} task(s) of the source are invalid: '
+            f"not run and not scored.</p><ul>{lis}</ul></div>")
 
 
 def _cost(c) -> str:

@@ -2,7 +2,7 @@
 
 :func:`check_config` validates an :class:`~quarc.eval.runner.EvalConfig` before anything runs:
 types and ranges (``workers >= 1``, ``samples >= 1``, ``0 <= temperature <= 2``, image sizes,
-unique seeds, planners and task ids, known planner names) and options that would do nothing in
+unique seeds, planners and task ids, known planner names, the model backend's options) and options that would do nothing in
 this combination (``retry_errors`` without ``resume``, ``video`` in the symbolic world,
 ``physics`` other than the default in the symbolic world, ``ray_address`` without the Ray
 backend, ``max_replans`` without ``cot-sc-sa``, ``samples`` without ``sc-sample``, model
@@ -16,7 +16,6 @@ a quarc run (its ``config.json``), or an empty or missing one (then there is not
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -117,17 +116,23 @@ def idle_options(c: RunConfig) -> list[str]:
     return out
 
 
+def _run_config(d: dict) -> RunConfig:
+    """``d`` (an EvalConfig as a dict, or as read back from ``config.json``) through the schema;
+    the image size is a pair either way (JSON has no tuples)."""
+    d = dict(d)
+    if isinstance(d.get("image_size"), list):
+        d["image_size"] = tuple(d["image_size"])
+    return RunConfig.model_validate(d)
+
+
 def check_config(cfg) -> RunConfig:
     """Validate ``cfg`` (an EvalConfig); :class:`QuarcError` with one line when it cannot run."""
     import dataclasses
 
     from quarc.planners.registry import names
 
-    d = dataclasses.asdict(cfg)
-    if isinstance(d.get("image_size"), list):
-        d["image_size"] = tuple(d["image_size"])
     try:
-        c = RunConfig.model_validate(d)
+        c = _run_config(dataclasses.asdict(cfg))
     except ValidationError as e:
         raise QuarcError(one_line(e, "run configuration")) from None
     known = names()
@@ -137,6 +142,13 @@ def check_config(cfg) -> RunConfig:
     idle = idle_options(c)
     if idle:
         raise QuarcError("; ".join(idle))
+    if _model_planners(c.planners):  # the model's options, before the first episode (not in each one)
+        from quarc.models.registry import check_options
+
+        opts = {k: v for k, v in c.model_options.items() if v is not None}
+        if c.base_url:
+            opts["base_url"] = c.base_url
+        check_options(c.model, **opts)
     return c
 
 
@@ -157,6 +169,8 @@ def read_run_record(folder: Path) -> tuple[RunRecord, RunConfig]:
     """The record and the configuration of the run in ``folder``; :class:`QuarcError` when
     ``folder/config.json`` is not a quarc run's."""
     p = Path(folder) / "config.json"
+    if Path(folder).exists() and not Path(folder).is_dir():
+        raise QuarcError(f"{folder} is a file, not the folder of a quarc run")
     try:
         text = p.read_text("utf-8")
     except FileNotFoundError:
@@ -165,7 +179,7 @@ def read_run_record(folder: Path) -> tuple[RunRecord, RunConfig]:
         raise QuarcError(f"cannot read {p}: {e}") from None
     try:
         rec = RunRecord.model_validate_json(text)
-        cfg = RunConfig.model_validate_json(json.dumps(rec.config))
+        cfg = _run_config(rec.config)
     except ValidationError as e:
         raise QuarcError(one_line(e, f"{p} is not the configuration of a quarc run")) from None
     return rec, cfg

@@ -325,6 +325,8 @@ def run_eval(cfg: EvalConfig, log=print) -> dict:
     write_json_atomic(out / "config.json", _config_record(cfg, len(keys), ts))
     if ts.invalid:
         write_json_atomic(out / "invalid_tasks.json", [dataclasses.asdict(i) for i in ts.invalid])
+    elif (out / "invalid_tasks.json").exists():  # a resumed run whose task files were mended since
+        (out / "invalid_tasks.json").unlink()
     progress = Progress(total=len(keys), done_rows=done_rows, enabled=cfg.progress, log=log)
     cfg_dict = dataclasses.asdict(cfg)
     rows = list(done_rows)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from quarc.eval.results import write_json_atomic
@@ -31,9 +32,26 @@ def summarise(rows, planners) -> dict:
     return {"table": table, "planners": per, "episodes": len(rows)}
 
 
+def invalid_tasks(out: Path) -> list[dict]:
+    """The tasks of the run's source that could not be used (``invalid_tasks.json``), each with
+    its ``id`` and ``error``; they are not run and not scored."""
+    p = Path(out) / "invalid_tasks.json"
+    try:
+        items = json.loads(p.read_text("utf-8"))
+    except (OSError, ValueError):
+        return []
+    return [i for i in items if isinstance(i, dict)] if isinstance(items, list) else []
+
+
 def write_outputs(cfg, rows, out: Path, log=print) -> dict:
     planners = [p for p in cfg.planners if any(r["planner"] == p for r in rows)]
     summary = summarise(rows, planners)
+    invalid = invalid_tasks(out)
+    summary["invalid_tasks"] = len(invalid)
+    if invalid:
+        shown = ", ".join(str(i.get("id")) for i in invalid[:5]) + (", ..." if len(invalid) > 5 else "")
+        log(f"warning: {len(invalid)} task(s) of {cfg.tasks} are invalid, not run and not scored ({shown}); "
+            f"the reasons are in {Path(out) / 'invalid_tasks.json'} (or: quarc tasks list --tasks {cfg.tasks})")
     write_json_atomic(out / "summary.json", summary)
     md = markdown(summary["table"]) if planners else "(no episodes)"
     (out / "table.md").write_text(md + "\n")

@@ -173,6 +173,29 @@ _DEFAULTED = {"base_url", "api_key", "timeout", "max_retries", "backoff", "max_b
               "system_role", "max_context", "structured_output", "n_ctx", "n_threads", "seed", "model_path"}
 
 
+def _resolve(spec: str, options: dict) -> tuple[str, str | None]:
+    """The backend ``spec`` names and its argument, as :func:`create` reads them."""
+    head, sep, arg = spec.partition(":")
+    if sep and head == "openai":
+        return "openai", arg
+    if options.get("base_url"):  # a server of the user's: whatever it calls its models
+        return "openai", spec
+    if spec in _BACKENDS and not sep:
+        return spec, None
+    if sep and head in _BACKENDS and _BACKENDS[head].takes_argument:
+        return head, arg
+    if sep and head not in ("ft",) and _looks_like_typo(head):
+        raise UnknownNameError("model backend", head, list(_BACKENDS))
+    if not sep and _looks_like_typo(spec) and model_info(spec) is UNKNOWN:
+        raise UnknownNameError("model", spec, list(_BACKENDS) + ["gpt-4o", "gpt-4o-mini", "gpt-4.1"])
+    return "openai", spec
+
+
+def _given(options: dict) -> dict:
+    # None for a generic option means "the default" (as the command line passes them)
+    return {k: v for k, v in options.items() if v is not None or k not in _DEFAULTED}
+
+
 def create(spec: str = DEFAULT_MODEL, **options):
     """The model for ``spec`` (see the module docstring); ``options`` go to the backend's factory.
 
@@ -183,22 +206,26 @@ def create(spec: str = DEFAULT_MODEL, **options):
     """
     _load_plugins()
     spec = (spec or DEFAULT_MODEL).strip()
-    # None for a generic option means "the default" (as the command line passes them)
-    options = {k: v for k, v in options.items() if v is not None or k not in _DEFAULTED}
-    head, sep, arg = spec.partition(":")
-    if sep and head == "openai":
+    options = _given(options)
+    name, arg = _resolve(spec, options)
+    if name == "openai":
         return _openai(arg, **options)
-    if options.get("base_url"):  # a server of the user's: whatever it calls its models
-        return _openai(spec, **options)
-    if spec in _BACKENDS and not sep:
-        return _BACKENDS[spec].load()(None, **options)
-    if sep and head in _BACKENDS and _BACKENDS[head].takes_argument:
-        return _BACKENDS[head].load()(arg, **options)
-    if sep and head not in ("ft",) and _looks_like_typo(head):
-        raise UnknownNameError("model backend", head, list(_BACKENDS))
-    if not sep and _looks_like_typo(spec) and model_info(spec) is UNKNOWN:
-        raise UnknownNameError("model", spec, list(_BACKENDS) + ["gpt-4o", "gpt-4o-mini", "gpt-4.1"])
-    return _openai(spec, **options)
+    return _BACKENDS[name].load()(arg, **options)
+
+
+def check_options(spec: str = DEFAULT_MODEL, **options) -> None:
+    """Refuse (:class:`~quarc.errors.QuarcError`, one line) what :func:`create` would refuse of
+    ``spec`` and ``options`` (an unknown backend, an unknown option, a value of the wrong type),
+    without making the model: a run checks its model before its first episode. Options of a
+    plugin backend are the plugin's to check."""
+    from quarc.models.options import SCHEMAS, check_backend_options
+
+    _load_plugins()
+    spec = (spec or DEFAULT_MODEL).strip()
+    options = _given(options)
+    name, _ = _resolve(spec, options)
+    if name in SCHEMAS:
+        check_backend_options(name, options)
 
 
 def create_cached(spec: str = DEFAULT_MODEL, cache: str = "off", cache_path=None, **options):
