@@ -99,8 +99,21 @@ def _deleted_rows(lines):
     return lines[:3] + lines[6:], [], 3
 
 
+def _edited(line: bytes, **change) -> bytes:
+    return json.dumps({**_row(line), **change}).encode()
+
+
+def _row_of_another_run(lines):  # valid rows, but of episodes this run does not hold: no score of it
+    return lines + [_edited(lines[0], task="general_easy/2"), _edited(lines[1], seed=7),
+                    _edited(lines[2], planner="cot", model="local")], [11, 12, 13], 0
+
+
+def _row_of_another_model(lines):
+    return lines[:4] + [_edited(lines[4], model="gpt-4o")] + lines[5:], [5], 1
+
+
 CORRUPTIONS = [_garbage_middle, _torn_tail, _duplicate, _conflicting_duplicate, _wrong_type, _nan, _binary,
-               _other_shape, _deleted_rows]
+               _other_shape, _deleted_rows, _row_of_another_run, _row_of_another_model]
 
 
 @pytest.mark.parametrize("corrupt", CORRUPTIONS, ids=[c.__name__.strip("_") for c in CORRUPTIONS])
@@ -271,3 +284,20 @@ def test_invalid_tasks_of_the_source_are_reported_not_dropped_silently(tmp_path,
         assert "warning: 1 task(s) of" in err and "(distance/1)" in err and "invalid_tasks.json" in err
     assert json.loads((tmp_path / "run" / "summary.json").read_text())["invalid_tasks"] == 1
     assert "does not put the bowl on the table" in (tmp_path / "run" / "report.html").read_text()
+
+
+def test_models_try_on_a_dead_backend_is_an_error_not_a_failure(tmp_path, capsys):
+    import socket
+
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    out = tmp_path / "try.jsonl"
+    rc, stdout, err = _cli(["models", "try", "--model", "served-model", "--base-url", f"http://127.0.0.1:{port}/v1",
+                            "--max-retries", "0", "--planner", "naive-llm", "--task", "distance/1", "--json", str(out)],
+                           capsys)
+    assert rc == 1 and "distance/1: error (no score)" in stdout
+    assert "1 of 1 episode(s) ended in errors" in err
+    (row,) = [json.loads(x) for x in out.read_text().splitlines()]
+    assert row["error_kind"] == "unavailable" and row["model"] == "served-model" and not row["success"]

@@ -123,7 +123,7 @@ def cmd_report(args) -> int:
     say = lambda m: print(m, file=sys.stderr)  # noqa: E731
     rec, rc_cfg = read_run_record(out)
     cfg = EvalConfig(**rc_cfg.model_dump())
-    rows = read_results(out / "results.jsonl")
+    rows = read_results(out / "results.jsonl", expected=_episodes_or_none(cfg, say))
     for w in rows.warnings:  # the same lines --resume reports (and sets aside)
         say(f"warning: {w}")
     summary = write_outputs(cfg, rows, out, log=say)
@@ -132,6 +132,17 @@ def cmd_report(args) -> int:
     print(f"\nreport:  {summary['report']}")
     rc = _exit_code(summary, say)
     return 1 if rows.warnings else rc
+
+
+def _episodes_or_none(cfg, say):
+    from quarc.errors import QuarcError
+    from quarc.eval.runner import run_episodes
+
+    try:
+        return run_episodes(cfg)
+    except QuarcError as e:  # the task source moved: the rows are read without that check
+        say(f"warning: cannot read the run's tasks ({e}); rows are not checked against its episodes")
+        return None
 
 
 def cmd_bench_loop(args) -> int:

@@ -11,6 +11,9 @@ it is written and when it is read. Reading skips nothing silently (:func:`read_r
 - a second row for the same episode (task, planner, model, seed; a run has one model, so rows
   that differ only in the model are the same episode) counts once: the first is kept; with
   ``repair`` the others are moved aside too;
+- given the run's episodes (``expected``), a row for an episode the run does not hold (another
+  task, planner or seed, pasted from another run) or made with another model is set aside too:
+  it would change the score of a run that never ran it;
 - every such line is reported (:attr:`Results.warnings`), by ``--resume`` and by ``report``.
 """
 
@@ -65,11 +68,25 @@ def _key(r: dict) -> tuple:
     return (r["task"], r["planner"], r["seed"])
 
 
-def read_results(path: str | Path, repair: bool = False) -> Results:
+def _foreign(row: dict, expected: dict[tuple, str | None]) -> str | None:
+    """Why ``row`` is no episode of the run whose episodes are ``expected``
+    (``(task, planner, seed) -> model``), or None."""
+    k = _key(row)
+    if k not in expected:
+        return f"a row for {k[1]}/{k[0]} seed {k[2]}, which is not an episode of this run"
+    model = expected[k]
+    if row.get("model") is not None and row.get("model") != model:  # null: a run from before models were recorded
+        return f"a row for {k[1]}/{k[0]} seed {k[2]} made with model {row.get('model')!r}, not this run's {model!r}"
+    return None
+
+
+def read_results(path: str | Path, repair: bool = False, expected: dict[tuple, str | None] | None = None) -> Results:
     """Every valid row of ``path``, each episode once; the rest set aside (see the module doc).
 
-    With ``repair`` the file is rewritten to hold exactly the returned rows, and what was set
-    aside is appended to ``results.corrupt.jsonl`` beside it.
+    ``expected``: the run's episodes, ``(task, planner, seed) -> model name`` (None for a
+    model-free planner); rows of other episodes or models are set aside. With ``repair`` the
+    file is rewritten to hold exactly the returned rows, and what was set aside is appended to
+    ``results.corrupt.jsonl`` beside it.
     """
     p = Path(path)
     if not p.exists():
@@ -87,6 +104,10 @@ def read_results(path: str | Path, repair: bool = False) -> Results:
             row = parse_row(raw, "eval")
         except ValueError as e:
             aside.append(SetAside(n, f"not a valid result row ({e})", raw.decode("utf-8", "replace")))
+            continue
+        why = _foreign(row, expected) if expected is not None else None
+        if why:
+            aside.append(SetAside(n, why, raw.decode("utf-8", "replace")))
             continue
         k = _key(row)
         if k in first:

@@ -96,6 +96,18 @@ def episode_keys(cfg: EvalConfig, tasks) -> list[tuple[str, str, int]]:
     return [(p, t.id, s) for p in cfg.planners for s in cfg.seeds for t in tasks]
 
 
+def expected_rows(cfg: EvalConfig, keys) -> dict[tuple, str | None]:
+    """The episodes of the run, as :func:`~quarc.eval.results.read_results` checks rows against
+    them: ``(task, planner, seed) -> the model name its row carries``."""
+    return {(t, p, s): _model_name(cfg, p) for p, t, s in keys}
+
+
+def run_episodes(cfg: EvalConfig) -> dict[tuple, str | None]:
+    """:func:`expected_rows` of the run ``cfg`` describes (its task source is read again)."""
+    _, tasks = select_tasks(cfg)
+    return expected_rows(cfg, episode_keys(cfg, tasks))
+
+
 # --- worker side ----------------------------------------------------------------------------
 _WORKER: dict = {}
 
@@ -312,7 +324,7 @@ def run_eval(cfg: EvalConfig, log=print) -> dict:
             diff = [k for k in _IDENTITY if old_id.get(k) != cfg.identity().get(k)]
             raise QuarcError(f"--resume: the run in {out} was made with other settings ({', '.join(diff)})")
     _writable_folder(out)
-    done_rows = read_results(results_path, repair=True)
+    done_rows = read_results(results_path, repair=True, expected=expected_rows(cfg, keys))
     for w in done_rows.warnings:
         log(f"warning: {w} (kept in {out / 'results.corrupt.jsonl'})")
     if cfg.retry_errors and any(r.get("error") for r in done_rows):

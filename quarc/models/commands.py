@@ -167,12 +167,17 @@ def cmd_models_try(args) -> int:
     model = model_from_args(args)
     opts = {"max_replans": args.max_replans} if args.max_replans is not None else {}
     constrain = args.constrain if args.constrain is not None else (args.model or "local").split(":")[0] == "local"
-    try_model(model, args.task, args.planner, args.tasks, constrain=constrain, max_tokens=args.max_tokens,
-              step_limit=args.step_limit, planner_options=opts, out=args.json)
+    rows = try_model(model, args.task, args.planner, args.tasks, constrain=constrain, max_tokens=args.max_tokens,
+                     step_limit=args.step_limit, planner_options=opts, out=args.json)
     stats = getattr(model, "stats", None)
     if stats:
         print(f"cache: {stats()}", file=sys.stderr)
-    return 0
+    from quarc.models.trial import errors_line
+
+    line = errors_line(rows)
+    if line:
+        print(f"quarc: {line}", file=sys.stderr)
+    return 1 if line else 0
 
 
 def cmd_models_export(args) -> int:

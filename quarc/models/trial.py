@@ -46,7 +46,8 @@ def try_model(model, task_ids: Sequence[str] | None = None, planner: str = "cot-
                 f.flush()
             calls = [c for s in ep.steps for c in s.trace.get("calls", [])]
             cached = sum(1 for c in calls if c.get("cached"))
-            say(f"{tid}: {'success' if ep.verdict.success else 'failure'} in {len(ep.steps)} steps, "
+            verdict = "error (no score)" if ep.error else ("success" if ep.verdict.success else "failure")
+            say(f"{tid}: {verdict} in {len(ep.steps)} steps, "
                 f"{ep.model_calls} model calls ({cached} from the cache), {ep.tokens} tokens, {ep.wall_s:.1f} s")
             say(f"    plan: {' '.join(ep.plan) or '-'}")
             for r in ep.verdict.reasons:
@@ -55,6 +56,15 @@ def try_model(model, task_ids: Sequence[str] | None = None, planner: str = "cot-
         if f:
             f.close()
     return rows
+
+
+def errors_line(rows) -> str | None:
+    """One line for the episodes of ``rows`` that ended in an error (a dead server, a failed
+    request): they are no score of the model, and the command exits non-zero."""
+    n = sum(1 for r in rows if r.get("error"))
+    if not n:
+        return None
+    return f"{n} of {len(rows)} episode(s) ended in errors (not scored; see their 'error')"
 
 
 def model_demo(out: str | Path = "runs/demo", task_ids: Sequence[str] = ("general_easy/1",),
