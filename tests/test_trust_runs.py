@@ -284,6 +284,9 @@ def test_invalid_tasks_of_the_source_are_reported_not_dropped_silently(tmp_path,
         assert "warning: 1 task(s) of" in err and "(distance/1)" in err and "invalid_tasks.json" in err
     assert json.loads((tmp_path / "run" / "summary.json").read_text())["invalid_tasks"] == 1
     assert "does not put the bowl on the table" in (tmp_path / "run" / "report.html").read_text()
+    (src / "good.yaml").unlink()  # nothing usable is left: refused with the first reason
+    rc, _, err = _cli([*argv[:-1], str(tmp_path / "run2")], capsys)
+    assert rc == 2 and "holds no usable task: 1 invalid" in err and "does not put the bowl on the table" in err
 
 
 def test_models_try_on_a_dead_backend_is_an_error_not_a_failure(tmp_path, capsys):

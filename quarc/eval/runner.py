@@ -74,7 +74,6 @@ class EvalConfig:
 # --- episodes -------------------------------------------------------------------------------
 def select_tasks(cfg: EvalConfig):
     from quarc.tasks import load_tasks
-    from quarc.tasks.model import Category
 
     ts = load_tasks(cfg.tasks)
     tasks = ts.select(categories=cfg.categories or None, ids=cfg.task_ids or None)
@@ -87,8 +86,11 @@ def select_tasks(cfg: EvalConfig):
                 kept.append(t)
         tasks = kept
     if not tasks:
+        if not ts.tasks and ts.invalid:
+            first = ts.invalid[0]
+            raise QuarcError(f"{ts.source} holds no usable task: {len(ts.invalid)} invalid (the first, {first.id}: "
+                             f"{first.error}; all: quarc tasks list --tasks {cfg.tasks})")
         raise QuarcError(f"no task of {ts.source} matches the selection")
-    _ = Category
     return ts, tasks
 
 
