@@ -94,6 +94,8 @@ V1_CASES = [
     ("bowls overlap", lambda t: (_set(t, (*GREY, "x"), 0.47), _set(t, (*GREY, "y"), 0.05)), "invalid", "overlap"),
     ("two bowls one colour", lambda t: _set(t, (*GREY, "color"), "blue"), "invalid", "share the colour"),
     ("unknown food type", lambda t: _set(t, (*BLUE, "food", "type"), "soup"), "invalid", "unknown food type"),
+    ("a tool the scene lacks", lambda t: _set(t, ("tool",), ["fork"]), "invalid", "Input should be 'spoon'"),
+    ("empty instruction", lambda t: _set(t, ("instruction",), "  "), "invalid", "no instruction"),
     ("colour typo", lambda t: (_set(t, (*GREY, "color"), "gery")), "repaired", "typo"),
     ("gray for grey", lambda t: (_set(t, (*GREY, "color"), "gray"), _set(t, ("answer", 3), "move_to_gray_bowl")),
      "repaired", "read as 'grey'"),
@@ -126,6 +128,10 @@ SUITE_CASES = [
      "tofu pudding and also lists toppings"),
     ("source emptied (goal: nothing)", lambda t: _set(t, (*SB, "toppings"), []), "invalid", "achieves nothing"),
     ("no bowls", lambda t: _set(t, ("bowls",), []), "invalid", "no bowls"),
+    ("a tool the scene lacks", lambda t: _set(t, ("tool",), ["spoon", "fork"]), "invalid", "tool"),
+    ("amount a boolean", lambda t: _set(t, (*SB, "toppings", 0, "amount"), True), "invalid", "amount"),
+    ("topping without a name", lambda t: _set(t, (*SB, "toppings", 0, "name"), ""), "invalid", "name"),
+    ("bowl x missing", lambda t: _set(t, (*SB, "x"), _DELETE), "invalid", "x"),
     ("colour typo", lambda t: _set(t, (*ST, "color"), "gery"), "repaired", "typo"),
 ]
 

@@ -11,7 +11,7 @@ only decides what is well-formed.
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from pydantic import Field, StringConstraints, model_validator
 
@@ -26,6 +26,8 @@ Amount = Annotated[int, Field(ge=0, le=MAX_AMOUNT)]
 Answer = Annotated[list[Text], Field(max_length=MAX_ANSWER_STEPS)]
 Coord = float | Annotated[list[float], Field(min_length=2, max_length=2)]
 Strings = Annotated[list[Text], Field(max_length=MAX_BOWLS)] | Text
+#: The scene has one tool: a task that asks for another would run with the spoon without a word.
+Tools = Annotated[list[Literal["spoon"]], Field(min_length=1, max_length=1)]
 
 
 def _range_problem(name: str, value, lo: float, hi: float) -> str | None:
@@ -66,7 +68,7 @@ class V1Container(Strict):
 class V1Task(Strict):
     instruction: Text
     answer: Answer
-    tool: Annotated[list[Text], Field(max_length=4)] | None = None
+    tool: Tools | None = None
     containers: Annotated[list[V1Container], Field(max_length=MAX_BOWLS)] = []
 
 
@@ -107,7 +109,7 @@ class SuiteTask(Strict):
     instruction: Text
     answer: Answer
     bowls: Annotated[list[SuiteBowl], Field(max_length=MAX_BOWLS)] = []
-    tool: Annotated[list[Text], Field(max_length=4)] | None = None
+    tool: Tools | None = None
 
 
 class GeneratorInfo(Strict):
