@@ -13,7 +13,7 @@ import argparse
 import sys
 
 from quarc import __version__
-from quarc.errors import QuarcError
+from quarc.errors import Interrupted, QuarcError
 from quarc.registry import Registry
 
 COMMANDS = Registry("command module", group="quarc.commands")
@@ -22,8 +22,15 @@ for _name in ("tasks", "sim", "models", "eval"):
 COMMANDS.register("web", "quarc.apps.web.commands:add_parsers")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse, with a usage error on one line (and where to look for the usage)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="quarc", description="The QuARC benchmark: tasks, world model, judge, planners.")
+    p = _Parser(prog="quarc", description="The QuARC benchmark: tasks, world model, judge, planners.")
     p.add_argument("--version", action="version", version=f"quarc {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
     bench = sub.add_parser("bench", help="measure speed (writes JSON)")
@@ -34,14 +41,26 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """Run a command; every error the user can act on is one line on stderr and a non-zero exit
+    (2: the input cannot be used; 130: interrupted)."""
     try:
         args = build_parser().parse_args(argv)
         return args.func(args)
+    except Interrupted as e:
+        print(f"quarc: {e}", file=sys.stderr)
+        return 130
+    except KeyboardInterrupt:
+        print("quarc: interrupted", file=sys.stderr)
+        return 130
     except QuarcError as e:
         print(f"quarc: error: {e}", file=sys.stderr)
         return 2
     except BrokenPipeError:
         return 0
+    except OSError as e:  # a path that cannot be written or read: say which, not a traceback
+        where = f": {e.filename}" if e.filename else ""
+        print(f"quarc: error: {e.strerror or e}{where}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

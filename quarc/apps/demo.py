@@ -15,6 +15,7 @@ It prints both tables and the paths of the reports.
 
 from __future__ import annotations
 
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -50,6 +51,15 @@ def _sim() -> str:
         return "symbolic"
 
 
+def _clear_run(folder: Path) -> None:
+    """Remove a run folder of the demo; only one that holds a quarc run (its config.json)."""
+    if not folder.exists() or not any(folder.iterdir()):
+        return
+    if not (folder / "config.json").is_file():
+        raise QuarcError(f"--fresh: {folder} holds no quarc run; not removing it")
+    shutil.rmtree(folder)
+
+
 def run_demo(out: str | Path = "runs/demo", model: str = "local", planners=("cot-sc-sa", "naive-llm"),
              sim: str | None = None, workers: int = 2, resume: bool = True) -> int:
     out = Path(out)
@@ -58,14 +68,17 @@ def run_demo(out: str | Path = "runs/demo", model: str = "local", planners=("cot
     t0 = time.perf_counter()
     print(f"quarc demo: {', '.join(planners)} on one task per category (model {model}), "
           f"then the oracle on all 150 tasks; world: {sim}\n", flush=True)
+    if not resume:  # --fresh: the demo's own runs start over (a folder that holds no run is refused)
+        for sub in ("model", "oracle"):
+            _clear_run(out / sub)
     common = dict(tasks="quarc", sim=sim, physics="fast", cache="readwrite", cache_path=str(out / "cache.sqlite"))
     model_cfg = EvalConfig(planners=list(planners), model=model, task_ids=demo_tasks(), out=str(out / "model"),
                            max_replans=2, max_tokens=DEMO_MAX_TOKENS, workers=workers,
-                           resume=resume and (out / "model" / "results.jsonl").exists(), image_size=(960, 540),
+                           resume=resume and (out / "model" / "config.json").exists(), image_size=(960, 540),
                            **common)
     s1 = run_eval(model_cfg, log=log)
     oracle_cfg = EvalConfig(planners=["oracle"], out=str(out / "oracle"), workers=workers, image_size=None,
-                            resume=resume and (out / "oracle" / "results.jsonl").exists(), **common)
+                            resume=resume and (out / "oracle" / "config.json").exists(), **common)
     s2 = run_eval(oracle_cfg, log=log)
     print("\nClosed loop on the embedded model (one task per category):\n")
     print(markdown(s1["table"]))

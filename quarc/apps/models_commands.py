@@ -15,9 +15,10 @@ import argparse
 import json
 import sys
 
+from quarc.apps.argtypes import non_negative_int, output_file, positive_float, positive_int
 from quarc.apps.bench_model import bench_model
 from quarc.apps.output import open_output
-from quarc.apps.trial import try_model
+from quarc.apps.trial import errors_line, try_model
 from quarc.errors import QuarcError
 from quarc.models.base import GenerationParams, Message
 from quarc.models.cache import CachedModel, CacheStore
@@ -38,8 +39,8 @@ def add_model_arguments(p, default: str = "local", cache_default: str = "off") -
     g.add_argument("--api-key-env", default="OPENAI_API_KEY",
                    help="environment variable that holds the API key (default OPENAI_API_KEY); keys are never "
                         "taken on the command line")
-    g.add_argument("--timeout", type=float, default=None, help="seconds per request attempt (default 120)")
-    g.add_argument("--max-retries", type=int, default=None, help="retries on 429/5xx/timeouts/connection errors (default 4)")
+    g.add_argument("--timeout", type=positive_float, default=None, help="seconds per request attempt (default 120)")
+    g.add_argument("--max-retries", type=non_negative_int, default=None, help="retries on 429/5xx/timeouts/connection errors (default 4)")
     g.add_argument("--model-option", action="append", default=[], metavar="KEY=VALUE",
                    help="a backend option, e.g. vision=false, grammar_field=guided_grammar, n_ctx=4096 (repeatable)")
     g.add_argument("--cache", default=cache_default, choices=CACHE_MODES,
@@ -84,6 +85,7 @@ def model_options(args) -> dict:
         opts[k.replace("-", "_")] = _value(v)
     spec = getattr(args, "model", "local") or "local"
     remote = bool(getattr(args, "base_url", None)) or not (spec == "local" or spec.startswith(("local:", "replay:", "scripted:")))
+    _refuse_idle_model_arguments(args, spec, remote)
     if remote:
         for k in ("timeout", "max_retries"):
             if getattr(args, k, None) is not None:
@@ -92,6 +94,22 @@ def model_options(args) -> dict:
         if env and env != "OPENAI_API_KEY":
             opts.setdefault("key_env", env)
     return opts
+
+
+def _refuse_idle_model_arguments(args, spec: str, remote: bool) -> None:
+    """Request options for a backend that makes no requests, or a cache path without a cache,
+    would do nothing: refused in one line."""
+    if not remote:
+        given = [flag for flag, v in (("--timeout", getattr(args, "timeout", None)),
+                                      ("--max-retries", getattr(args, "max_retries", None))) if v is not None]
+        env = getattr(args, "api_key_env", None)
+        if env and env != "OPENAI_API_KEY":
+            given.append("--api-key-env")
+        if given:
+            raise QuarcError(f"{', '.join(given)} only act on OpenAI-compatible servers (--base-url or a remote model); "
+                             f"--model {spec} sends no requests")
+    if getattr(args, "cache", "off") == "off" and getattr(args, "cache_path", None):
+        raise QuarcError("--cache-path only acts with --cache read, write or readwrite")
 
 
 def model_from_args(args):
@@ -149,12 +167,16 @@ def cmd_models_try(args) -> int:
     model = model_from_args(args)
     opts = {"max_replans": args.max_replans} if args.max_replans is not None else {}
     constrain = args.constrain if args.constrain is not None else (args.model or "local").split(":")[0] == "local"
-    try_model(model, args.task, args.planner, args.tasks, constrain=constrain, max_tokens=args.max_tokens,
-              step_limit=args.step_limit, planner_options=opts, out=args.json)
+    rows = try_model(model, args.task, args.planner, args.tasks, constrain=constrain, max_tokens=args.max_tokens,
+                     step_limit=args.step_limit, planner_options=opts, out=args.json)
     stats = getattr(model, "stats", None)
     if stats:
         print(f"cache: {stats()}", file=sys.stderr)
-    return 0
+
+    line = errors_line(rows)
+    if line:
+        print(f"quarc: {line}", file=sys.stderr)
+    return 1 if line else 0
 
 
 def cmd_models_export(args) -> int:
@@ -190,7 +212,7 @@ def add_parsers(sub, bench_sub) -> None:
     q = msub.add_parser("check", help="reach the model and get one short answer")
     add_model_arguments(q)
     q.add_argument("--prompt", default="Say OK.")
-    q.add_argument("--max-tokens", type=int, default=8)
+    q.add_argument("--max-tokens", type=positive_int, default=8)
     q.set_defaults(func=cmd_models_check)
 
     q = msub.add_parser("try", help="run a model planner closed loop on a few tasks")
@@ -200,22 +222,22 @@ def add_parsers(sub, bench_sub) -> None:
     q.add_argument("--planner", default="cot-sc-sa")
     q.add_argument("--constrain", action=argparse.BooleanOptionalAction, default=None,
                    help="grammar-constrained answers (llama.cpp backends; default: on for --model local)")
-    q.add_argument("--max-tokens", type=int, default=None)
-    q.add_argument("--step-limit", type=int, default=None)
-    q.add_argument("--max-replans", type=int, default=None, help="cot-sc-sa: replans per step (default 5)")
-    q.add_argument("--json", default=None, help="write the episodes with their traces to this JSONL file")
+    q.add_argument("--max-tokens", type=positive_int, default=None)
+    q.add_argument("--step-limit", type=positive_int, default=None)
+    q.add_argument("--max-replans", type=non_negative_int, default=None, help="cot-sc-sa: replans per step (default 5)")
+    q.add_argument("--json", default=None, type=output_file, help="write the episodes with their traces to this JSONL file")
     q.set_defaults(func=cmd_models_try)
 
     q = msub.add_parser("export", help="write a cache database as JSONL for the replay backend")
     q.add_argument("--cache-path", default=None, help="cache database (default $QUARC_CACHE or .quarc-cache/models.sqlite)")
-    q.add_argument("--out", required=True)
+    q.add_argument("--out", required=True, type=output_file)
     q.set_defaults(func=cmd_models_export)
 
     q = bench_sub.add_parser("model", help="model speed and answer-format quality with and without the grammar")
     add_model_arguments(q)
     q.add_argument("--planner", default="cot-sc-sa")
-    q.add_argument("--prompts", type=int, default=20)
-    q.add_argument("--max-tokens", type=int, default=160)
-    q.add_argument("--speed-runs", type=int, default=3)
-    q.add_argument("--json", default="-", help="output file, or - for stdout")
+    q.add_argument("--prompts", type=positive_int, default=20)
+    q.add_argument("--max-tokens", type=positive_int, default=160)
+    q.add_argument("--speed-runs", type=positive_int, default=3)
+    q.add_argument("--json", default="-", type=output_file, help="output file, or - for stdout")
     q.set_defaults(func=cmd_bench_model)

@@ -6,13 +6,18 @@ import json
 import sys
 
 from quarc import __version__
-from quarc.apps.generator import generate
+from quarc.apps.argtypes import non_negative_int, output_dir, output_file, positive_int
+from quarc.apps.generator import SUITE_VERSION, generate
 from quarc.apps.output import open_output
+from quarc.errors import UnknownNameError
 from quarc.eval.replay import read_plans, replay, result_row
+from quarc.eval.rows import row_line
 from quarc.planners import describe, names
 from quarc.planners.oracle import search
+from quarc.strict import did_you_mean
 from quarc.tasks import load_tasks
 from quarc.tasks.sources import dump_suite
+from quarc.world.amounts import budget_problem
 from quarc.world.goal import goal_for
 from quarc.world.layout import DEFAULT_LAYOUT
 from quarc.world.predicates import evaluate
@@ -54,13 +59,20 @@ def _show(t, layout) -> dict:
         "bowls": [{"color": b.color, "x": round(b.x, 3), "y": round(b.y, 3), "food": b.food_label, "amount": b.amount}
                   for b in t.bowls],
         "answer": list(t.answer), "reference_steps": t.reference_steps,
-        "goal": goal.to_dict(), "oracle_plan": plan, "predicates": evaluate(s0, layout), "notes": list(t.notes),
+        "goal": goal.to_dict(), "oracle_plan": plan, "predicates": evaluate(s0, layout),
+        "notes": list(t.notes) + [f"unfair budget: {w}" for w in [budget_problem(t)] if w],
     }
 
 
 def cmd_tasks_show(args) -> int:
     ts = _load(args)
     chosen = [ts.get(i) for i in args.ids] if args.ids else ts.tasks
+    if not args.ids:  # a folder's invalid tasks are shown too, never left out without a word
+        for inv in ts.invalid:
+            if args.json:
+                print(json.dumps({"task": inv.id, "invalid": True, "error": inv.error, "source": inv.source}))
+            else:
+                print(f"{inv.id}  INVALID ({inv.source or ts.source})\n  {inv.error}\n")
     for t in chosen:
         d = _show(t, DEFAULT_LAYOUT)
         if args.json:
@@ -81,12 +93,15 @@ def cmd_tasks_show(args) -> int:
         for n in d["notes"] + g["notes"]:
             print(f"  note: {n}")
         print()
+    if ts.invalid and not args.ids and not args.json:
+        print(f"{len(chosen)} tasks from {ts.source}, {len(ts.invalid)} invalid (listed first)")
     return 0
 
 
 def cmd_tasks_generate(args) -> int:
     tasks = generate(seed=args.seed, per_category=args.per_category)
-    text = dump_suite(tasks, args.name, {"generator": {"seed": args.seed, "per_category": args.per_category,
+    text = dump_suite(tasks, args.name, {"version": SUITE_VERSION,
+                                         "generator": {"seed": args.seed, "per_category": args.per_category,
                                                        "quarc": __version__}})
     with open_output(args.out) as f:
         f.write(text)
@@ -104,20 +119,24 @@ def cmd_replay(args) -> int:
     else:
         entries = [(e.task, list(e.plan)) for e in read_plans(args.plans)]
     if args.task:
+        named = {e[0] for e in entries} | {t.id for t in ts.tasks} | set(invalid)
+        for tid in args.task:  # a misspelt id is an error, not an empty selection
+            if tid not in named:
+                raise UnknownNameError("task", tid, sorted(named))
         entries = [e for e in entries if e[0] in set(args.task)]
     by_id = {t.id: t for t in ts.tasks}
     n_ok = n_run = 0
     with open_output(args.json) as out:
         for tid, plan in entries:
             if tid in invalid or tid not in by_id:
-                err = invalid.get(tid) or f"no task {tid!r} in {ts.source}"
-                row = {"task": tid, "invalid": True, "error": err}
+                err = invalid.get(tid) or f"no task {tid!r} in {ts.source}{did_you_mean(tid, by_id)}"
+                row, kind = {"task": tid, "invalid": True, "error": err}, "invalid"
             else:
                 ep, notes = replay(by_id[tid], plan, sim=args.sim, settings={"physics": args.physics})
-                row = result_row(ep, notes)
+                row, kind = result_row(ep, notes), "replay"
                 n_run += 1
                 n_ok += row["success"]
-            out.write(json.dumps(row) + "\n")
+            out.write(row_line(row, kind))
             out.flush()
     msg = f"replayed {n_run} plan(s) on {ts.source} in the {args.sim} world: {n_ok} succeeded, {n_run - n_ok} failed"
     if len(entries) - n_run:
@@ -136,7 +155,7 @@ def cmd_planners(args) -> int:
 def add_parsers(sub, bench_sub) -> None:
     def tasks_arg(q):
         q.add_argument("--tasks", default="quarc", help="suite name (quarc), task file or folder (default: quarc)")
-        q.add_argument("--seed", type=int, default=0, help="seed for positions given as [min, max] ranges")
+        q.add_argument("--seed", type=non_negative_int, default=0, help="seed for positions given as [min, max] ranges")
 
     t = sub.add_parser("tasks", help="list, show or generate tasks")
     tsub = t.add_subparsers(dest="tasks_command", required=True)
@@ -150,10 +169,10 @@ def add_parsers(sub, bench_sub) -> None:
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=cmd_tasks_show)
     q = tsub.add_parser("generate", help="generate a new verified suite")
-    q.add_argument("--seed", type=int, default=0)
-    q.add_argument("--per-category", type=int, default=30)
+    q.add_argument("--seed", type=non_negative_int, default=0)
+    q.add_argument("--per-category", type=positive_int, default=30)
     q.add_argument("--name", default="generated")
-    q.add_argument("--out", required=True, help="output file (.json), or - for stdout")
+    q.add_argument("--out", required=True, type=output_file, help="output file (.json), or - for stdout")
     q.set_defaults(func=cmd_tasks_generate)
 
     r = sub.add_parser("replay", help="execute plans on tasks and judge them")
@@ -162,7 +181,7 @@ def add_parsers(sub, bench_sub) -> None:
     r.add_argument("--sim", default="mujoco", choices=WORLDS.names(), help="world to execute in (default: mujoco)")
     r.add_argument("--physics", default="fast", choices=["fast", "full"], help="MuJoCo physics mode")
     r.add_argument("--task", action="append", help="only this task id (repeatable)")
-    r.add_argument("--json", default="-", help="output JSONL path, or - for stdout (default)")
+    r.add_argument("--json", default="-", type=output_file, help="output JSONL path, or - for stdout (default)")
     r.set_defaults(func=cmd_replay)
 
     q = sub.add_parser("planners", help="list the registered planners")

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from quarc.eval.episode import run_episode
+from quarc.eval.rows import row_line
 from quarc.planners import create_for_run
 from quarc.tasks import load_tasks
 
@@ -17,9 +17,10 @@ def try_model(model, task_ids: Sequence[str] | None = None, planner: str = "cot-
               say: Callable[[str], None] = print) -> list[dict]:
     """Run ``planner`` on ``model`` for each task; one result row (with traces) per episode.
 
-    ``constrain``, ``max_tokens`` and ``planner_options`` are run settings: the planner takes
-    those its class declares (:attr:`quarc.planners.base.Planner.run_settings`)."""
-    settings = {"constrain": constrain, "max_tokens": max_tokens, **(planner_options or {})}
+    ``constrain`` and ``max_tokens`` are run settings: the planner takes them if its class
+    declares them (:attr:`quarc.planners.base.Planner.run_settings`). ``planner_options`` are
+    asked for by name: one the planner does not take is refused."""
+    settings = {"constrain": constrain, "max_tokens": max_tokens}
     ts = load_tasks(tasks)
     ids = list(task_ids) if task_ids else [ts.tasks[0].id]
     rows = []
@@ -29,18 +30,22 @@ def try_model(model, task_ids: Sequence[str] | None = None, planner: str = "cot-
         f = open(out, "w", encoding="utf-8")
     try:
         for tid in ids:
-            p = create_for_run(planner, settings, model)
+            p = create_for_run(planner, settings, model, **(planner_options or {}))
             ep = run_episode(ts.get(tid), p, step_limit=step_limit)
             row = ep.to_dict()
-            row["model"] = model.config() if hasattr(model, "config") else {"model": getattr(model, "name", "?")}
+            row["model"] = getattr(model, "name", None) or "?"
+            row["backend_config"] = model.config() if hasattr(model, "config") else None
             row["steps_trace"] = [s.to_dict() for s in ep.steps]
+            if ep.error:
+                row["error_kind"] = ep.error_kind
             rows.append(row)
             if f:
-                f.write(json.dumps(row) + "\n")
+                f.write(row_line(row, "trial"))
                 f.flush()
             calls = [c for s in ep.steps for c in s.trace.get("calls", [])]
             cached = sum(1 for c in calls if c.get("cached"))
-            say(f"{tid}: {'success' if ep.verdict.success else 'failure'} in {len(ep.steps)} steps, "
+            verdict = "error (no score)" if ep.error else ("success" if ep.verdict.success else "failure")
+            say(f"{tid}: {verdict} in {len(ep.steps)} steps, "
                 f"{ep.model_calls} model calls ({cached} from the cache), {ep.tokens} tokens, {ep.wall_s:.1f} s")
             say(f"    plan: {' '.join(ep.plan) or '-'}")
             for r in ep.verdict.reasons:
@@ -49,3 +54,12 @@ def try_model(model, task_ids: Sequence[str] | None = None, planner: str = "cot-
         if f:
             f.close()
     return rows
+
+
+def errors_line(rows) -> str | None:
+    """One line for the episodes of ``rows`` that ended in an error (a dead server, a failed
+    request): they are no score of the model, and the command exits non-zero."""
+    n = sum(1 for r in rows if r.get("error"))
+    if not n:
+        return None
+    return f"{n} of {len(rows)} episode(s) ended in errors (not scored; see their 'error')"

@@ -7,6 +7,7 @@ import math
 from quarc.eval.replay import replay
 from quarc.planners.oracle import search
 from quarc.tasks.model import Task
+from quarc.world.amounts import budget_problem
 from quarc.world.dynamics import apply
 from quarc.world.goal import goal_for, named_scoops
 from quarc.world.layout import DEFAULT_LAYOUT, Layout
@@ -41,8 +42,9 @@ def handled_too_close(task: Task) -> str | None:
 
 def verify(task: Task, wrong: list[list[str]], layout: Layout = DEFAULT_LAYOUT) -> None:
     """Raise :class:`Reject` unless ``task`` is usable: its reference succeeds, the oracle needs
-    no more steps, every plan of ``wrong`` fails, the arm can take every bowl it handles, and the
-    instruction's count matches the answer."""
+    no more steps, every plan of ``wrong`` fails, the arm can take every bowl it handles, the
+    instruction's count matches the answer, and its amount words admit no reading that the step
+    budget cannot fit (:func:`quarc.world.amounts.budget_problem`)."""
     ep, _ = replay(task, task.answer)
     if not ep.verdict.success:
         raise Reject(f"reference fails: {ep.verdict.reasons}")
@@ -61,3 +63,6 @@ def verify(task: Task, wrong: list[list[str]], layout: Layout = DEFAULT_LAYOUT) 
     got = sum(n_ for _, n_ in goal.scoops)
     if n is not None and n != got:
         raise Reject("the instruction's count does not match the answer")
+    unfair = budget_problem(task)
+    if unfair:
+        raise Reject(unfair)

@@ -7,6 +7,7 @@ import time
 import traceback
 from dataclasses import dataclass, field
 
+from quarc.eval.rows import error_kind
 from quarc.planners.base import Observation, Planner
 from quarc.tasks.model import Task
 from quarc.world.dynamics import Outcome
@@ -55,6 +56,7 @@ class Episode:
     tokens: int = 0
     error_trace: str | None = None
     final_image: str | None = None
+    error_kind: str | None = None  # quarc.eval.rows.ErrorKind of ``error``
 
     @property
     def plan(self) -> list[str]:
@@ -96,6 +98,7 @@ class EpisodeLoop:
         self.done = False
         self.error: str | None = None
         self.error_trace: str | None = None
+        self.error_kind: str | None = None
         self.model_calls = self.tokens = 0
         self._image: tuple[str | None, float] = (None, 0.0)  # the last observation's image path, render time
 
@@ -145,9 +148,10 @@ class EpisodeLoop:
         self.steps.append(rec)
         return rec
 
-    def fail(self, error: str, error_trace: str | None = None) -> None:
-        """End the episode with ``error`` as its first reason (a planner that raised)."""
-        self.error, self.error_trace = error, error_trace
+    def fail(self, error: str, error_trace: str | None = None, kind: str | None = None) -> None:
+        """End the episode with ``error`` as its first reason (a planner that raised); ``kind`` is
+        its :data:`quarc.eval.rows.ErrorKind`."""
+        self.error, self.error_trace, self.error_kind = error, error_trace, kind
 
     def verdict(self) -> Verdict:
         task, steps = self.task, self.steps
@@ -165,7 +169,7 @@ class EpisodeLoop:
             _, final_image, _ = self._render(len(steps) + 1)
         verdict = self.verdict()
         return Episode(self.task, planner, steps, verdict, self.done, self.error, time.perf_counter() - self.t0,
-                       self.model_calls, self.tokens, self.error_trace, final_image)
+                       self.model_calls, self.tokens, self.error_trace, final_image, self.error_kind)
 
 
 def run_episode(
@@ -193,7 +197,7 @@ def run_episode(
             d = planner.act(obs)
         except Exception as e:  # a planner's failure is a recorded task failure, not a crash
             loop.fail(f"planner {planner.name!r} failed at step {obs.step}: {type(e).__name__}: {e}",
-                      traceback.format_exc(limit=5))
+                      traceback.format_exc(limit=5), error_kind(e))
             break
         rec = loop.record(d.skill, d.trace, time.perf_counter() - ts, d.model_calls, d.tokens)
         if on_step:

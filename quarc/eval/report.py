@@ -12,7 +12,7 @@ import json
 from html import escape
 from pathlib import Path
 
-from quarc.eval.results import episode_id, file_id
+from quarc.eval.results import episode_id, file_id, invalid_tasks
 from quarc.tasks.model import TABLE_ORDER
 
 _CSS = """
@@ -48,11 +48,20 @@ def table_html(table: dict) -> str:
     for c in cats:
         cells = []
         for p in planners:
-            v = table[p].get(c)
-            cells.append("<td>-</td>" if not v or v["rate"] is None else
-                         f"<td>{v['rate']:.1f}% <small>({v['success']}/{v['episodes']})</small></td>")
+            cells.append(_cell(table[p].get(c)))
         rows.append(f"<tr><th>{escape(c)}</th>{''.join(cells)}</tr>")
     return f'<table id="results-table">{head}{"".join(rows)}</table>'
+
+
+def _cell(v: dict | None) -> str:
+    """A success rate, with the episodes that ended in errors apart (they are no score)."""
+    if not v or (not v["episodes"] and not v.get("errors")):
+        return "<td>-</td>"
+    text = f"{v['rate']:.1f}% <small>({v['success']}/{v['episodes']})</small>" if v["episodes"] else "<small>0/0</small>"
+    e = v.get("errors") or 0
+    if e:
+        text += f' <small class="fail">({e} error{"s" if e != 1 else ""})</small>'
+    return f"<td>{text}</td>"
 
 
 def write_report(out: Path, rows, summary: dict, cfg) -> Path:
@@ -71,7 +80,7 @@ def write_report(out: Path, rows, summary: dict, cfg) -> Path:
     plots = "".join(f'<img src="{escape(p)}" alt="{escape(p)}" style="max-width:48%">' for p in summary.get("plots", []))
     per = summary.get("planners", {})
     per_rows = "".join(
-        f"<tr><td>{escape(p)}</td><td>{v['success']}/{v['episodes']}</td><td>{v['model_calls']}</td>"
+        f"<tr><td>{escape(p)}</td><td>{v['success']}/{v.get('scored', v['episodes'])}</td><td>{v['model_calls']}</td>"
         f"<td>{v['calls_per_step']}</td><td>{v['tokens']}</td><td>{_cost(v['cost_usd'])}</td>"
         f"<td>{v['discrepancies']}</td><td>{v['replans']}</td><td>{v['errors']}</td></tr>" for p, v in per.items())
     body = (
@@ -79,6 +88,7 @@ def write_report(out: Path, rows, summary: dict, cfg) -> Path:
         f"model <b>{escape(str(cfg.model)) if any(r.get('model') for r in rows) else 'none (model-free planners)'}</b>, "
         f"world <b>{escape(cfg.sim)}</b>{' (' + escape(cfg.physics) + ')' if cfg.sim == 'mujoco' else ''}, "
         f"{summary['episodes']} episodes</p>"
+        f"{_invalid_html(out)}"
         f"<h2>Success rate (%)</h2>{table_html(summary['table'])}"
         "<h2>Planners</h2><table><tr><th>planner</th><th>success</th><th>model calls</th><th>calls/step</th>"
         f"<th>tokens</th><th>cost</th><th>discrepancies</th><th>replans</th><th>errors</th></tr>{per_rows}</table>"
@@ -89,6 +99,17 @@ def write_report(out: Path, rows, summary: dict, cfg) -> Path:
     index = out / "report.html"
     index.write_text(_page("QuARC evaluation", body))
     return index
+
+
+def _invalid_html(out: Path) -> str:
+
+    items = invalid_tasks(out)
+    if not items:
+        return ""
+    lis = "".join(f"<li><b>{escape(str(i.get('id')))}</b> {escape(str(i.get('source') or ''))}: "
+                  f"{escape(str(i.get('error')))}</li>" for i in items)
+    return (f'<div id="invalid-tasks"><p class="fail">{len(items)} task(s) of the source are invalid: '
+            f"not run and not scored.</p><ul>{lis}</ul></div>")
 
 
 def _cost(c) -> str:

@@ -1,21 +1,36 @@
 """The results stream: ``results.jsonl``, one line per finished episode, safe against kills.
 
 Lines are appended with one ``write`` on an ``O_APPEND`` descriptor and fsynced, so a kill leaves
-at most one torn last line; :func:`read_results` drops it (and truncates the file when asked),
-so that a resumed run appends after the last complete line.
+at most one torn last line. Every line is validated as an eval row (:mod:`quarc.eval.rows`) when
+it is written and when it is read. Reading skips nothing silently (:func:`read_results`):
+
+- a line that is not a valid row (torn by a kill, garbled, edited by hand) is *set aside*: it
+  does not count, it never hides the valid rows after it, and with ``repair`` it is moved to
+  ``results.corrupt.jsonl`` (with its line number and the reason) so that the run folder holds
+  only valid rows and nothing is lost;
+- a second row for the same episode (task, planner, model, seed; a run has one model, so rows
+  that differ only in the model are the same episode) counts once: the first is kept; with
+  ``repair`` the others are moved aside too;
+- given the run's episodes (``expected``), a row for an episode the run does not hold (another
+  task, planner or seed, pasted from another run) or made with another model is set aside too:
+  it would change the score of a run that never ran it;
+- every such line is reported (:attr:`Results.warnings`), by ``--resume`` and by ``report``.
 """
 
 from __future__ import annotations
 
 import json
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
+from quarc.eval.rows import REQUIRED, parse_row, row_line
+
 #: Keys every result line has.
-RESULT_KEYS = ("task", "category", "planner", "model", "seed", "success", "reasons", "steps", "model_calls",
-               "tokens", "cost_usd", "wall_s", "trace")
+RESULT_KEYS = REQUIRED["eval"]
 #: Keys that vary between identical runs (timings); ignored when comparing runs.
 VOLATILE_KEYS = ("wall_s", "cached_calls")
+CORRUPT_NAME = "results.corrupt.jsonl"
 
 
 def episode_id(planner: str, task: str, seed: int) -> str:
@@ -26,32 +41,106 @@ def file_id(eid: str) -> str:
     return eid.replace("/", "__")
 
 
-def read_results(path: str | Path, repair: bool = False) -> list[dict]:
-    """Every complete line of ``path``; with ``repair`` a torn or garbled tail is cut off."""
+@dataclass(frozen=True)
+class SetAside:
+    line: int  # 1-based line number in results.jsonl
+    reason: str
+    text: str  # the line as it was (decoded with replacement characters)
+
+
+class Results(list):
+    """The valid rows of a results file (a list of dicts), and the lines that were set aside."""
+
+    def __init__(self, rows=(), aside: list[SetAside] | None = None, path: Path | None = None):
+        super().__init__(rows)
+        self.aside = list(aside or [])
+        self.path = path
+
+    @property
+    def warnings(self) -> list[str]:
+        """One line per line set aside, naming its line number."""
+        return [f"{self.path}:{a.line}: {a.reason}; not counted" for a in self.aside]
+
+
+def _key(r: dict) -> tuple:
+    """An episode of a run: its model is the run's, so a second row with another model is a
+    second row for the same episode too."""
+    return (r["task"], r["planner"], r["seed"])
+
+
+def _foreign(row: dict, expected: dict[tuple, str | None]) -> str | None:
+    """Why ``row`` is no episode of the run whose episodes are ``expected``
+    (``(task, planner, seed) -> model``), or None."""
+    k = _key(row)
+    if k not in expected:
+        return f"a row for {k[1]}/{k[0]} seed {k[2]}, which is not an episode of this run"
+    model = expected[k]
+    if row.get("model") is not None and row.get("model") != model:  # null: a run from before models were recorded
+        return f"a row for {k[1]}/{k[0]} seed {k[2]} made with model {row.get('model')!r}, not this run's {model!r}"
+    return None
+
+
+def read_results(path: str | Path, repair: bool = False, expected: dict[tuple, str | None] | None = None) -> Results:
+    """Every valid row of ``path``, each episode once; the rest set aside (see the module doc).
+
+    ``expected``: the run's episodes, ``(task, planner, seed) -> model name`` (None for a
+    model-free planner); rows of other episodes or models are set aside. With ``repair`` the
+    file is rewritten to hold exactly the returned rows, and what was set aside is appended to
+    ``results.corrupt.jsonl`` beside it.
+    """
     p = Path(path)
     if not p.exists():
-        return []
+        return Results(path=p)
     data = p.read_bytes()
     rows: list[dict] = []
-    good_end = start = 0
-    while True:
-        nl = data.find(b"\n", start)
-        if nl == -1:  # what follows the last newline is a torn write (or nothing)
-            break
-        line, start = data[start:nl], nl + 1
-        if line.strip():
-            try:
-                row = json.loads(line)
-            except (json.JSONDecodeError, UnicodeDecodeError):
-                break
-            if not isinstance(row, dict) or "task" not in row:
-                break
-            rows.append(row)
-        good_end = start
-    if repair and good_end < len(data):
-        with p.open("r+b") as f:
-            f.truncate(good_end)
-    return rows
+    aside: list[SetAside] = []
+    first: dict[tuple, int] = {}
+    lines = data.split(b"\n")
+    torn = lines.pop() if lines else b""  # what follows the last newline: a torn write, or nothing
+    for n, raw in enumerate(lines, 1):
+        if not raw.strip():
+            continue
+        try:
+            row = parse_row(raw, "eval")
+        except ValueError as e:
+            aside.append(SetAside(n, f"not a valid result row ({e})", raw.decode("utf-8", "replace")))
+            continue
+        why = _foreign(row, expected) if expected is not None else None
+        if why:
+            aside.append(SetAside(n, why, raw.decode("utf-8", "replace")))
+            continue
+        k = _key(row)
+        if k in first:
+            aside.append(SetAside(n, f"a second row for the episode {k[1]}/{k[0]} seed {k[2]} "
+                                     f"(model {row.get('model')}); the row of line {first[k]} counts",
+                                  raw.decode("utf-8", "replace")))
+            continue
+        first[k] = n
+        rows.append(row)
+    if torn.strip():
+        aside.append(SetAside(len(lines) + 1, "a torn last line (the run was killed while writing it)",
+                              torn.decode("utf-8", "replace")))
+    out = Results(rows, aside, p)
+    if repair and (aside or torn):
+        _set_aside(p, out)
+    return out
+
+
+def _set_aside(p: Path, res: Results) -> None:
+    """Move what was set aside to ``results.corrupt.jsonl`` (first), then rewrite ``p`` with the
+    valid rows only (atomically): a kill in between loses nothing."""
+    if res.aside:
+        with (p.parent / CORRUPT_NAME).open("a", encoding="utf-8") as f:
+            for a in res.aside:
+                f.write(json.dumps({"line": a.line, "reason": a.reason, "text": a.text}) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
+    tmp = p.with_name(p.name + f".tmp{os.getpid()}")
+    with tmp.open("w", encoding="utf-8") as f:
+        f.write("".join(row_line(r, "eval") for r in res))
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, p)
 
 
 class ResultsWriter:
@@ -61,7 +150,7 @@ class ResultsWriter:
         self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
 
     def write(self, row: dict) -> None:
-        line = (json.dumps(row, sort_keys=False) + "\n").encode("utf-8")
+        line = row_line(row, "eval").encode("utf-8")
         os.write(self._fd, line)
         os.fsync(self._fd)
 
@@ -83,3 +172,14 @@ def write_json_atomic(path: str | Path, obj) -> None:
     tmp = p.with_name(p.name + f".tmp{os.getpid()}")
     tmp.write_text(json.dumps(obj, indent=1, default=str))
     os.replace(tmp, p)
+
+
+def invalid_tasks(out: Path) -> list[dict]:
+    """The tasks of the run's source that could not be used (``invalid_tasks.json``), each with
+    its ``id`` and ``error``; they are not run and not scored."""
+    p = Path(out) / "invalid_tasks.json"
+    try:
+        items = json.loads(p.read_text("utf-8"))
+    except (OSError, ValueError):
+        return []
+    return [i for i in items if isinstance(i, dict)] if isinstance(items, list) else []

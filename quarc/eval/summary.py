@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 from quarc.eval.plots import plot_all
 from quarc.eval.report import write_report
-from quarc.eval.results import write_json_atomic
+from quarc.eval.results import invalid_tasks, write_json_atomic
 from quarc.eval.table import markdown, success_table
 
 
@@ -27,6 +28,7 @@ def summarise(rows, planners) -> dict:
             "replans": sum(r.get("replans", 0) for r in eps),
             "infeasible_executed": sum(r.get("infeasible_executed", 0) for r in eps),
             "errors": sum(1 for r in eps if r.get("error")),
+            "scored": sum(1 for r in eps if not r.get("error")),
             "wall_s": round(sum(r.get("wall_s", 0.0) for r in eps), 2),
         }
     return {"table": table, "planners": per, "episodes": len(rows)}
@@ -35,6 +37,12 @@ def summarise(rows, planners) -> dict:
 def write_outputs(cfg, rows, out: Path, log=print) -> dict:
     planners = [p for p in cfg.planners if any(r["planner"] == p for r in rows)]
     summary = summarise(rows, planners)
+    invalid = invalid_tasks(out)
+    summary["invalid_tasks"] = len(invalid)
+    if invalid:
+        shown = ", ".join(str(i.get("id")) for i in invalid[:5]) + (", ..." if len(invalid) > 5 else "")
+        log(f"warning: {len(invalid)} task(s) of {cfg.tasks} are invalid, not run and not scored ({shown}); "
+            f"the reasons are in {Path(out) / 'invalid_tasks.json'} (or: quarc tasks list --tasks {cfg.tasks})")
     write_json_atomic(out / "summary.json", summary)
     md = markdown(summary["table"]) if planners else "(no episodes)"
     (out / "table.md").write_text(md + "\n")

@@ -32,6 +32,7 @@ from pathlib import Path
 
 from quarc.models.base import (Capabilities, Completion, GenerationParams, Message, ModelResponseError, ModelUnavailable,
                                fold_system)
+from quarc.models.options import check_backend_options
 
 MODEL_DIR_ENV = "QUARC_MODEL_DIR"
 MODEL_NAME = "gemma-3-270m-q4_k_m"
@@ -194,8 +195,7 @@ class LocalModel:
     """The embedded model. ``prefix_cache=False`` re-evaluates the whole prompt every call (to measure)."""
 
     def __init__(self, model_path: str | Path | None = None, n_ctx: int = DEFAULT_N_CTX, n_threads: int | None = None,
-                 seed: int = 0, prefix_cache: bool = True, fast_grammar: bool = True, name: str | None = None,
-                 **_ignored):
+                 seed: int = 0, prefix_cache: bool = True, fast_grammar: bool = True, name: str | None = None):
         self.model_path = Path(model_path) if model_path else None
         self.n_ctx = int(n_ctx)
         self.n_threads = n_threads
@@ -331,6 +331,7 @@ class LocalModel:
 
 def make(arg: str | None = None, **options) -> LocalModel:
     """The ``local`` backend: ``local`` (the packaged Gemma) or ``local:<path to a GGUF>``."""
+    options = check_backend_options("local", options)
     if arg:
         options.setdefault("model_path", arg)
     return LocalModel(**options)

@@ -35,6 +35,7 @@ from quarc.models.base import (Capabilities, Completion, GenerationParams, Messa
 from quarc.models.catalogue import model_info
 from quarc.models.pricing import cost
 from quarc.models.retry import Retryable, RetryPolicy, parse_retry_after, retry_call
+from quarc.models.options import check_backend_options
 from quarc.models.secrets import Secret, masked, public_url, redact
 
 log = logging.getLogger("quarc.models.openai")
@@ -73,7 +74,7 @@ class OpenAICompatModel:
                  json_schema_style: str = "openai", image_detail: str | None = None,
                  max_tokens_field: str | None = None, extra_body: dict | None = None,
                  organization: str | None = None, key_env: str = KEY_ENV,
-                 sleep=time.sleep, rng=None, **_ignored):
+                 sleep=None, rng=None):
         if not model:
             raise ModelUnavailable("an OpenAI-compatible model needs a model name")
         self.name = model
@@ -106,7 +107,7 @@ class OpenAICompatModel:
         self.organization = organization
         self.timeout = float(timeout)
         self.policy = RetryPolicy(max_retries=int(max_retries), base_delay=float(backoff), max_delay=float(max_backoff))
-        self._sleep = sleep
+        self._sleep = sleep or time.sleep
         self._rng = rng
         self._client = None
         self.calls = 0
@@ -317,4 +318,5 @@ def _short(obj) -> str:
 
 def make(arg: str | None = None, **options) -> OpenAICompatModel:
     """The ``openai`` backend: ``openai:<name>``, or any model name the registry does not know."""
+    options = check_backend_options("openai", options)
     return OpenAICompatModel(arg, **options)

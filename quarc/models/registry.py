@@ -26,6 +26,7 @@ from quarc.errors import UnknownNameError
 from quarc.models.base import Capabilities
 from quarc.models.cache import with_cache
 from quarc.models.catalogue import UNKNOWN, model_info
+from quarc.models.options import SCHEMAS, check_backend_options
 from quarc.registry import Registry
 
 DEFAULT_MODEL = "local"
@@ -74,8 +75,32 @@ _DEFAULTED = {"base_url", "api_key", "timeout", "max_retries", "backoff", "max_b
               "system_role", "max_context", "structured_output", "n_ctx", "n_threads", "seed", "model_path"}
 
 
+def _resolve(spec: str, options: dict) -> tuple[str, str | None]:
+    """The backend ``spec`` names and its argument, as :func:`create` reads them."""
+    head, sep, arg = spec.partition(":")
+    if sep and head == "openai":
+        return "openai", arg
+    if options.get("base_url"):  # a server of the user's: whatever it calls its models
+        return "openai", spec
+    if spec in BACKENDS and not sep:
+        return spec, None
+    if sep and head in BACKENDS and BACKENDS.entry(head).meta.get("takes_argument", True):
+        return head, arg
+    if sep and head not in ("ft",) and _looks_like_typo(head):
+        raise UnknownNameError("model backend", head, BACKENDS.names())
+    if not sep and _looks_like_typo(spec) and model_info(spec) is UNKNOWN:
+        raise UnknownNameError("model", spec, BACKENDS.names() + ["gpt-4o", "gpt-4o-mini", "gpt-4.1"])
+    return "openai", spec
+
+
+def _given(options: dict) -> dict:
+    # None for a generic option means "the default" (as the command line passes them)
+    return {k: v for k, v in options.items() if v is not None or k not in _DEFAULTED}
+
+
 def create(spec: str = DEFAULT_MODEL, **options):
-    """The model for ``spec`` (see the module docstring); ``options`` go to the backend's factory.
+    """The model for ``spec`` (see the module docstring); ``options`` go to the backend's factory,
+    which checks them against its schema (:mod:`quarc.models.options`).
 
     OpenAI-compatible options: ``base_url``, ``api_key`` (else ``$OPENAI_API_KEY``), ``timeout``,
     ``max_retries``, ``backoff``, ``vision``, ``system_role``, ``grammar_field``,
@@ -83,22 +108,21 @@ def create(spec: str = DEFAULT_MODEL, **options):
     ``n_ctx``, ``n_threads``, ``seed``, ``prefix_cache``. Replay options: ``model``.
     """
     spec = (spec or DEFAULT_MODEL).strip()
-    # None for a generic option means "the default" (as the command line passes them)
-    options = {k: v for k, v in options.items() if v is not None or k not in _DEFAULTED}
-    head, sep, arg = spec.partition(":")
-    if sep and head == "openai":
-        return BACKENDS.create("openai", arg, **options)
-    if options.get("base_url"):  # a server of the user's: whatever it calls its models
-        return BACKENDS.create("openai", spec, **options)
-    if spec in BACKENDS and not sep:
-        return BACKENDS.create(spec, None, **options)
-    if sep and head in BACKENDS and BACKENDS.entry(head).meta.get("takes_argument", True):
-        return BACKENDS.create(head, arg, **options)
-    if sep and head not in ("ft",) and _looks_like_typo(head):
-        raise UnknownNameError("model backend", head, BACKENDS.names())
-    if not sep and _looks_like_typo(spec) and model_info(spec) is UNKNOWN:
-        raise UnknownNameError("model", spec, BACKENDS.names() + ["gpt-4o", "gpt-4o-mini", "gpt-4.1"])
-    return BACKENDS.create("openai", spec, **options)
+    options = _given(options)
+    name, arg = _resolve(spec, options)
+    return BACKENDS.create(name, arg, **options)
+
+
+def check_options(spec: str = DEFAULT_MODEL, **options) -> None:
+    """Refuse (:class:`~quarc.errors.QuarcError`, one line) what :func:`create` would refuse of
+    ``spec`` and ``options`` (an unknown backend, an unknown option, a value of the wrong type),
+    without making the model: a run checks its model before its first episode. Options of a
+    plugin backend are the plugin's to check."""
+    spec = (spec or DEFAULT_MODEL).strip()
+    options = _given(options)
+    name, _ = _resolve(spec, options)
+    if name in SCHEMAS:
+        check_backend_options(name, options)
 
 
 def create_cached(spec: str = DEFAULT_MODEL, cache: str = "off", cache_path=None, **options):

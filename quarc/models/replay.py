@@ -21,6 +21,7 @@ from pathlib import Path
 from quarc.errors import QuarcError
 from quarc.models.base import Capabilities, Completion, GenerationParams, Message, ModelResponseError
 from quarc.models.cache import CacheStore, completion_from_dict, is_sampled, request_record
+from quarc.models.options import check_backend_options
 
 
 def _load(path: Path) -> list[dict]:
@@ -48,7 +49,7 @@ class ReplayModel:
     """Answers from a recording; ``calls`` counts requests, ``missing`` those not recorded."""
 
     def __init__(self, source: str | Path, model: str | None = None, vision: bool = True,
-                 name: str | None = None, **_ignored):
+                 name: str | None = None):
         self.path = Path(source)
         self.only_model = model
         records = _load(self.path)
@@ -103,6 +104,7 @@ class ReplayModel:
 
 def make(arg: str | None = None, **options) -> ReplayModel:
     """The ``replay`` backend: ``replay:<path to a cache .sqlite or a .jsonl export>``."""
+    options = check_backend_options("replay", options)
     if not arg:
         raise QuarcError("the replay backend needs a file: replay:<path to .sqlite or .jsonl>")
     return ReplayModel(arg, **options)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 
 from quarc.models.base import Capabilities, Completion, GenerationParams, Message, ModelResponseError
+from quarc.models.options import check_backend_options
 
 
 class ScriptedModel:
@@ -37,6 +38,7 @@ class ScriptedModel:
 
 def make(arg: str | None = None, **options) -> ScriptedModel:
     """The ``scripted`` backend: ``scripted:a|b|c`` answers a, then b, then c (or ``answers=``)."""
+    options = check_backend_options("scripted", options)
     answers = options.pop("answers", None)
     if answers is None:
         answers = (arg or "").split("|") if arg else []

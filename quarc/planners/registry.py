@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from quarc.planners.options import check_planner_options
 from quarc.registry import Registry
 
 PLANNERS = Registry("planner", group="quarc.planners")
@@ -55,11 +56,18 @@ def needs_model(name: str) -> bool:
 
 
 def create(name: str, **options):
-    return PLANNERS.create(name, **options)
+    """The planner ``name`` with ``options``; an unknown or ill-typed option is a QuarcError
+    (:mod:`quarc.planners.options`)."""
+    f = factory(name)
+    return f(**check_planner_options(name, f, options))
 
 
-def create_for_run(name: str, settings: Mapping[str, Any], model=None):
+def create_for_run(name: str, settings: Mapping[str, Any], model=None, **explicit):
     """The planner ``name`` with the run ``settings`` its class declares in ``run_settings``, and
-    ``model`` when it ``needs_model``. Settings it does not declare are not passed."""
-    extra = {"model": model} if needs_model(name) else {}
-    return PLANNERS.create_for_run(name, settings, **extra)
+    ``model`` when it ``needs_model``. Settings it does not declare are not passed; ``explicit``
+    options (asked for by name) always are, so that one it does not take is refused."""
+    f = factory(name)
+    taken = {k: settings[k] for k in getattr(f, "run_settings", ()) if k in settings}
+    if needs_model(name):
+        taken["model"] = model
+    return create(name, **taken, **explicit)

@@ -9,7 +9,7 @@ import numpy as np
 
 from quarc.sim._mj import mujoco as _mujoco
 from quarc.sim.food import TofuPiece
-from quarc.sim.observe import Ledger, read_state
+from quarc.sim.observe import Ledger, read_state, settle_spills
 from quarc.sim.physics import Sim
 from quarc.world.state import WorldState
 
@@ -58,6 +58,12 @@ class StateView:
             self._state, self._where = read_state(self.sim, m.ledger, m.hand_at, self.tofu)
             self._dirty = False
         return self._state
+
+    def settle_spills(self) -> None:
+        """At the end of a skill: what lies loose on the table now stays spilled, whatever slides
+        over it later (:func:`quarc.sim.observe.settle_spills`)."""
+        _ = self.state
+        settle_spills(self.sim, self.memory.ledger, self._where)
 
     def containers(self) -> np.ndarray:
         """Per ball, where it is now (read afresh): a bowl index, ``SPOON`` or ``LOOSE``."""

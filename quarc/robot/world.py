@@ -127,6 +127,7 @@ class MujocoWorld:
             self.executor.hold(SETTLE[self.physics], tick=self.ticker)
         self.view.invalidate()
         s1 = self.state
+        self.view.settle_spills()  # what lies on the table now stays spilled
         knocked = tuple(c for c in s1.knocked if c not in s0.knocked)
         spilled = len(s1.spills) > len(s0.spills)
         self.stats["skills"] += 1

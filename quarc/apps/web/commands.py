@@ -13,6 +13,7 @@ import webbrowser
 from importlib.util import find_spec
 from pathlib import Path
 
+from quarc.apps.argtypes import image_size
 from quarc.errors import QuarcError
 from quarc.eval.results import file_id
 from quarc.eval.runner import EvalConfig, run_eval
@@ -47,7 +48,7 @@ def add_parsers(sub, bench_sub) -> None:
     p.add_argument("--seeds", nargs="+", type=int, default=[0])
     p.add_argument("--sim", default="mujoco", choices=["mujoco", "symbolic"])
     p.add_argument("--physics", default="fast", choices=["fast", "full"])
-    p.add_argument("--image-size", default="960x540", help="camera image WxH (MuJoCo), or none")
+    p.add_argument("--image-size", default=(960, 540), type=image_size, help="camera image WxH (MuJoCo), or none")
     p.add_argument("--out", help="run folder (default runs/play/<task>-<sim>)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
     p.add_argument("--open", action="store_true", help="open the page in this machine's web browser")
@@ -84,14 +85,12 @@ def cmd_serve(args) -> int:
 
 
 def cmd_play(args) -> int:
-    from quarc.apps.eval_commands import _size  # eval_commands imports this module (for --serve)
-
     ts = load_tasks(args.tasks)
     for tid in args.task_ids:
         ts.get(tid)  # an unknown id is an error with "did you mean"
     out = args.out or str(Path("runs") / "play" / f"{file_id(args.task_ids[0])}{'+' if len(args.task_ids) > 1 else ''}-{args.sim}")
     cfg = EvalConfig(tasks=args.tasks, planners=["human"], task_ids=list(args.task_ids), seeds=args.seeds, sim=args.sim,
-                     physics=args.physics, image_size=_size(args.image_size), out=out, resume=args.resume, cache="off")
+                     physics=args.physics, image_size=args.image_size, out=out, resume=args.resume, cache="off")
     return serve_eval(cfg, args.host, args.port, args.allow_remote, open_browser=args.open)
 
 
