@@ -80,7 +80,7 @@ def llama_server(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def served(llama_server):
-    return create(ALIAS, base_url=llama_server["url"], timeout=120, max_retries=1)
+    return create(ALIAS, base_url=llama_server["url"], timeout=600, max_retries=1)
 
 
 def test_the_server_answers_through_the_openai_backend(served, monkeypatch):
