@@ -139,6 +139,13 @@ class _Step:
         return {"index": self.i, "skill": self.skill, "outcome": {"effect": f"did {self.skill}", "feasible": True}}
 
 
+def _eval_row(**fields) -> dict:
+    """A complete eval row (what quarc eval writes; quarc.eval.rows checks every row read)."""
+    return {"category": "Collision Avoidance", "planner": "oracle", "model": None, "seed": 0, "reasons": [], "steps": 8,
+            "model_calls": 0, "tokens": 0, "cost_usd": None, "wall_s": 0.1, "trace": None, "plan": ["DONE"],
+            "done": True, **fields}
+
+
 def _write_run(folder: Path, total=2, rows=()):
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "config.json").write_text(json.dumps({"config": {"tasks": "quarc", "planners": ["oracle"], "sim": "symbolic"},
@@ -160,8 +167,7 @@ def test_live_episode_is_readable_while_written_and_gone_when_done(tmp_path):
 
 
 def test_run_view_status_progress_and_stale_live_files(tmp_path):
-    row = {"task": "obstacles/1", "category": "Collision Avoidance", "planner": "oracle", "seed": 0, "success": True,
-           "steps": 8, "trace": "traces/oracle__obstacles__1__0.json", "plan": ["DONE"]}
+    row = _eval_row(task="obstacles/1", success=True, trace="traces/oracle__obstacles__1__0.json")
     run = tmp_path / "runs" / "a"
     _write_run(run, total=2, rows=[row])
     assert Run("a", run).status == "stopped"
@@ -185,8 +191,7 @@ def test_run_view_status_progress_and_stale_live_files(tmp_path):
 
 
 def test_run_progress_eta_from_the_marker(tmp_path):
-    rows = [{"task": f"obstacles/{i}", "category": "Collision Avoidance", "planner": "oracle", "seed": 0, "success": i % 2 == 0}
-            for i in range(1, 4)]
+    rows = [_eval_row(task=f"obstacles/{i}", success=i % 2 == 0) for i in range(1, 4)]
     run = tmp_path / "r"
     _write_run(run, total=7, rows=rows[:1])
     with run_marker(run, total=7, done=1, workers=1):
