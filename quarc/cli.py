@@ -267,7 +267,7 @@ def main(argv=None) -> int:
         return args.func(args)
     except Interrupted as e:
         print(f"quarc: {e}", file=sys.stderr)
-        return 130
+        return e.exit_code
     except KeyboardInterrupt:
         print("quarc: interrupted", file=sys.stderr)
         return 130

@@ -27,7 +27,17 @@ class PlanFileError(QuarcError):
 
 
 class Interrupted(QuarcError):
-    """The user stopped a command (Ctrl-C); the message says what was kept and how to go on."""
+    """The user stopped a command (Ctrl-C, or a ``kill``); the message says what was kept and how
+    to go on. ``exit_code``: 130 for SIGINT, 143 for SIGTERM (the shells' 128 + signal)."""
+
+    def __init__(self, message: str, exit_code: int = 130):
+        super().__init__(message)
+        self.exit_code = exit_code
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where Ctrl-C would be, so that a killed run ends like an interrupted one
+    (its workers stopped, what finished kept)."""
 
 
 #: How many known names an "unknown name" message lists (a suite has 150 task ids).

@@ -203,9 +203,28 @@ def test_config_json_names_the_suite_version(finished):
     assert rec["suite"] == {"source": "suite:quarc", "version": 2, "tasks": 150, "invalid": 0}
 
 
-def test_ctrl_c_keeps_every_finished_episode_and_resume_completes(tmp_path):
+def _children(pid: int) -> list[int]:
+    r = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True)
+    return [int(x) for x in r.stdout.split()]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(") ")[-1][0] != "Z"  # a zombie is dead, only not reaped yet
+    except OSError:
+        return False
+
+
+# Ctrl-C (SIGINT) and a kill (SIGTERM: `kill`, a job scheduler) end a run alike: the finished
+# episodes kept, the workers stopped, one line, --resume completes the run
+@pytest.mark.parametrize("sig, workers, word, code", [(signal.SIGINT, 1, "interrupted", 130),
+                                                      (signal.SIGTERM, 2, "terminated", 143)],
+                         ids=["ctrl-c", "sigterm with workers"])
+def test_an_interrupt_keeps_every_finished_episode_and_resume_completes(tmp_path, sig, workers, word, code):
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "quarc", *[a for a in ARGS if a not in ("--limit", "1")], "--out", str(out)]
+    cmd = [sys.executable, "-m", "quarc", *[a for a in ARGS if a not in ("--limit", "1")], "--out", str(out),
+           "--workers", str(workers)]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 300
     while time.time() < deadline and p.poll() is None:
@@ -213,14 +232,19 @@ def test_ctrl_c_keeps_every_finished_episode_and_resume_completes(tmp_path):
         if f.exists() and f.read_bytes().count(b"\n") >= 3:
             break
         time.sleep(0.02)
-    p.send_signal(signal.SIGINT)
+    children = _children(p.pid)
+    p.send_signal(sig)
     _, err = p.communicate(timeout=120)
     if p.returncode == 0:
-        pytest.skip("the run finished before the interrupt reached it")
+        pytest.skip("the run finished before the signal reached it")
     kept = len(read_results(out / "results.jsonl"))
-    assert p.returncode == 130 and "Traceback" not in err, err
-    assert err.strip().splitlines()[-1] == (f"quarc: interrupted; {kept} episode(s) kept in {out / 'results.jsonl'}; "
+    assert p.returncode == code and "Traceback" not in err, err
+    assert err.strip().splitlines()[-1] == (f"quarc: {word}; {kept} episode(s) kept in {out / 'results.jsonl'}; "
                                             "--resume continues")
+    deadline = time.time() + 10
+    while any(_alive(c) for c in children) and time.time() < deadline:
+        time.sleep(0.1)
+    assert not [c for c in children if _alive(c)], "workers outlived the run"
     r = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     rows = read_results(out / "results.jsonl")

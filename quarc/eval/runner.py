@@ -8,6 +8,7 @@ loses at most the episodes in flight: ``--resume`` reruns exactly those.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import os
@@ -19,7 +20,7 @@ from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from quarc.errors import Interrupted, QuarcError
+from quarc.errors import Interrupted, QuarcError, Terminated
 from quarc.eval.results import ResultsWriter, episode_id, file_id, read_results, write_json_atomic
 from quarc.eval.rows import row_line
 
@@ -346,16 +347,17 @@ def run_eval(cfg: EvalConfig, log=print) -> dict:
     rows = list(done_rows)
     breaker = CircuitBreaker(cfg.stop_after_unreachable)
     try:
-        with ResultsWriter(results_path) as writer:
+        with _sigterm_as_interrupt(), ResultsWriter(results_path) as writer:
             for row in _execute(cfg, cfg_dict, todo, stop=breaker.tripped):
                 writer.write(row)
                 rows.append(row)
                 progress.update(row)
                 breaker.record(row)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as e:
         progress.close()
         kept = len(read_results(results_path))  # what is on disk, whenever the interrupt came
-        raise Interrupted(f"interrupted; {kept} episode(s) kept in {results_path}; --resume continues") from None
+        word, code = ("terminated", 143) if isinstance(e, Terminated) else ("interrupted", 130)
+        raise Interrupted(f"{word}; {kept} episode(s) kept in {results_path}; --resume continues", code) from None
     progress.close()
     from quarc.eval.summary import write_outputs
 
@@ -365,6 +367,28 @@ def run_eval(cfg: EvalConfig, log=print) -> dict:
     if summary["stopped"]:
         log(summary["stopped"])
     return summary
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """While episodes run, SIGTERM (``kill``, a job scheduler's stop) raises :class:`Terminated`
+    where Ctrl-C raises KeyboardInterrupt: the pool's workers are stopped (otherwise they outlive
+    the run, idle) and the finished episodes are kept. Only the main thread can take signals."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def _raise(signum, frame):
+        raise Terminated()
+
+    old = signal.signal(signal.SIGTERM, _raise)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
 
 
 def _writable_folder(out: Path) -> None:
