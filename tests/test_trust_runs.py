@@ -200,7 +200,29 @@ def test_resume_of_an_empty_or_missing_folder_starts_the_run(tmp_path, capsys):
 def test_config_json_names_the_suite_version(finished):
     rec = json.loads((finished / "config.json").read_text())
     assert rec["format"] == "quarc-run/1"
+    digest = rec["suite"].pop("digest")
     assert rec["suite"] == {"source": "suite:quarc", "version": 2, "tasks": 150, "invalid": 0}
+    assert len(digest) == 16 and int(digest, 16) >= 0
+
+
+def test_resume_refuses_tasks_that_changed_since_the_run_started(tmp_path, capsys):
+    import yaml
+
+    from test_trust_tasks import V1_TASK
+
+    src = tmp_path / "tasks"
+    src.mkdir()
+    other = dict(V1_TASK, instruction="Put one scoop of bubble into the grey bowl.")
+    (src / "t.yaml").write_text(yaml.safe_dump({"general_easy": {1: V1_TASK}, "distance": {1: other}}))
+    argv = ["eval", "--tasks", str(src), "--planner", "reference", "--sim", "symbolic", "--image-size", "none",
+            "--quiet", "--out", str(tmp_path / "run")]
+    assert _cli(argv, capsys)[0] == 0
+    kept = (src / "t.yaml").read_text()
+    (src / "t.yaml").write_text(kept.replace("Put one scoop", "Put two scoops"))
+    rc, _, err = _cli([*argv, "--resume"], capsys)
+    assert rc == 2 and "changed since the run" in err
+    (src / "t.yaml").write_text(kept)
+    assert _cli([*argv, "--resume"], capsys)[0] == 0
 
 
 def _children(pid: int) -> list[int]:

@@ -293,12 +293,23 @@ def _git_revision() -> str | None:
     return None
 
 
-def _config_record(cfg: EvalConfig, n_episodes: int, ts=None) -> dict:
+def tasks_digest(tasks) -> str:
+    """A digest of what the tasks ask (id, category, instruction, answer, bowls, tool; not where
+    they were read from): a resumed run must judge the same tasks as the run it continues."""
+    import hashlib
+
+    content = [{k: v for k, v in dataclasses.asdict(t).items() if k not in ("source", "notes")} for t in tasks]
+    return hashlib.sha256(json.dumps(content, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def _config_record(cfg: EvalConfig, n_episodes: int, ts=None, tasks=None) -> dict:
     from quarc.eval.runconfig import RUN_FORMAT
 
     d = dataclasses.asdict(cfg)
     d.pop("progress", None)
     suite = {"source": ts.source, "version": ts.version, "tasks": len(ts.tasks), "invalid": len(ts.invalid)} if ts else None
+    if suite is not None and tasks is not None:
+        suite["digest"] = tasks_digest(tasks)
     return {"format": RUN_FORMAT, "config": d, "episodes": n_episodes, "suite": suite, "versions": _versions(), "git_revision": _git_revision(),
             "machine": {"cpus": os.cpu_count(), "node": platform.node()}, "api_key_set": bool(os.environ.get((cfg.model_options or {}).get("key_env") or "OPENAI_API_KEY"))}
 
@@ -320,12 +331,16 @@ def run_eval(cfg: EvalConfig, log=print) -> dict:
     ts, tasks = select_tasks(cfg)
     keys = episode_keys(cfg, tasks)
     if prepare_folder(out, cfg.resume, log):
-        _, old = read_run_record(out)
+        rec, old = read_run_record(out)
         old_cfg = EvalConfig(**old.model_dump())
         old_id = old_cfg.identity()
         if old_id != cfg.identity():
             diff = [k for k in _IDENTITY if old_id.get(k) != cfg.identity().get(k)]
             raise QuarcError(f"--resume: the run in {out} was made with other settings ({', '.join(diff)})")
+        was = (rec.suite or {}).get("digest")  # absent in runs made before tasks were digested
+        if was and was != tasks_digest(tasks):
+            raise QuarcError(f"--resume: the tasks of {cfg.tasks} changed since the run in {out} started (its rows "
+                             "judged other tasks); restore them, or start a new run in another --out")
     _writable_folder(out)
     done_rows = read_results(results_path, repair=True, expected=expected_rows(cfg, keys))
     for w in done_rows.warnings:
@@ -337,7 +352,7 @@ def run_eval(cfg: EvalConfig, log=print) -> dict:
         os.replace(tmp, results_path)
     done = {episode_id(r["planner"], r["task"], r["seed"]) for r in done_rows}
     todo = [k for k in keys if episode_id(*k) not in done]
-    write_json_atomic(out / "config.json", _config_record(cfg, len(keys), ts))
+    write_json_atomic(out / "config.json", _config_record(cfg, len(keys), ts, tasks))
     if ts.invalid:
         write_json_atomic(out / "invalid_tasks.json", [dataclasses.asdict(i) for i in ts.invalid])
     elif (out / "invalid_tasks.json").exists():  # a resumed run whose task files were mended since
