@@ -9,6 +9,7 @@
   raises :class:`gymnasium.error.InvalidAction`; ``step`` before ``reset`` or after the episode
   ended (terminated or truncated) raises :class:`gymnasium.error.ResetNeeded`.
 - reset options: ``{"task": id or Task}``; any other key raises :class:`gymnasium.error.Error`.
+  So do constructor arguments out of range or misspelt (``sim="symbolc"``, ``extra_steps=-1``).
 - observation: ``{"text": the prompt-style scenario and the iterations so far}``, plus ``"image"``
   (H x W x 3 uint8) when the world renders (MuJoCo).
 - reward: 1.0 when the episode ends and the judge says success, else 0.0. ``terminated`` when
@@ -38,6 +39,32 @@ ENV_ID = "quarc/QuARC-v0"
 RESET_OPTIONS = ("task",)
 
 
+def _check_arguments(**kw) -> None:
+    """The constructor's arguments, checked as every input of quarc is (a misspelt world or a
+    negative step allowance would otherwise surface at ``reset``, or never)."""
+    from typing import Annotated, Literal
+
+    from pydantic import Field, ValidationError
+
+    from quarc.strict import Lenient, one_line
+
+    Side = Annotated[int, Field(ge=16, le=7680)]
+
+    class EnvArguments(Lenient):
+        noun = "argument"
+        tasks: Annotated[str, Field(min_length=1)]
+        sim: Literal["symbolic", "mujoco"]
+        physics: Literal["fast", "full"]
+        image_size: tuple[Side, Side]
+        render_mode: Literal["rgb_array"] | None
+        extra_steps: Annotated[int, Field(ge=0, le=1000)]
+
+    try:
+        EnvArguments.model_validate(kw)
+    except ValidationError as e:
+        raise error.Error(one_line(e, ENV_ID)) from None
+
+
 class QuarcEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
 
@@ -46,6 +73,11 @@ class QuarcEnv(gym.Env):
                  extra_steps: int = EXTRA_STEPS):
         from quarc.tasks import load_tasks
 
+        _check_arguments(tasks=tasks, sim=sim, physics=physics, image_size=tuple(image_size) if isinstance(
+            image_size, (list, tuple)) else image_size, render_mode=render_mode, extra_steps=extra_steps)
+        if task is not None and not isinstance(task, (str, Task)):
+            raise error.Error(f"{ENV_ID}: task must be a task id or a Task, not {type(task).__name__}")
+        self._tasks_source = tasks
         self._suite = None if isinstance(task, Task) else load_tasks(tasks)
         self._fixed = task if isinstance(task, Task) else (self._suite.get(task) if task else None)
         self.sim, self.physics, self.image_size, self.extra_steps = sim, physics, tuple(image_size), extra_steps
@@ -101,6 +133,10 @@ class QuarcEnv(gym.Env):
         if options.get("task") is not None and not isinstance(options["task"], (str, Task)):
             raise error.Error(f"reset option 'task' must be a task id or a Task, not {type(options['task']).__name__}")
         if options.get("task"):
+            if isinstance(options["task"], str) and self._suite is None:  # made with a Task: read its source now
+                from quarc.tasks import load_tasks
+
+                self._suite = load_tasks(self._tasks_source)
             self.task = self._suite.get(options["task"]) if isinstance(options["task"], str) else options["task"]
         elif self._fixed is not None:
             self.task = self._fixed

@@ -70,3 +70,21 @@ def test_unknown_reset_options_are_refused(options, fragment):
     env = _make()
     with pytest.raises(error.Error, match=fragment):
         env.reset(options=options)
+
+
+@pytest.mark.parametrize("kw, fragment", [({"sim": "symbolc"}, "sim: Input should be 'symbolic' or 'mujoco'"),
+                                          ({"physics": "ful"}, "physics"),
+                                          ({"extra_steps": -1}, "extra_steps"),
+                                          ({"image_size": (0, 0)}, "image_size"),
+                                          ({"render_mode": "ansi"}, "render_mode"),
+                                          ({"task": 5}, "task id or a Task")], ids=repr)
+def test_bad_constructor_arguments_are_refused(kw, fragment):
+    with pytest.raises(error.Error, match=fragment):
+        QuarcEnv(**{"task": "general_easy/1", "sim": "symbolic", **kw})
+
+
+def test_an_env_made_with_a_task_resets_to_a_named_one(builtin):
+    env = QuarcEnv(task=builtin.get("distance/1"))
+    env.reset()
+    env.reset(options={"task": "obstacles/1"})
+    assert env.task.id == "obstacles/1"
