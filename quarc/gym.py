@@ -9,6 +9,7 @@
   raises :class:`gymnasium.error.InvalidAction`; ``step`` before ``reset`` or after the episode
   ended (terminated or truncated) raises :class:`gymnasium.error.ResetNeeded`.
 - reset options: ``{"task": id or Task}``; any other key raises :class:`gymnasium.error.Error`.
+  So do constructor arguments out of range or misspelt (``sim="symbolc"``, ``extra_steps=-1``).
 - observation: ``{"text": the prompt-style scenario and the iterations so far}``, plus ``"image"``
   (H x W x 3 uint8) when the world renders (MuJoCo).
 - reward: 1.0 when the episode ends and the judge says success, else 0.0. ``terminated`` when
@@ -23,10 +24,12 @@ by the actions.
 from __future__ import annotations
 
 import string
+from typing import Annotated, Literal
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import error, spaces
+from pydantic import Field, ValidationError
 
 from quarc.eval.episode import EpisodeLoop
 from quarc.planners.parsing import display, lettered
@@ -34,7 +37,7 @@ from quarc.tasks import load_tasks
 from quarc.tasks.model import Task
 from quarc.world.judge import EXTRA_STEPS
 from quarc.world.predicates import evaluate
-from quarc.strict import unknown_key_message
+from quarc.strict import Lenient, one_line, unknown_key_message
 from quarc.tasks.skills import DONE
 from quarc.world.worlds import create_for_run
 
@@ -45,12 +48,39 @@ ENV_ID = "quarc/QuARC-v0"
 RESET_OPTIONS = ("task",)
 
 
+_Side = Annotated[int, Field(ge=16, le=7680)]
+
+
+class _EnvArguments(Lenient):
+    noun = "argument"
+    tasks: Annotated[str, Field(min_length=1)]
+    sim: Literal["symbolic", "mujoco"]
+    physics: Literal["fast", "full"]
+    image_size: tuple[_Side, _Side]
+    render_mode: Literal["rgb_array"] | None
+    extra_steps: Annotated[int, Field(ge=0, le=1000)]
+
+
+def _check_arguments(**kw) -> None:
+    """The constructor's arguments, checked as every input of quarc is (a misspelt world or a
+    negative step allowance would otherwise surface at ``reset``, or never)."""
+    try:
+        _EnvArguments.model_validate(kw)
+    except ValidationError as e:
+        raise error.Error(one_line(e, ENV_ID)) from None
+
+
 class QuarcEnv(gym.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
 
     def __init__(self, task: str | Task | None = None, tasks: str = "quarc", sim: str = "symbolic",
                  physics: str = "fast", image_size: tuple[int, int] = (320, 180), render_mode: str | None = None,
                  extra_steps: int = EXTRA_STEPS):
+        _check_arguments(tasks=tasks, sim=sim, physics=physics, image_size=tuple(image_size) if isinstance(
+            image_size, (list, tuple)) else image_size, render_mode=render_mode, extra_steps=extra_steps)
+        if task is not None and not isinstance(task, (str, Task)):
+            raise error.Error(f"{ENV_ID}: task must be a task id or a Task, not {type(task).__name__}")
+        self._tasks_source = tasks
         self._suite = None if isinstance(task, Task) else load_tasks(tasks)
         self._fixed = task if isinstance(task, Task) else (self._suite.get(task) if task else None)
         self.sim, self.physics, self.image_size, self.extra_steps = sim, physics, tuple(image_size), extra_steps
@@ -109,6 +139,8 @@ class QuarcEnv(gym.Env):
         if options.get("task") is not None and not isinstance(options["task"], (str, Task)):
             raise error.Error(f"reset option 'task' must be a task id or a Task, not {type(options['task']).__name__}")
         if options.get("task"):
+            if isinstance(options["task"], str) and self._suite is None:  # made with a Task: read its source now
+                self._suite = load_tasks(self._tasks_source)
             self.task = self._suite.get(options["task"]) if isinstance(options["task"], str) else options["task"]
         elif self._fixed is not None:
             self.task = self._fixed

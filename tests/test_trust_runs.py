@@ -200,12 +200,53 @@ def test_resume_of_an_empty_or_missing_folder_starts_the_run(tmp_path, capsys):
 def test_config_json_names_the_suite_version(finished):
     rec = json.loads((finished / "config.json").read_text())
     assert rec["format"] == "quarc-run/1"
+    digest = rec["suite"].pop("digest")
     assert rec["suite"] == {"source": "suite:quarc", "version": 2, "tasks": 150, "invalid": 0}
+    assert len(digest) == 16 and int(digest, 16) >= 0
 
 
-def test_ctrl_c_keeps_every_finished_episode_and_resume_completes(tmp_path):
+def test_resume_refuses_tasks_that_changed_since_the_run_started(tmp_path, capsys):
+    import yaml
+
+    from test_trust_tasks import V1_TASK
+
+    src = tmp_path / "tasks"
+    src.mkdir()
+    other = dict(V1_TASK, instruction="Put one scoop of bubble into the grey bowl.")
+    (src / "t.yaml").write_text(yaml.safe_dump({"general_easy": {1: V1_TASK}, "distance": {1: other}}))
+    argv = ["eval", "--tasks", str(src), "--planner", "reference", "--sim", "symbolic", "--image-size", "none",
+            "--quiet", "--out", str(tmp_path / "run")]
+    assert _cli(argv, capsys)[0] == 0
+    kept = (src / "t.yaml").read_text()
+    (src / "t.yaml").write_text(kept.replace("Put one scoop", "Put two scoops"))
+    rc, _, err = _cli([*argv, "--resume"], capsys)
+    assert rc == 2 and "changed since the run" in err
+    (src / "t.yaml").write_text(kept)
+    assert _cli([*argv, "--resume"], capsys)[0] == 0
+
+
+def _children(pid: int) -> list[int]:
+    r = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True)
+    return [int(x) for x in r.stdout.split()]
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(") ")[-1][0] != "Z"  # a zombie is dead, only not reaped yet
+    except OSError:
+        return False
+
+
+# Ctrl-C (SIGINT) and a kill (SIGTERM: `kill`, a job scheduler) end a run alike: the finished
+# episodes kept, the workers stopped, one line, --resume completes the run
+@pytest.mark.parametrize("sig, workers, word, code", [(signal.SIGINT, 1, "interrupted", 130),
+                                                      (signal.SIGTERM, 2, "terminated", 143)],
+                         ids=["ctrl-c", "sigterm with workers"])
+def test_an_interrupt_keeps_every_finished_episode_and_resume_completes(tmp_path, sig, workers, word, code):
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "quarc", *[a for a in ARGS if a not in ("--limit", "1")], "--out", str(out)]
+    cmd = [sys.executable, "-m", "quarc", *[a for a in ARGS if a not in ("--limit", "1")], "--out", str(out),
+           "--workers", str(workers)]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 300
     while time.time() < deadline and p.poll() is None:
@@ -213,14 +254,19 @@ def test_ctrl_c_keeps_every_finished_episode_and_resume_completes(tmp_path):
         if f.exists() and f.read_bytes().count(b"\n") >= 3:
             break
         time.sleep(0.02)
-    p.send_signal(signal.SIGINT)
+    children = _children(p.pid)
+    p.send_signal(sig)
     _, err = p.communicate(timeout=120)
     if p.returncode == 0:
-        pytest.skip("the run finished before the interrupt reached it")
+        pytest.skip("the run finished before the signal reached it")
     kept = len(read_results(out / "results.jsonl"))
-    assert p.returncode == 130 and "Traceback" not in err, err
-    assert err.strip().splitlines()[-1] == (f"quarc: interrupted; {kept} episode(s) kept in {out / 'results.jsonl'}; "
+    assert p.returncode == code and "Traceback" not in err, err
+    assert err.strip().splitlines()[-1] == (f"quarc: {word}; {kept} episode(s) kept in {out / 'results.jsonl'}; "
                                             "--resume continues")
+    deadline = time.time() + 10
+    while any(_alive(c) for c in children) and time.time() < deadline:
+        time.sleep(0.1)
+    assert not [c for c in children if _alive(c)], "workers outlived the run"
     r = subprocess.run([*cmd, "--resume"], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
     rows = read_results(out / "results.jsonl")

@@ -8,7 +8,9 @@ loses at most the episodes in flight: ``--resume`` reruns exactly those.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import hashlib
 import json
 import multiprocessing as mp
 import os
@@ -16,13 +18,14 @@ import platform
 import signal
 import subprocess
 import sys
+import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
 
-from quarc.errors import Interrupted, QuarcError
+from quarc.errors import Interrupted, QuarcError, Terminated
 from quarc.eval.breaker import CircuitBreaker
 from quarc.eval.episode import run_episode
 from quarc.eval.live import LiveEpisode, run_marker
@@ -291,11 +294,20 @@ def _git_revision() -> str | None:
     return None
 
 
-def _config_record(cfg: EvalConfig, n_episodes: int, ts=None) -> dict:
+def tasks_digest(tasks) -> str:
+    """A digest of what the tasks ask (id, category, instruction, answer, bowls, tool; not where
+    they were read from): a resumed run must judge the same tasks as the run it continues."""
+    content = [{k: v for k, v in dataclasses.asdict(t).items() if k not in ("source", "notes")} for t in tasks]
+    return hashlib.sha256(json.dumps(content, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def _config_record(cfg: EvalConfig, n_episodes: int, ts=None, tasks=None) -> dict:
 
     d = dataclasses.asdict(cfg)
     d.pop("progress", None)
     suite = {"source": ts.source, "version": ts.version, "tasks": len(ts.tasks), "invalid": len(ts.invalid)} if ts else None
+    if suite is not None and tasks is not None:
+        suite["digest"] = tasks_digest(tasks)
     return {"format": RUN_FORMAT, "config": d, "episodes": n_episodes, "suite": suite, "versions": _versions(), "git_revision": _git_revision(),
             "machine": {"cpus": os.cpu_count(), "node": platform.node()}, "api_key_set": bool(os.environ.get((cfg.model_options or {}).get("key_env") or "OPENAI_API_KEY"))}
 
@@ -313,12 +325,16 @@ def run_eval(cfg: EvalConfig, log=print) -> dict:
     ts, tasks = select_tasks(cfg)
     keys = episode_keys(cfg, tasks)
     if prepare_folder(out, cfg.resume, log):
-        _, old = read_run_record(out)
+        rec, old = read_run_record(out)
         old_cfg = EvalConfig(**old.model_dump())
         old_id = old_cfg.identity()
         if old_id != cfg.identity():
             diff = [k for k in _IDENTITY if old_id.get(k) != cfg.identity().get(k)]
             raise QuarcError(f"--resume: the run in {out} was made with other settings ({', '.join(diff)})")
+        was = (rec.suite or {}).get("digest")  # absent in runs made before tasks were digested
+        if was and was != tasks_digest(tasks):
+            raise QuarcError(f"--resume: the tasks of {cfg.tasks} changed since the run in {out} started (its rows "
+                             "judged other tasks); restore them, or start a new run in another --out")
     _writable_folder(out)
     done_rows = read_results(results_path, repair=True, expected=expected_rows(cfg, keys))
     for w in done_rows.warnings:
@@ -330,7 +346,7 @@ def run_eval(cfg: EvalConfig, log=print) -> dict:
         os.replace(tmp, results_path)
     done = {episode_id(r["planner"], r["task"], r["seed"]) for r in done_rows}
     todo = [k for k in keys if episode_id(*k) not in done]
-    write_json_atomic(out / "config.json", _config_record(cfg, len(keys), ts))
+    write_json_atomic(out / "config.json", _config_record(cfg, len(keys), ts, tasks))
     if ts.invalid:
         write_json_atomic(out / "invalid_tasks.json", [dataclasses.asdict(i) for i in ts.invalid])
     elif (out / "invalid_tasks.json").exists():  # a resumed run whose task files were mended since
@@ -340,16 +356,18 @@ def run_eval(cfg: EvalConfig, log=print) -> dict:
     rows = list(done_rows)
     breaker = CircuitBreaker(cfg.stop_after_unreachable)
     try:
-        with ResultsWriter(results_path) as writer, run_marker(out, len(keys), len(done_rows), cfg.workers):
+        with _sigterm_as_interrupt(), ResultsWriter(results_path) as writer, \
+                run_marker(out, len(keys), len(done_rows), cfg.workers):
             for row in _execute(cfg, cfg_dict, todo, stop=breaker.tripped):
                 writer.write(row)
                 rows.append(row)
                 progress.update(row)
                 breaker.record(row)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as e:
         progress.close()
         kept = len(read_results(results_path))  # what is on disk, whenever the interrupt came
-        raise Interrupted(f"interrupted; {kept} episode(s) kept in {results_path}; --resume continues") from None
+        word, code = ("terminated", 143) if isinstance(e, Terminated) else ("interrupted", 130)
+        raise Interrupted(f"{word}; {kept} episode(s) kept in {results_path}; --resume continues", code) from None
     progress.close()
     summary = write_outputs(cfg, rows, out, log=log)
     summary["not_run"] = len(keys) - len(rows)
@@ -357,6 +375,25 @@ def run_eval(cfg: EvalConfig, log=print) -> dict:
     if summary["stopped"]:
         log(summary["stopped"])
     return summary
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """While episodes run, SIGTERM (``kill``, a job scheduler's stop) raises :class:`Terminated`
+    where Ctrl-C raises KeyboardInterrupt: the pool's workers are stopped (otherwise they outlive
+    the run, idle) and the finished episodes are kept. Only the main thread can take signals."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def _raise(signum, frame):
+        raise Terminated()
+
+    old = signal.signal(signal.SIGTERM, _raise)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
 
 
 def _writable_folder(out: Path) -> None:
