@@ -96,3 +96,25 @@ def test_bench_sim_command(tmp_path):
     assert set(f) >= {"real_time_factor", "ms_per_skill", "ms_per_frame_1080p", "ms_per_frame_540p"}
     assert f["real_time_factor"] > 1 and f["reference_successes"] == f["tasks"] == 5
     assert d["machine"]["nproc"] >= 1
+
+
+def test_bench_sim_every_reference_with_frames_on_two_workers(tmp_path, builtin, capsys):
+    """``--all-references`` replays every reference of a source with a frame of the asked size
+    before every step, split over worker processes; bad sizes and worker counts are errors."""
+    from quarc.cli import main
+    from quarc.tasks.sources import dump_suite
+
+    tasks = sorted(builtin.tasks, key=lambda t: len(t.answer))[:3]
+    suite = tmp_path / "tiny.json"
+    suite.write_text(dump_suite(tasks, "tiny"), "utf-8")
+    out = tmp_path / "b.json"
+    assert main(["bench", "sim", "--json", str(out), "--modes", "fast", "--frames", "1", "--tasks", str(suite),
+                 "--all-references", str(suite), "--frame-size", "320x180", "--workers", "2"]) == 0
+    a = json.loads(out.read_text())["fast"]["all_references"]
+    steps = sum(len([s for s in t.answer if s != "DONE"]) + 1 for t in tasks)  # each plan and its DONE
+    assert a["tasks"] == a["reference_successes"] == 3 and a["workers"] == 2 and a["frame_size"] == [320, 180]
+    assert a["steps"] == steps and a["frames"] == steps + 3  # one before every step, and the final scene
+    for bad in (["--frame-size", "320"], ["--frame-size", "4000x2000"], ["--workers", "0"]):
+        with pytest.raises(SystemExit):
+            main(["bench", "sim", "--json", str(out), "--all-references", str(suite), *bad])
+    assert "WIDTHxHEIGHT" in capsys.readouterr().err

@@ -162,7 +162,8 @@ def test_the_arm_is_commanded_smoothly_along_a_turning_path():
     from quarc.skills.common import carry_quat, towards_robot, tray_wp
     from quarc.skills.path import SkillPath
 
-    w = MujocoWorld(table(), "fast")
+    # full physics, where food rides on the spoon physically (100 Hz commands); no balls, so it is quick
+    w = MujocoWorld(task([bowl("red", 0.42, -0.12)], ["DONE"]), "full")
     w.execute("grasp_spoon")
     w.execute("move_to_red_bowl")
     ex = w.executor

@@ -165,3 +165,49 @@ def test_full_physics_pull_keeps_every_ball_in_the_carried_bowl(v1):
     w.close()
     assert not s.spills, s.spills
     assert s.bowl("purple").contents == (("bubble", 133),)
+
+
+def test_fast_mode_draws_its_balls_without_simulating_them():
+    """In ``fast`` mode the balls are not bodies of the simulated model (physics would pay for
+    them at every step): they live in a drawn-only model, move with the skills and are rendered
+    where they are, on the tray after a scoop."""
+    import mujoco
+
+    from quarc.sim.world import MujocoWorld
+
+    w = MujocoWorld(two_bowls(), "fast")
+    n = w.sim.n_balls
+    assert n > 100 and w.sim.m.nmocap == 1  # the tofu piece only
+    assert mujoco.mj_name2id(w.sim.m, mujoco.mjtObj.mjOBJ_BODY, "ball_0") == -1
+    assert w.scene.drawn.nmocap == n and w.scene.drawn.nv == 0
+    for s in ("grasp_spoon", "move_to_red_bowl", "scoop"):
+        w.execute(s)
+    assert w.state.load is not None and w.state.load.balls > 0
+    img = w.render(960, 540).astype(float)
+    ball = np.array(w.scene.drawn.geom_rgba[0][:3]) * 255
+    tray, _ = w.sim.tray_frame()
+    u, v = _project(w, tray, 960, 540)
+    win = img[int(v) - 12:int(v) + 12, int(u) - 12:int(u) + 12]
+    assert (np.abs(win - ball).max(axis=2) < 40).sum() > 20  # the spoonful is drawn on the tray
+    w.close()
+
+
+def test_fast_mode_tracks_the_path_with_25_hz_commands():
+    """``fast`` mode commands the arm at 25 Hz on 5 ms physics steps, its servo targets ramped
+    between the commands: the hand stays within millimetres of where it is sent."""
+    from quarc.sim.world import MujocoWorld
+
+    w = MujocoWorld(two_bowls(), "fast")
+    assert (w.sim.control_dt, w.sim.m.opt.timestep, w.sim.substeps) == (0.04, 0.005, 8)
+    ex, ik, errors = w.executor, w.ik, []
+    step = w.sim.step
+
+    def watched(n=None, ramp=None):
+        step(n, ramp)
+        errors.append(float(np.linalg.norm(ik.fk(ex.q_des)[0] - w.sim.d.site_xpos[w.scene.handles.ee_site])))
+
+    w.sim.step = watched
+    for s in ("grasp_spoon", "move_to_red_bowl", "scoop", "move_to_blue_bowl", "drop_food"):
+        w.execute(s)
+    w.close()
+    assert len(errors) > 200 and max(errors) < 0.008 and np.mean(errors) < 0.002, (max(errors), np.mean(errors))

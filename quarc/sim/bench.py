@@ -105,20 +105,21 @@ def bench_mode(tasks, physics: str, frames: int = 10, log=None) -> dict:
     }
 
 
-def replay_all(tasks, physics: str = "fast", image_size=(960, 540), log=None) -> dict:
-    """Every reference answer of ``tasks``, closed loop, with one ``image_size`` frame rendered
-    before every step (as a planner that looks at the scene would need): total wall time."""
+def _replay_chunk(source, ids, physics, image_size) -> dict:
+    """Worker of :func:`replay_all`: the reference answers of the tasks ``ids`` of ``source``."""
     from quarc.eval.episode import run_episode
     from quarc.planners.scripted import ScriptedPlanner
     from quarc.sim.world import MujocoWorld
+    from quarc.tasks import load_tasks
     from quarc.world.skills import DONE
 
-    t0 = time.perf_counter()
+    ts = load_tasks(source)
     ok = steps = frames = 0
     sim_s = 0.0
     failed = []
-    for t in tasks:
-        w = MujocoWorld(t, physics=physics)
+    for tid in ids:
+        t = ts.get(tid)
+        w = MujocoWorld(t, physics)
         count = {"n": 0}
         render = w.render
 
@@ -131,21 +132,48 @@ def replay_all(tasks, physics: str = "fast", image_size=(960, 540), log=None) ->
         ep = run_episode(t, ScriptedPlanner(plan), w, step_limit=len(plan) + 1, image_size=image_size)
         ok += ep.verdict.success
         if not ep.verdict.success:
-            failed.append(t.id)
+            failed.append((t.id, list(ep.verdict.reasons)))
         steps += len(ep.steps)
         frames += count["n"]
         sim_s += w.stats["sim_s"]
         w.close()
-        if log and len(failed) and failed[-1] == t.id:
-            log(f"  {t.id}: FAILED {ep.verdict.reasons}")
+    return {"ok": ok, "steps": steps, "frames": frames, "sim_s": sim_s, "failed": failed}
+
+
+def replay_all(source, physics: str = "fast", image_size=(960, 540), log=None, workers: int = 1) -> dict:
+    """Every reference answer of the tasks of ``source``, closed loop, with one ``image_size``
+    frame rendered (and PNG-encoded) before every step, as a planner that looks at the scene
+    would need: total wall time, on ``workers`` processes (each with its own scenes and GL
+    context; process start-up is part of the time)."""
+    from quarc.tasks import load_tasks
+
+    t0 = time.perf_counter()
+    ids = [t.id for t in load_tasks(source).tasks]
+    workers = max(1, min(int(workers), len(ids) or 1))
+    chunks = [ids[k::workers] for k in range(workers)]
+    if workers == 1:
+        parts = [_replay_chunk(source, ids, physics, image_size)]
+    else:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
+            parts = list(pool.map(_replay_chunk, [source] * workers, chunks, [physics] * workers,
+                                  [image_size] * workers))
     wall = time.perf_counter() - t0
-    return {"tasks": len(tasks), "reference_successes": ok, "failed": failed, "steps": steps, "frames": frames,
-            "frame_size": list(image_size), "wall_s": round(wall, 1), "simulated_s": round(sim_s, 1),
+    failed = [f for p in parts for f in p["failed"]]
+    if log:
+        for tid, reasons in failed:
+            log(f"  {tid}: FAILED {reasons}")
+    steps = sum(p["steps"] for p in parts)
+    return {"tasks": len(ids), "reference_successes": sum(p["ok"] for p in parts), "failed": [f[0] for f in failed],
+            "steps": steps, "frames": sum(p["frames"] for p in parts), "frame_size": list(image_size),
+            "workers": workers, "wall_s": round(wall, 1), "simulated_s": round(sum(p["sim_s"] for p in parts), 1),
             "ms_per_step": round(1000 * wall / max(1, steps), 1)}
 
 
 def bench_sim(tasks="quarc", per_category: int = 1, frames: int = 10, modes=("fast", "full"), log=None,
-              all_references=None) -> dict:
+              all_references=None, frame_size=(960, 540), workers: int = 1) -> dict:
     from quarc.tasks import load_tasks
     from quarc.tasks.model import TABLE_ORDER
 
@@ -159,11 +187,11 @@ def bench_sim(tasks="quarc", per_category: int = 1, frames: int = 10, modes=("fa
             log(f"bench sim: {mode} mode, {len(chosen)} tasks")
         out[mode] = bench_mode(chosen, mode, frames, log)
     if all_references:
-        every = load_tasks(all_references).tasks
         if log:
-            log(f"bench sim: every reference of {all_references} in fast mode with a 960x540 frame per step")
+            log(f"bench sim: every reference of {all_references} in fast mode with a {frame_size[0]}x{frame_size[1]} "
+                f"frame per step, {workers} worker(s)")
         block = out.setdefault("fast", {})
-        block["all_references"] = replay_all(every, "fast", (960, 540), log)
+        block["all_references"] = replay_all(all_references, "fast", tuple(frame_size), log, workers)
         block["all_references"]["source"] = str(all_references)
     out["machine"] = machine()
     out["machine"]["gl_renderer"] = next((out[m]["gl_renderer"] for m in modes if out[m]["gl_renderer"]), "")

@@ -20,6 +20,30 @@ def _plan(text: str | None) -> list[str] | None:
     return [s.strip() for s in t.split(",") if s.strip()]
 
 
+def _size(text: str) -> tuple[int, int]:
+    import argparse
+
+    try:
+        w, h = (int(x) for x in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, e.g. 1920x1080, not {text!r}") from None
+    if w < 16 or h < 16 or w > 1920 or h > 1080:
+        raise argparse.ArgumentTypeError(f"{text}: frames from 16x16 to 1920x1080")
+    return w, h
+
+
+def _positive(text: str) -> int:
+    import argparse
+
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number of at least 1, not {text!r}")
+    return n
+
+
 def cmd_render(args) -> int:
     from quarc.sim.render_task import render_task
 
@@ -36,7 +60,7 @@ def cmd_bench_sim(args) -> int:
 
     out = bench_sim(tasks=args.tasks, per_category=args.per_category, frames=args.frames,
                     modes=tuple(args.modes.split(",")), log=lambda m: print(m, file=sys.stderr),
-                    all_references=args.all_references)
+                    all_references=args.all_references, frame_size=args.frame_size, workers=args.workers)
     text = json.dumps(out, indent=2)
     if args.json == "-":
         print(text)
@@ -70,5 +94,8 @@ def add_parsers(sub, bench_sub) -> None:
     b.add_argument("--frames", type=int, default=10, help="frames rendered per resolution")
     b.add_argument("--modes", default="fast,full", help="physics modes, comma-separated")
     b.add_argument("--all-references", metavar="SRC",
-                   help="also replay every reference answer of SRC in fast mode with a 960x540 frame per step")
+                   help="also replay every reference answer of SRC in fast mode with a frame per step")
+    b.add_argument("--frame-size", type=_size, default=(960, 540), metavar="WxH",
+                   help="frame size of --all-references (default 960x540)")
+    b.add_argument("--workers", type=_positive, default=1, help="processes for --all-references (default 1)")
     b.set_defaults(func=cmd_bench_sim)

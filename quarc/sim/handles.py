@@ -72,11 +72,11 @@ class Handles:
     weld_spoon_holder: int
     # bowls and balls
     bowls: tuple[BowlHandle, ...]
-    ball_body: np.ndarray
-    ball_mocap: np.ndarray  # fast mode, else empty
+    ball_body: np.ndarray  # full mode, else empty
+    ball_mocap: np.ndarray  # fast mode: mocap ids in the scene's drawn model, else empty
     ball_qadr: np.ndarray  # full mode, else empty
     ball_dadr: np.ndarray
-    ball_geom: np.ndarray
+    ball_geom: np.ndarray  # full mode, else empty
     # dumbwaiter
     door_body: int
     door_qadr: int
@@ -101,8 +101,9 @@ class Handles:
 SPOON_OWNER, DOOR_OWNER, BALL_OWNER = 100, 101, 102
 
 
-def resolve(model, bowls: tuple[tuple[str, bool], ...], n_balls: int, physics: str) -> Handles:
-    """Look every name up once. ``bowls``: (colour, tofu) in scene order."""
+def resolve(model, bowls: tuple[tuple[str, bool], ...], n_balls: int, physics: str, drawn=None) -> Handles:
+    """Look every name up once. ``bowls``: (colour, tofu) in scene order; ``drawn``: the model
+    holding ``fast`` mode's balls (default: ``model``)."""
     O = mujoco.mjtObj
     jid = lambda n: _id(model, O.mjOBJ_JOINT, n)  # noqa: E731
     arm_j = [jid(n) for n in ARM_JOINTS]
@@ -131,18 +132,21 @@ def resolve(model, bowls: tuple[tuple[str, bool], ...], n_balls: int, physics: s
     owner[list(door_geoms)] = DOOR_OWNER
     lift = _id(model, O.mjOBJ_BODY, "lift")
     lj = jid("lift_slide")
-    ball_body = np.array([_id(model, O.mjOBJ_BODY, f"ball_{i}") for i in range(n_balls)], dtype=np.int32)
-    ball_geom = np.array([_id(model, O.mjOBJ_GEOM, f"ball_{i}") for i in range(n_balls)], dtype=np.int32)
-    if n_balls:
-        owner[ball_geom] = BALL_OWNER
+    none = np.zeros(0, dtype=np.int32)
     if physics == "full":
+        ball_body = np.array([_id(model, O.mjOBJ_BODY, f"ball_{i}") for i in range(n_balls)], dtype=np.int32)
+        ball_geom = np.array([_id(model, O.mjOBJ_GEOM, f"ball_{i}") for i in range(n_balls)], dtype=np.int32)
+        if n_balls:
+            owner[ball_geom] = BALL_OWNER
         bj = [jid(f"ball_{i}_free") for i in range(n_balls)]
         ball_qadr = np.array([model.jnt_qposadr[j] for j in bj], dtype=np.int32)
         ball_dadr = np.array([model.jnt_dofadr[j] for j in bj], dtype=np.int32)
-        ball_mocap = np.zeros(0, dtype=np.int32)
+        ball_mocap = none
     else:
-        ball_mocap = np.array([model.body_mocapid[b] for b in ball_body], dtype=np.int32)
-        ball_qadr = ball_dadr = np.zeros(0, dtype=np.int32)
+        dm = model if drawn is None else drawn
+        ball_mocap = np.array([dm.body_mocapid[_id(dm, O.mjOBJ_BODY, f"ball_{i}")] for i in range(n_balls)],
+                              dtype=np.int32)
+        ball_body = ball_geom = ball_qadr = ball_dadr = none
     return Handles(
         arm_qadr=np.array([model.jnt_qposadr[j] for j in arm_j], dtype=np.int32),
         arm_dadr=np.array([model.jnt_dofadr[j] for j in arm_j], dtype=np.int32),

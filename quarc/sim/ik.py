@@ -78,8 +78,12 @@ class ArmIK:
         add_robot(spec, cfg)
         self.cfg = cfg
         self.model = spec.compile()
-        self.data = mujoco.MjData(self.model)
         m = self.model
+        # nothing here collides or is constrained: skip those stages of every kinematics and
+        # inverse-dynamics call (the results are the same bit for bit)
+        D = mujoco.mjtDisableBit
+        m.opt.disableflags |= int(D.mjDSBL_CONTACT) | int(D.mjDSBL_CONSTRAINT)
+        self.data = mujoco.MjData(m)
         self.qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in _prefixed(ARM_JOINTS)])
         self.dadr = np.array([m.jnt_dofadr[m.joint(n).id] for n in _prefixed(ARM_JOINTS)])
         rng = np.array([m.jnt_range[m.joint(n).id] for n in _prefixed(ARM_JOINTS)])
@@ -96,15 +100,20 @@ class ArmIK:
     def fk(self, q) -> tuple[np.ndarray, np.ndarray]:
         """Site position and orientation at ``q``; leaves the private data's kinematics (and
         the Jacobians') at ``q``. Repeated calls at the same ``q`` are answered from memory."""
-        d = self.data
+        p, R = self._fk(q)
+        return p.copy(), R.copy()
+
+    def _fk(self, q) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`fk` without the copies (the arrays are replaced, never changed, by the next
+        call at another configuration)."""
         q = np.asarray(q, dtype=float)
-        if self._at == q.tobytes():
-            return self._at_pose[0].copy(), self._at_pose[1].copy()
-        d.qpos[self.qadr] = q
-        mujoco.mj_kinematics(self.model, d)
-        mujoco.mj_comPos(self.model, d)
-        self._remember(q)
-        return self._at_pose[0].copy(), self._at_pose[1].copy()
+        if self._at != q.tobytes():
+            d = self.data
+            d.qpos[self.qadr] = q
+            mujoco.mj_kinematics(self.model, d)
+            mujoco.mj_comPos(self.model, d)
+            self._remember(q)
+        return self._at_pose
 
     def _remember(self, q) -> None:
         d = self.data
@@ -116,9 +125,7 @@ class ArmIK:
         included (gravity is compensated on the arm's bodies)."""
         m, d = self.model, self.data
         d.qpos[self.qadr] = q
-        d.qvel[:] = 0.0
-        d.qacc[:] = 0.0
-        d.qvel[self.dadr] = qd
+        d.qvel[self.dadr] = qd  # the fingers' velocities and accelerations stay zero
         d.qacc[self.dadr] = qdd
         mujoco.mj_inverse(m, d)  # runs the kinematics at q
         self._remember(q)
@@ -136,10 +143,9 @@ class ArmIK:
         q = np.minimum(np.maximum(np.array(q0, dtype=float), lo), hi)  # np.clip, without its overhead
         pt = np.asarray(pos, dtype=float)
         Rt = quat_to_mat(quat)
-        rest = self.rest(pt[0], pt[1]) if rest is None else rest
         ep_n = ang = float("inf")
         for it in range(iters + 1):
-            p, R = self.fk(q)
+            p, R = self._fk(q)
             ep = pt - p
             er, ang = _rotvec(Rt @ R.T)
             ep_n = math.sqrt(ep.dot(ep))
@@ -158,6 +164,8 @@ class ArmIK:
             dq = J.T @ np.linalg.solve(JJt, e)
             if far:  # pull towards the rest posture only while far from the target: the damped
                 # projector is not an exact null space and would leave a small task error
+                if rest is None:
+                    rest = self.rest(pt[0], pt[1])
                 null = _EYE7 - J.T @ np.linalg.solve(JJt, J)
                 dq += null @ (0.05 * (rest - q))
             q = np.minimum(np.maximum(q + dq, lo), hi)

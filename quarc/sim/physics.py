@@ -1,9 +1,10 @@
 """The running simulation of one scene: MuJoCo data, welds, stepping, and the balls of ``fast``
 mode.
 
-In ``full`` mode every ball is a free body and physics moves it. In ``fast`` mode balls are
-mocap bodies without contacts: each is *anchored* to a bowl, to the spoon's tray or to the
-world, at a fixed offset in that frame, and follows its anchor after every physics step; the
+In ``full`` mode every ball is a free body and physics moves it. In ``fast`` mode balls are not
+simulated: they are mocap bodies of the scene's *drawn* model (``Scene.drawn``, never stepped;
+the renderer draws it into the frame). Each is *anchored* to a bowl, to the spoon's tray or to
+the world, at a fixed offset in that frame, and follows its anchor after every control tick; the
 skills re-anchor balls when they scoop, pour or spill (:mod:`quarc.sim.food`). The arm, the
 spoon, the bowls, the door and the lift are simulated in both modes.
 """
@@ -22,8 +23,30 @@ mujoco = _mujoco()
 
 WORLD_ANCHOR = -1
 SPOON_ANCHOR = -2
-CONTROL_STEPS = 5  # physics steps per control tick (0.01 s at 500 Hz)
+#: Seconds per control tick, per mode: ``full`` commands the arm at 100 Hz; ``fast`` at 25 Hz,
+#: the servo targets ramped linearly between the ticks' commands over the physics steps
+#: (:meth:`Sim.step`), which tracks the path as closely as 100 Hz steps of the target did.
+CONTROL_DT = {"fast": 0.04, "full": 0.01}
 BALL_SPEED_CAP = 0.45  # m/s, full mode (see Sim._cap_ball_speed)
+
+
+def _as_slice(idx):
+    """``idx`` (ascending integers) as a slice when they are consecutive (cheaper to assign)."""
+    if isinstance(idx, slice) or len(idx) == 0:
+        return idx
+    a, b = int(idx[0]), int(idx[-1])
+    return slice(a, b + 1) if b - a + 1 == len(idx) else idx
+
+
+def _runs(adr, stride: int) -> list[tuple[int, int]]:
+    """``adr`` (ascending) as runs of addresses ``stride`` apart: [(first, count), ...]."""
+    out: list[tuple[int, int]] = []
+    for a in (int(x) for x in adr):
+        if out and a == out[-1][0] + stride * out[-1][1]:
+            out[-1] = (out[-1][0], out[-1][1] + 1)
+        else:
+            out.append((a, 1))
+    return out
 
 
 def _quat_mul(a, b) -> np.ndarray:
@@ -49,6 +72,9 @@ class Sim:
         self.scene = scene
         self.m = scene.model
         self.d = mujoco.MjData(self.m)
+        #: fast mode: the drawn balls' model and data (their positions are ``drawn_data.mocap_pos``)
+        self.drawn = scene.drawn
+        self.drawn_data = mujoco.MjData(scene.drawn) if scene.drawn is not None else None
         self.h = scene.handles
         self.cfg = scene.cfg
         self.fast = scene.physics == "fast"
@@ -60,7 +86,10 @@ class Sim:
         self.sim_time = 0.0  # simulated seconds since construction (not reset)
         self.frame_hook = None  # called as hook(sim) every control tick (video)
         self._home_q = np.asarray(home_q, float)
-        self._ball_lin = (self.h.ball_dadr[:, None] + np.arange(3)) if len(self.h.ball_dadr) else np.zeros((0, 3), int)
+        self.control_dt = CONTROL_DT[scene.physics]
+        self.substeps = max(1, round(self.control_dt / self.m.opt.timestep))  # physics steps per control tick
+        self._seen: list[np.ndarray] = []  # fast mode: contacts of the last tick's physics steps
+        self._ball_blocks = _runs(self.h.ball_dadr, 6)  # full mode: (first dof, balls) of consecutive free joints
         self._setup_initial()
         self._initial = self._snapshot()
 
@@ -81,22 +110,28 @@ class Sim:
 
     def _anchor_initial_balls(self) -> None:
         """Fast mode: every ball is anchored to the bowl it starts in."""
-        d, h = self.d, self.h
+        h = self.h
         origin = self.scene.balls.origin
         idx = {b.color: k for k, b in enumerate(h.bowls)}
+        pos = self._ball_pos()
         for i in range(self.n_balls):
             k = idx[origin[i]]
             self.anchor[i] = k
-            self.local[i] = self.to_local(h.bowls[k].body, d.mocap_pos[h.ball_mocap[i]])
+            self.local[i] = self.to_local(h.bowls[k].body, pos[h.ball_mocap[i]])
+
+    def _ball_pos(self) -> np.ndarray:
+        """Fast mode: the array of the drawn balls' positions (indexed by ``h.ball_mocap``)."""
+        return self.drawn_data.mocap_pos if self.drawn_data is not None else self.d.mocap_pos
 
     def _snapshot(self):
         d, m = self.d, self.m
+        balls = self._ball_pos().copy() if self.fast else None
         return (d.qpos.copy(), d.qvel.copy(), d.act.copy(), d.ctrl.copy(), d.mocap_pos.copy(), d.mocap_quat.copy(),
-                d.eq_active.copy(), m.eq_data.copy(), self.anchor.copy(), self.local.copy())
+                d.eq_active.copy(), m.eq_data.copy(), self.anchor.copy(), self.local.copy(), balls)
 
     def reset(self) -> None:
         m, d = self.m, self.d
-        qpos, qvel, act, ctrl, mpos, mquat, eqa, eqd, anc, loc = self._initial
+        qpos, qvel, act, ctrl, mpos, mquat, eqa, eqd, anc, loc, balls = self._initial
         mujoco.mj_resetData(m, d)
         d.qpos[:] = qpos
         d.qvel[:] = qvel
@@ -108,6 +143,9 @@ class Sim:
         m.eq_data[:] = eqd
         self.anchor[:] = anc
         self.local[:] = loc
+        self._seen.clear()
+        if balls is not None:
+            self._ball_pos()[:] = balls
         self._groups = None
         mujoco.mj_forward(m, d)
 
@@ -206,14 +244,37 @@ class Sim:
         self.release(h.weld_spoon_hand)
 
     # -- stepping -------------------------------------------------------------------------------
-    def step(self, n: int = CONTROL_STEPS) -> None:
-        if self.fast or not self.n_balls:
-            mujoco.mj_step(self.m, self.d, nstep=n)
+    def step(self, n: int | None = None, ramp=None) -> None:
+        """One control tick: ``n`` physics steps (default: the mode's ``substeps``).
+
+        ``ramp`` (``fast`` mode): ``(actuators, start, end)``, the actuators' controls moved
+        linearly from ``start`` to ``end`` over the tick's physics steps, as a servo fed at the
+        physics rate would see them. In ``fast`` mode the contacts of every physics step of the
+        tick are kept for :meth:`contacts`, so that a tick of several steps misses none."""
+        n = self.substeps if n is None else n
+        m, d = self.m, self.d
+        if self.fast:
+            seen = self._seen
+            seen.clear()
+            ctrl = d.ctrl
+            if ramp is not None:
+                act, a, b = ramp
+                act = _as_slice(act)
+                a = np.asarray(a, dtype=float)
+                targets = a + np.outer(np.arange(1, n + 1) / n, np.asarray(b, dtype=float) - a)
+            for j in range(n):
+                if ramp is not None:
+                    ctrl[act] = targets[j]
+                mujoco.mj_step(m, d)
+                if d.ncon:
+                    seen.append(np.array(d.contact.geom[:d.ncon], dtype=np.int32))
+        elif not self.n_balls:
+            mujoco.mj_step(m, d, nstep=n)
         else:
             for _ in range(n):
-                mujoco.mj_step(self.m, self.d)
+                mujoco.mj_step(m, d)
                 self._cap_ball_speed()
-        self.sim_time += n * self.m.opt.timestep
+        self.sim_time += n * m.opt.timestep
         if self.fast:
             self.update_balls()
 
@@ -222,12 +283,13 @@ class Sim:
         spoon and a bowl is pushed out by MuJoCo's soft contacts at the speed its penetration
         implies (metres per second, enough to leave the bowl); real food gives way instead. The
         cap is the same device as a physics engine's maximum depenetration velocity."""
-        v = self.d.qvel[self._ball_lin]
-        s = np.einsum("ij,ij->i", v, v)
-        fast = s > BALL_SPEED_CAP ** 2
-        if fast.any():
-            v[fast] *= (BALL_SPEED_CAP / np.sqrt(s[fast]))[:, None]
-            self.d.qvel[self._ball_lin] = v
+        qvel = self.d.qvel
+        for a, n in self._ball_blocks:  # views into qvel: no gathering
+            v = qvel[a:a + 6 * n].reshape(n, 6)[:, :3]
+            s = np.einsum("ij,ij->i", v, v)
+            fast = s > BALL_SPEED_CAP ** 2
+            if fast.any():
+                v[fast] *= (BALL_SPEED_CAP / np.sqrt(s[fast]))[:, None]
 
     def _anchor_groups(self):
         """[body or None for the tray, ball indices, their mocap ids, the anchor's pose when
@@ -250,7 +312,7 @@ class Sim:
         if not self.fast or not self.n_balls:
             return
         d = self.d
-        out = d.mocap_pos
+        out = self._ball_pos()
         for g in self._anchor_groups():
             body, sel, mocap, last = g
             if body is None:
@@ -264,7 +326,7 @@ class Sim:
             g[3] = key
 
     def settle(self, seconds: float) -> None:
-        for _ in range(max(1, round(seconds / (CONTROL_STEPS * self.m.opt.timestep)))):
+        for _ in range(max(1, round(seconds / self.control_dt))):
             self.step()
             if self.frame_hook:
                 self.frame_hook(self)
@@ -277,7 +339,7 @@ class Sim:
         if not self.n_balls:
             return np.zeros((0, 3))
         if self.fast:
-            return self.d.mocap_pos[self.h.ball_mocap].copy()
+            return self._ball_pos()[self.h.ball_mocap]
         return self.d.qpos[self.h.ball_qadr[:, None] + np.arange(3)].copy()
 
     def place_ball(self, i: int, world_pos, anchor: int, vel=None) -> None:
@@ -294,7 +356,7 @@ class Sim:
                 self.local[i] = R.T @ (p - tp)
             else:
                 self.local[i] = p
-            self.d.mocap_pos[h.ball_mocap[i]] = p
+            self._ball_pos()[h.ball_mocap[i]] = p
         else:
             a = h.ball_qadr[i]
             self.d.qpos[a:a + 3] = p
@@ -306,7 +368,14 @@ class Sim:
 
     # -- contacts ---------------------------------------------------------------------------------
     def contacts(self) -> np.ndarray:
-        """(ncon, 2) geom ids of the current contacts."""
+        """(ncon, 2) geom ids of the current contacts (``fast`` mode: of the last tick's physics
+        steps, each pair once)."""
+        if self.fast:
+            if not self._seen:
+                return np.zeros((0, 2), dtype=np.int32)
+            if len(self._seen) == 1:
+                return self._seen[0]
+            return np.unique(np.concatenate(self._seen), axis=0)
         n = self.d.ncon
         if n == 0:
             return np.zeros((0, 2), dtype=np.int32)

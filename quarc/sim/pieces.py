@@ -9,8 +9,12 @@ prefix ``panda/``.
 
 Contacts are filtered by bit masks so that only what matters is computed: bowls touch the
 table, the lift, each other, the balls, the spoon and the door; balls touch everything but the
-door and the arm (and nothing at all in ``fast`` mode, where the skills move them); the arm
-collides with nothing (its paths keep it clear; everything it moves is held by a weld).
+door and the arm; the arm collides with nothing (its paths keep it clear; everything it moves is
+held by a weld).
+
+In ``fast`` mode the balls are not part of the simulated model at all: the skills move them,
+and physics would only pay for them at every step. They are mocap bodies of a second model
+(:func:`new_drawn_spec`) that is never stepped; the renderer draws its geoms into the scene.
 """
 
 from __future__ import annotations
@@ -68,6 +72,12 @@ def _visual(geom) -> None:
     geom.density = 0.0
 
 
+#: Physics step per mode (s). ``full`` needs 2 ms for the balls' stiff contacts (``solref``
+#: 4 ms); what ``fast`` simulates (the arm's servos, the welds of 10 ms, bowls on the table and
+#: the door) is stable and tracks as well at 5 ms.
+TIMESTEP = {"fast": 0.005, "full": 0.002}
+
+
 def new_spec(cfg: SceneConfig, physics: str) -> "mujoco.MjSpec":
     """An empty scene with the simulator options of ``physics`` (``fast`` or ``full``)."""
     spec = mujoco.MjSpec()
@@ -75,7 +85,7 @@ def new_spec(cfg: SceneConfig, physics: str) -> "mujoco.MjSpec":
     spec.compiler.degree = False
     spec.nuser_actuator = 5  # what the Panda assets declare
     o = spec.option
-    o.timestep = 0.002
+    o.timestep = TIMESTEP[physics]
     o.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     if physics == "full":
         o.solver = mujoco.mjtSolver.mjSOL_CG
@@ -97,6 +107,16 @@ def new_spec(cfg: SceneConfig, physics: str) -> "mujoco.MjSpec":
     v.headlight.ambient = [0.35, 0.35, 0.35]
     v.headlight.diffuse = [0.45, 0.45, 0.45]
     v.headlight.specular = [0.05, 0.05, 0.05]
+    return spec
+
+
+def new_drawn_spec() -> "mujoco.MjSpec":
+    """An empty model for what ``fast`` mode draws but does not simulate (its balls): never
+    stepped, only its kinematics are computed before a frame is rendered
+    (:class:`quarc.sim.render.Renderer` adds its geoms to the scene's)."""
+    spec = mujoco.MjSpec()
+    spec.modelname = "quarc_drawn"
+    spec.compiler.degree = False
     return spec
 
 
@@ -129,6 +149,7 @@ def add_robot(spec, cfg: SceneConfig) -> None:
     its geoms collide with nothing: the skills' paths keep the arm clear of the furniture,
     and what it moves (spoon, bowl, door) is held by a weld."""
     child = mujoco.MjSpec.from_string(panda_xml())
+    child.option.timestep = spec.option.timestep  # the assets' own 2 ms would conflict with ``fast`` mode's
     for b in child.bodies:
         b.gravcomp = 1.0
     for g in child.geoms:
@@ -241,8 +262,9 @@ def add_bowl(spec, cfg: SceneConfig, name: str, x: float, y: float, color: str, 
 
 def add_balls(spec, cfg: SceneConfig, start: int, positions, color: str, physics: str) -> int:
     """Balls of one topping at world ``positions`` [(x, y, z), ...], named ``ball_<i>`` from
-    ``start``; free bodies in ``full`` mode, mocap bodies (moved by the skills) in ``fast``.
-    Returns the next free index."""
+    ``start``; free bodies in ``full`` mode, mocap bodies without contacts (moved by the skills)
+    in ``fast``, where ``spec`` is the drawn model of :func:`new_drawn_spec`. Returns the next
+    free index."""
     col = rgba(color)
     r = cfg.ball_radius
     for k, p in enumerate(positions):

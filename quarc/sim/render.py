@@ -45,10 +45,15 @@ def _gl_context_class():
 
 class Renderer:
     """Renders one model's fixed camera at any size up to the model's offscreen buffer, with one
-    GL context (MuJoCo's offscreen framebuffer is sized by ``<visual><global offwidth/offheight>``)."""
+    GL context (MuJoCo's offscreen framebuffer is sized by ``<visual><global offwidth/offheight>``).
 
-    def __init__(self, model, camera: int):
+    ``drawn``: an optional second (model, data) whose geoms are added to every frame
+    (``mjv_addGeoms`` after ``mjv_updateScene``): the balls of ``fast`` mode, which are drawn
+    but not simulated. Its kinematics are computed from its mocap poses before each frame."""
+
+    def __init__(self, model, camera: int, drawn=None):
         self.model, self.camera = model, camera
+        self.drawn = drawn if drawn is not None and drawn[0] is not None else None
         self._ctx = None
         self._con = None
 
@@ -63,7 +68,8 @@ class Renderer:
             note = backend_note() or ""
             raise RenderError(f"cannot render headless with {name} ({type(e).__name__}: {e}). {note}".strip()) from e
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._con)
-        self._scene = mujoco.MjvScene(self.model, maxgeom=max(1000, 2 * self.model.ngeom))
+        ngeom = self.model.ngeom + (self.drawn[0].ngeom if self.drawn else 0)
+        self._scene = mujoco.MjvScene(self.model, maxgeom=max(1000, 2 * ngeom))
         self._opt = mujoco.MjvOption()
         self._pert = mujoco.MjvPerturb()
         self._cam = mujoco.MjvCamera()
@@ -80,8 +86,12 @@ class Renderer:
         if self._ctx is None:
             self._setup()
         self._ctx.make_current()
-        mujoco.mjv_updateScene(self.model, data, self._opt, self._pert, self._cam, mujoco.mjtCatBit.mjCAT_ALL.value,
-                               self._scene)
+        cat = mujoco.mjtCatBit.mjCAT_ALL.value
+        mujoco.mjv_updateScene(self.model, data, self._opt, self._pert, self._cam, cat, self._scene)
+        if self.drawn:
+            dm, dd = self.drawn
+            mujoco.mj_kinematics(dm, dd)
+            mujoco.mjv_addGeoms(dm, dd, self._opt, self._pert, cat, self._scene)
         rect = mujoco.MjrRect(0, 0, width, height)
         mujoco.mjr_render(rect, self._scene, self._con)
         out = np.empty((height, width, 3), dtype=np.uint8)

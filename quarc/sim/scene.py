@@ -3,7 +3,7 @@
 :func:`build_scene` is the only place that knows the whole layout: table, arm, holder and
 spoon, one bowl per container of the task (coloured by its ``colorcode``, tofu bowls with
 tofu pudding), the balls of every topping (``ball_count(amount)`` balls in a centred pile,
-coloured by the topping's ``colorcode``), the dumbwaiter, the camera, and the welds the
+coloured by the topping's ``colorcode``; in ``fast`` mode in a second, drawn-only model), the dumbwaiter, the camera, and the welds the
 skills switch on and off.
 """
 
@@ -39,6 +39,8 @@ class Scene:
     bowls: tuple[Bowl, ...]
     physics: str
     cfg: SceneConfig
+    #: ``fast`` mode: the balls, drawn but not simulated (see :func:`quarc.sim.pieces.new_drawn_spec`)
+    drawn: "mujoco.MjModel | None" = None
 
 
 def stored_spoon_pose(cfg: SceneConfig) -> tuple[tuple[float, float, float], list[float]]:
@@ -50,11 +52,12 @@ def stored_spoon_pose(cfg: SceneConfig) -> tuple[tuple[float, float, float], lis
 
 
 def scene_spec(bowls, cfg: SceneConfig = DEFAULT_CONFIG, physics: str = "fast", robot: bool = True,
-               dumbwaiter: bool = True, holder: bool = True):
+               dumbwaiter: bool = True, holder: bool = True, balls_spec=None):
     """The :class:`mujoco.MjSpec` of a scene with ``bowls`` (task :class:`Bowl` objects).
 
-    Returns ``(spec, ball_topping, ball_origin)``. The optional parts make tiny scenes for tests
-    (a table and one bowl; the robot alone)."""
+    Returns ``(spec, ball_topping, ball_origin)``. The balls go into ``balls_spec`` when given
+    (``fast`` mode's drawn model), else into ``spec``. The optional parts make tiny scenes for
+    tests (a table and one bowl; the robot alone)."""
     spec = P.new_spec(cfg, physics)
     P.add_table(spec, cfg)
     if robot:
@@ -74,7 +77,7 @@ def scene_spec(bowls, cfg: SceneConfig = DEFAULT_CONFIG, physics: str = "fast", 
         k = 0
         for t, c in counts:
             world = [(b.x + sx, b.y + sy, cfg.table_top + sz) for sx, sy, sz in slots[k:k + c]]
-            n = P.add_balls(spec, cfg, n, world, t.colorcode, physics)
+            n = P.add_balls(spec if balls_spec is None else balls_spec, cfg, n, world, t.colorcode, physics)
             topping += [t.name] * c
             origin += [b.color] * c
             k += c
@@ -100,7 +103,9 @@ def build_scene(task: Task, physics: str = "fast", cfg: SceneConfig = DEFAULT_CO
         from quarc.errors import UnknownNameError
 
         raise UnknownNameError("physics mode", physics, ["fast", "full"])
-    spec, topping, origin = scene_spec(task.bowls, cfg, physics)
+    drawn_spec = P.new_drawn_spec() if physics == "fast" else None
+    spec, topping, origin = scene_spec(task.bowls, cfg, physics, balls_spec=drawn_spec)
     model = spec.compile()
-    handles = resolve(model, tuple((b.color, b.tofu) for b in task.bowls), len(topping), physics)
-    return Scene(model, handles, BallInfo(topping, origin), task.bowls, physics, cfg)
+    drawn = drawn_spec.compile() if drawn_spec is not None else None
+    handles = resolve(model, tuple((b.color, b.tofu) for b in task.bowls), len(topping), physics, drawn)
+    return Scene(model, handles, BallInfo(topping, origin), task.bowls, physics, cfg, drawn)

@@ -146,7 +146,7 @@ class MujocoWorld:
 
     def render(self, width: int | None = None, height: int | None = None) -> np.ndarray:
         if self._renderer is None:
-            self._renderer = Renderer(self.sim.m, self.scene.handles.camera)
+            self._renderer = Renderer(self.sim.m, self.scene.handles.camera, drawn=(self.sim.drawn, self.sim.drawn_data))
         mujoco.mj_kinematics(self.sim.m, self.sim.d)
         return self._renderer.render(self.sim.d, width or self.cfg.width, height or self.cfg.height)
 
@@ -200,7 +200,7 @@ class MujocoWorld:
                 r = r2 or r
             return r
 
-        food = self.state.load is not None
+        food = self.state.load is not None and not self.sim.fast  # fast mode: the balls ride on the tray however it moves
         slow = CAREFUL if food else 1.0
         try:
             run = self.executor.run(path, on_event=handle, tick=self._tick, slow=slow, smooth=food)

@@ -1,14 +1,17 @@
 """The shared executor: track a :class:`~quarc.skills.path.SkillPath` with the Panda in physics.
 
 For each segment between waypoints the hand pose is interpolated (straight line, minimum-jerk
-timing, slerp for the orientation) at 100 Hz; each sample is solved by damped-least-squares IK
+timing, slerp for the orientation) at the simulation's control rate (``Sim.control_dt``: 100 Hz
+in ``full`` mode, 25 Hz in ``fast``); each sample is solved by damped-least-squares IK
 (:class:`quarc.sim.ik.ArmIK`, warm-started from the previous sample) and sent to the arm's
-position servos with a velocity feed-forward that cancels the joints' viscous damping. Physics
-runs five 2 ms steps per sample. The servos get the IK solution; the torques of the arm's
-inverse dynamics along the sampled trajectory are applied on top (computed-torque feed-forward),
-so the hand follows the path within millimetres rather than lagging centimetres behind. Before the path, a transit brings the hand from where it is
-to the first waypoint through the safe height. Events fire when their waypoint is reached;
-``tick`` (the world's watcher) runs after every sample and may abort the rest of the path.
+position servos, and the torques of the arm's inverse dynamics along the sampled trajectory are
+applied on top (computed-torque feed-forward), so the hand follows the path within millimetres
+rather than lagging centimetres behind. ``full`` mode runs five 2 ms physics steps per sample;
+``fast`` mode eight 5 ms steps with the servo targets ramped from one sample to the next, and
+every path at twice the speed (``FAST_TEMPO``). Before the path, a transit brings the hand from
+where it is to the first waypoint through the safe height. Events fire when their waypoint is
+reached; ``tick`` (the world's watcher) runs after every sample and may abort the rest of the
+path.
 """
 
 from __future__ import annotations
@@ -22,7 +25,10 @@ from quarc.skills.common import ANGULAR_SPEED, LINEAR_SPEED, SAFE_HEIGHT
 from quarc.skills.frames import angle_between, slerp
 from quarc.skills.path import Pose, SkillPath, hand_pose
 
-CONTROL_DT = 0.01
+#: ``fast`` mode runs every path this much faster (waypoint and transit durations; the joint
+#: speed limit stays): its balls ride on the tray however it moves, and the pauses and slow
+#: lifts that let them settle in ``full`` physics change nothing there.
+FAST_TEMPO = 0.5
 STALL = 0.01  # m: an IK sample missing its target by more than this is not followed
 MAX_JOINT_SPEED = 0.9  # rad/s, average over a segment (minimum-jerk peaks at 1.9x that)
 
@@ -116,7 +122,9 @@ class Executor:
         for i in rest:
             segments.append((poses[i], wps[i].duration, wps[i].gripper, wps[i].event))
         t0 = self.sim.sim_time
+        tempo = FAST_TEMPO if self.sim.fast else 1.0
         for target, dur, grip, event in segments:
+            dur = dur * tempo
             if grip is not None:
                 self.gripper = grip
             if self._segment(self.pose, target, dur, run, tick):
@@ -138,7 +146,9 @@ class Executor:
         end = self.ik.solve(self.q_des, b.pos, b.quat, iters=60)
         if end.ok:  # no joint faster than MAX_JOINT_SPEED on average: food stays on the spoon
             duration = max(duration, float(np.abs(end.q - self.q_des).max()) * self.slow / MAX_JOINT_SPEED)
-        n = max(1, round(duration / CONTROL_DT))
+        dt = sim.control_dt
+        ramp = sim.fast  # fast mode: the servo targets move on between the 25 Hz commands
+        n = max(1, round(duration / dt))
         d = sim.d
         for k in range(1, n + 1):
             s = _minjerk(k / n)
@@ -150,13 +160,17 @@ class Executor:
                 if r.pos_err > STALL:  # out of reach: the arm stops at the edge of its reach
                     r.q = self.q_des
             run.worst_error = max(run.worst_error, r.pos_err)
-            qd = (r.q - self.q_des) / CONTROL_DT
-            qdd = (qd - self.qd_des) / CONTROL_DT
+            qd = (r.q - self.q_des) / dt
+            qdd = (qd - self.qd_des) / dt
             self.q_des, self.qd_des = r.q, qd
-            d.ctrl[h.arm_act] = np.minimum(np.maximum(r.q, self.lo), self.hi)
+            target = np.minimum(np.maximum(r.q, self.lo), self.hi)
             d.qfrc_applied[h.arm_dadr] = self.ik.inverse_dynamics(r.q, qd, qdd)
             d.ctrl[h.finger_act] = self.gripper
-            sim.step()
+            if ramp:
+                sim.step(ramp=(h.arm_act, d.ctrl[h.arm_act], target))
+            else:
+                d.ctrl[h.arm_act] = target
+                sim.step()
             if tick is not None and tick() == "abort":
                 self.pose = Pose(p, q)  # where the hand was sent last
                 return True
@@ -168,7 +182,7 @@ class Executor:
         sim.d.ctrl[h.arm_act] = np.clip(self.q_des, self.lo, self.hi)
         sim.d.qfrc_applied[h.arm_dadr] = 0.0
         self.qd_des = np.zeros(7)
-        for _ in range(max(1, round(seconds / CONTROL_DT))):
+        for _ in range(max(1, round(seconds / sim.control_dt))):
             sim.step()
             if tick is not None:
                 tick()
