@@ -56,7 +56,7 @@ class Toolkit:
         memory = self.view.memory
         memory.target = self._bowl_index(target) if target else None
         self.collisions.arm(strike, memory.target)
-        food = self.state.load is not None
+        food = self.state.load is not None and not self.sim.fast  # fast mode: the balls ride on the tray however it moves
         slow = CAREFUL if food else 1.0
         try:
             run = self.executor.run(path, on_event=self.events, tick=self.tick, slow=slow, smooth=food)

@@ -138,7 +138,7 @@ class MujocoWorld:
 
     def render(self, width: int | None = None, height: int | None = None) -> np.ndarray:
         if self._renderer is None:
-            self._renderer = Renderer(self.sim.m, self.scene.handles.camera)
+            self._renderer = Renderer(self.sim.m, self.scene.handles.camera, drawn=(self.sim.drawn, self.sim.drawn_data))
         mujoco.mj_kinematics(self.sim.m, self.sim.d)
         return self._renderer.render(self.sim.d, width or self.cfg.width, height or self.cfg.height)
 
