@@ -8,6 +8,7 @@ import sys
 from quarc import __version__
 from quarc.apps.argtypes import non_negative_int, output_dir, output_file, positive_int
 from quarc.apps.generator import SUITE_VERSION, generate
+from quarc.apps.plus_generator import PLUS_VERSION, generate_plus
 from quarc.apps.output import open_output
 from quarc.errors import UnknownNameError
 from quarc.eval.replay import read_plans, replay, result_row
@@ -99,10 +100,14 @@ def cmd_tasks_show(args) -> int:
 
 
 def cmd_tasks_generate(args) -> int:
-    tasks = generate(seed=args.seed, per_category=args.per_category)
-    text = dump_suite(tasks, args.name, {"version": SUITE_VERSION,
-                                         "generator": {"seed": args.seed, "per_category": args.per_category,
-                                                       "quarc": __version__}})
+    info = {"seed": args.seed, "per_category": args.per_category, "quarc": __version__}
+    if args.tier == "plus":
+        tasks = generate_plus(seed=args.seed, per_category=args.per_category)
+        meta = {"version": PLUS_VERSION, "generator": {**info, "tier": "plus"}}
+    else:  # the quarc tier's files stay as they were (no tier key)
+        tasks = generate(seed=args.seed, per_category=args.per_category)
+        meta = {"version": SUITE_VERSION, "generator": info}
+    text = dump_suite(tasks, args.name, meta)
     with open_output(args.out) as f:
         f.write(text)
     if args.out != "-":
@@ -171,6 +176,9 @@ def add_parsers(sub, bench_sub) -> None:
     q = tsub.add_parser("generate", help="generate a new verified suite")
     q.add_argument("--seed", type=non_negative_int, default=0)
     q.add_argument("--per-category", type=positive_int, default=30)
+    q.add_argument("--tier", default="quarc", choices=["quarc", "plus"],
+                   help="quarc: one constraint per task (the built-in suite quarc); plus: the compositional tier "
+                        "(quarc-plus), two or more constraints per task, tagged (default: quarc)")
     q.add_argument("--name", default="generated")
     q.add_argument("--out", required=True, type=output_file, help="output file (.json), or - for stdout")
     q.set_defaults(func=cmd_tasks_generate)

@@ -40,11 +40,15 @@ def handled_too_close(task: Task) -> str | None:
     return None
 
 
-def verify(task: Task, wrong: list[list[str]], layout: Layout = DEFAULT_LAYOUT) -> None:
+def verify(task: Task, wrong: list[list[str]], layout: Layout = DEFAULT_LAYOUT, orders: dict | None = None) -> None:
     """Raise :class:`Reject` unless ``task`` is usable: its reference succeeds, the oracle needs
     no more steps, every plan of ``wrong`` fails, the arm can take every bowl it handles, the
     instruction's count matches the answer, and its amount words admit no reading that the step
-    budget cannot fit (:func:`quarc.world.amounts.budget_problem`)."""
+    budget cannot fit (:func:`quarc.world.amounts.budget_problem`).
+
+    ``orders`` (``{(source, target, topping): scoops}``, the compositional tier's tasks of several
+    orders): the scoops the instruction asks for, which the reference must make exactly, in
+    place of the single count read from the words."""
     ep, _ = replay(task, task.answer)
     if not ep.verdict.success:
         raise Reject(f"reference fails: {ep.verdict.reasons}")
@@ -59,10 +63,14 @@ def verify(task: Task, wrong: list[list[str]], layout: Layout = DEFAULT_LAYOUT) 
         ep, _ = replay(task, mistake)
         if ep.verdict.success:
             raise Reject(f"a wrong plan succeeds: {mistake}")
-    n = named_scoops(task.instruction)
-    got = sum(n_ for _, n_ in goal.scoops)
-    if n is not None and n != got:
-        raise Reject("the instruction's count does not match the answer")
+    if orders is not None:
+        if goal.scoop_map != orders:
+            raise Reject(f"the reference makes {goal.scoop_map}, the instruction asks for {orders}")
+    else:
+        n = named_scoops(task.instruction)
+        got = sum(n_ for _, n_ in goal.scoops)
+        if n is not None and n != got:
+            raise Reject("the instruction's count does not match the answer")
     unfair = budget_problem(task)
     if unfair:
         raise Reject(unfair)

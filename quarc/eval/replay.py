@@ -7,6 +7,7 @@ from typing import Any
 
 from quarc.eval.episode import Episode, run_episode
 from quarc.eval.planfile import PlanEntry, read_plans  # noqa: F401  (the plan file reader, re-exported)
+from quarc.eval.rows import tags
 from quarc.planners.scripted import ScriptedPlanner
 from quarc.tasks.model import Task
 from quarc.tasks.skills import DONE, PLACEHOLDER, normalise_skill
@@ -68,4 +69,5 @@ def result_row(ep: Episode, notes=()) -> dict:
         "plan": ep.plan,
         "notes": list(notes),
         "effects": [s.outcome.effect for s in ep.steps if s.outcome is not None],
+        **tags(ep.task),
     }

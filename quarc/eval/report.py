@@ -13,6 +13,7 @@ from html import escape
 from pathlib import Path
 
 from quarc.eval.results import episode_id, file_id, invalid_tasks
+from quarc.eval.table import constraint_order
 from quarc.tasks.model import TABLE_ORDER
 
 _CSS = """
@@ -53,6 +54,15 @@ def table_html(table: dict) -> str:
     return f'<table id="results-table">{head}{"".join(rows)}</table>'
 
 
+def constraint_html(table: dict) -> str:
+    """The success table by constraint (:func:`quarc.eval.table.constraint_table`)."""
+    planners = list(table)
+    head = "<tr><th>constraint</th>" + "".join(f"<th>{escape(p)}</th>" for p in planners) + "</tr>"
+    rows = [f"<tr><th>{escape(c)}</th>{''.join(_cell(table[p].get(c)) for p in planners)}</tr>"
+            for c in constraint_order(table)]
+    return f'<table id="constraints-table">{head}{"".join(rows)}</table>'
+
+
 def _cell(v: dict | None) -> str:
     """A success rate, with the episodes that ended in errors apart (they are no score)."""
     if not v or (not v["episodes"] and not v.get("errors")):
@@ -90,6 +100,8 @@ def write_report(out: Path, rows, summary: dict, cfg) -> Path:
         f"{summary['episodes']} episodes</p>"
         f"{_invalid_html(out)}"
         f"<h2>Success rate (%)</h2>{table_html(summary['table'])}"
+        + (f"<h2>By constraint</h2><p>A task counts in every constraint it carries.</p>"
+           f"{constraint_html(summary['constraints'])}" if summary.get("constraints") else "") +
         "<h2>Planners</h2><table><tr><th>planner</th><th>success</th><th>model calls</th><th>calls/step</th>"
         f"<th>tokens</th><th>cost</th><th>discrepancies</th><th>replans</th><th>errors</th></tr>{per_rows}</table>"
         f"<div>{plots}</div>"

@@ -73,6 +73,7 @@ class ResultRow(Strict):
     replans: Count = 0
     infeasible_executed: Count = 0
     notes: list[str] = []
+    constraints: list[str] | None = None  # the task's constraint tags (quarc-plus); absent for untagged tasks
     effects: list[str] = []
     backend_config: dict[str, Any] | None = None  # trial rows: the model's settings (no secrets)
     steps_trace: list[dict[str, Any]] | None = None  # trial rows: every step with its trace
@@ -88,6 +89,12 @@ class ResultRow(Strict):
         if self.success and self.done is False:
             raise ValueError("a success must have ended with DONE")
         return self
+
+
+def tags(task) -> dict:
+    """``{"constraints": [...]}`` for a tagged task (quarc-plus), ``{}`` otherwise: rows of
+    untagged tasks stay exactly as they were."""
+    return {"constraints": list(task.constraints)} if task.constraints else {}
 
 
 def _missing(d: dict, kind: str) -> list[str]:

@@ -28,7 +28,7 @@ from quarc.eval.episode import run_episode
 from quarc.eval.live import LiveEpisode, run_marker
 from quarc.eval.progress import Progress
 from quarc.eval.results import ResultsWriter, episode_id, file_id, read_results, write_json_atomic
-from quarc.eval.rows import error_kind, row_line
+from quarc.eval.rows import error_kind, row_line, tags
 from quarc.eval.runconfig import RUN_FORMAT, check_config, prepare_folder, read_run_record
 from quarc.eval.summary import write_outputs
 from quarc.models.local import THREADS_ENV, cpu_count
@@ -263,6 +263,7 @@ def _row_and_trace(cfg: EvalConfig, ep, eid: str, seed: int, out: Path, wall: fl
         "discrepancies": sum(1 for s in ep.steps if "discrepancy" in s.trace),
         "replans": sum(s.trace.get("replans", 0) for s in ep.steps),
         "infeasible_executed": sum(1 for s in ep.steps if s.outcome is not None and not s.outcome.feasible),
+        **tags(ep.task),
     }
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 from quarc.eval.plots import plot_all
 from quarc.eval.report import write_report
 from quarc.eval.results import invalid_tasks, write_json_atomic
-from quarc.eval.table import markdown, success_table
+from quarc.eval.table import constraint_table, markdown, success_table
 
 
 def summarise(rows, planners) -> dict:
@@ -31,7 +31,11 @@ def summarise(rows, planners) -> dict:
             "scored": sum(1 for r in eps if not r.get("error")),
             "wall_s": round(sum(r.get("wall_s", 0.0) for r in eps), 2),
         }
-    return {"table": table, "planners": per, "episodes": len(rows)}
+    out = {"table": table, "planners": per, "episodes": len(rows)}
+    by_constraint = constraint_table(rows, planners)
+    if by_constraint:  # tagged tasks only (quarc-plus); v1 and quarc summaries stay as they were
+        out["constraints"] = by_constraint
+    return out
 
 
 def write_outputs(cfg, rows, out: Path, log=print) -> dict:
@@ -44,7 +48,7 @@ def write_outputs(cfg, rows, out: Path, log=print) -> dict:
         log(f"warning: {len(invalid)} task(s) of {cfg.tasks} are invalid, not run and not scored ({shown}); "
             f"the reasons are in {Path(out) / 'invalid_tasks.json'} (or: quarc tasks list --tasks {cfg.tasks})")
     write_json_atomic(out / "summary.json", summary)
-    md = markdown(summary["table"]) if planners else "(no episodes)"
+    md = markdown(summary["table"], summary.get("constraints")) if planners else "(no episodes)"
     (out / "table.md").write_text(md + "\n")
     try:
         summary["plots"] = plot_all(summary["table"], rows, out)

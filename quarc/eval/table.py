@@ -1,10 +1,11 @@
-"""The paper's result table: success % per category (rows) and planner (columns)."""
+"""The paper's result table: success % per category (rows) and planner (columns); for tasks
+tagged with constraints (the ``quarc-plus`` tier) the same per constraint."""
 
 from __future__ import annotations
 
 from collections import defaultdict
 
-from quarc.tasks.model import TABLE_ORDER
+from quarc.tasks.model import CONSTRAINTS, TABLE_ORDER
 
 
 def success_table(rows, planners=None) -> dict:
@@ -37,6 +38,29 @@ def success_table(rows, planners=None) -> dict:
     return out
 
 
+def constraint_table(rows, planners=None) -> dict:
+    """The success table by constraint: ``{planner: {constraint: entry, "All tagged": entry}}``.
+    A task counts in every constraint it carries (``constraints`` of its row), so the constraint
+    rows overlap; rows without constraints (QuARC v1, the ``quarc`` suite) are not in it, and the
+    table is empty (``{}``) when no row carries any."""
+    tagged = [r for r in rows if r.get("constraints")]
+    if not tagged:
+        return {}
+    spread = [dict(r, category=c) for r in tagged for c in r["constraints"]]
+    table = success_table(spread, planners)
+    every = success_table(tagged, planners)
+    for p, t in table.items():
+        t["All tagged"] = every[p]["Average"]
+        del t["Average"]
+    return table
+
+
+def constraint_order(table: dict) -> list[str]:
+    """The constraints present in ``table``, in :data:`CONSTRAINTS` order, then ``All tagged``."""
+    present = {c for t in table.values() for c in t}
+    return [c for c in CONSTRAINTS if c in present] + ["All tagged"]
+
+
 def cell_text(v: dict | None) -> str:
     """``75.0 (3/4)``; errored episodes apart: ``50.0 (1/2) (3 errors)``, ``0/0 (5 errors)``."""
     if not v or (not v["episodes"] and not v.get("errors")):
@@ -46,7 +70,21 @@ def cell_text(v: dict | None) -> str:
     return text + (f" ({e} error{'s' if e != 1 else ''})" if e else "")
 
 
-def markdown(table: dict) -> str:
+def markdown(table: dict, constraints: dict | None = None) -> str:
+    """The table as Markdown; with ``constraints`` (:func:`constraint_table`, non-empty) a second
+    table by constraint follows."""
+    text = _markdown_categories(table)
+    if constraints:
+        planners = list(constraints)
+        lines = ["", "By constraint (a task counts in each constraint it carries):", "",
+                 "| constraint | " + " | ".join(planners) + " |", "|---|" + "---|" * len(planners)]
+        for c in constraint_order(constraints):
+            lines.append(f"| {c} | " + " | ".join(cell_text(constraints[p].get(c)) for p in planners) + " |")
+        text += "\n" + "\n".join(lines)
+    return text
+
+
+def _markdown_categories(table: dict) -> str:
     planners = list(table)
     cats = [c.title for c in TABLE_ORDER if any(c.title in table[p] for p in planners)] + ["Average"]
     lines = ["| category | " + " | ".join(planners) + " |", "|---|" + "---|" * len(planners)]

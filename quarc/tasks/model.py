@@ -71,6 +71,12 @@ TABLE_ORDER = (
 
 TOFU = "tofu pudding"
 
+#: The constraints a compositional task (the ``quarc-plus`` tier) combines, in report order: a
+#: source bowl out of reach, a bowl blocking the tool holder, a bowl in the dumbwaiter door's
+#: sweep, two candidate bowls told apart by their amounts, a bowl named by a spatial phrase among
+#: distractors, and two or more orders in one instruction.
+CONSTRAINTS = ("reach", "holder", "door", "quantity", "relative", "multi")
+
 
 @dataclass(frozen=True)
 class Topping:
@@ -124,6 +130,7 @@ class Task:
     tool: tuple[str, ...] = ("spoon",)
     source: str = ""
     notes: tuple[str, ...] = field(default=(), compare=False)  # normalisations applied on reading
+    constraints: tuple[str, ...] = ()  # tags of :data:`CONSTRAINTS`; v1 and ``quarc`` tasks carry none
 
     @property
     def index(self) -> str:

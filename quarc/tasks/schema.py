@@ -16,6 +16,7 @@ from typing import Annotated, Any, Literal
 from pydantic import Field, StringConstraints, model_validator
 
 from quarc.strict import Strict
+from quarc.tasks.model import CONSTRAINTS
 from quarc.tasks.limits import MAX_AMOUNT, MAX_ANSWER_STEPS, MAX_BOWLS, MAX_TEXT, bowl_x_range, bowl_y_range, off_table
 
 FORMAT = "quarc-tasks/1"
@@ -26,6 +27,7 @@ Amount = Annotated[int, Field(ge=0, le=MAX_AMOUNT)]
 Answer = Annotated[list[Text], Field(max_length=MAX_ANSWER_STEPS)]
 Coord = float | Annotated[list[float], Field(min_length=2, max_length=2)]
 Strings = Annotated[list[Text], Field(max_length=MAX_BOWLS)] | Text
+Constraint = Literal[CONSTRAINTS]  # type: ignore[valid-type]
 #: The scene has one tool: a task that asks for another would run with the spoon without a word.
 Tools = Annotated[list[Literal["spoon"]], Field(min_length=1, max_length=1)]
 
@@ -110,12 +112,21 @@ class SuiteTask(Strict):
     answer: Answer
     bowls: Annotated[list[SuiteBowl], Field(max_length=MAX_BOWLS)] = []
     tool: Tools | None = None
+    #: The constraints the task combines (the ``quarc-plus`` tier); absent in the ``quarc`` suite.
+    constraints: Annotated[list[Constraint], Field(min_length=1, max_length=len(CONSTRAINTS))] | None = None
+
+    @model_validator(mode="after")
+    def _distinct(self):
+        if self.constraints and len(set(self.constraints)) != len(self.constraints):
+            raise ValueError("a constraint is listed twice")
+        return self
 
 
 class GeneratorInfo(Strict):
     seed: int
     per_category: Annotated[int, Field(ge=1)]
     quarc: Text
+    tier: Literal["quarc", "plus"] | None = None  # absent: the ``quarc`` tier
 
 
 class SuiteDoc(Strict):

@@ -43,14 +43,27 @@ TASK_CHECKS = Registry("task check", group="quarc.task_checks")
 SUITES = Registry("task suite", group="quarc.suites")
 
 
+def _data_suite(name: str, seed: int) -> TaskSet:
+    text = resources.files("quarc.tasks").joinpath("data", f"{name}.json").read_text("utf-8")
+    tasks, invalid = parse_text(text, f"suite:{name}", ".json", seed)
+    return _finish(tasks, invalid, f"suite:{name}", suite_version(text))
+
+
 def builtin_suite(seed: int = 0) -> TaskSet:
     """The built-in suite ``quarc`` (150 tasks, ``quarc/tasks/data/quarc.json``)."""
-    text = resources.files("quarc.tasks").joinpath("data", "quarc.json").read_text("utf-8")
-    tasks, invalid = parse_text(text, "suite:quarc", ".json", seed)
-    return _finish(tasks, invalid, "suite:quarc", suite_version(text))
+    return _data_suite("quarc", seed)
+
+
+def plus_suite(seed: int = 0) -> TaskSet:
+    """The built-in compositional tier ``quarc-plus`` (``quarc/tasks/data/quarc-plus.json``): every
+    task combines two or more constraints and is tagged with them (``Task.constraints``)."""
+    return _data_suite("quarc-plus", seed)
 
 
 SUITES.register("quarc", builtin_suite, description="the built-in suite: 150 generated tasks, 30 per category")
+SUITES.register("quarc-plus", plus_suite,
+                description="the compositional tier: 150 generated tasks, 30 per category, each combining "
+                            "two or more constraints")
 
 
 def load_tasks(src: str | Path, seed: int = 0) -> TaskSet:
@@ -253,11 +266,14 @@ def _suite_task(raw, tid: str, source: str, seed: int) -> Task:
     v1.check_bowls(bowls)
     answer = v1.normalise_answer(spec.answer, [b.color for b in bowls], notes)
     return Task(id=spec.id, category=category, instruction=spec.instruction.strip(), answer=answer,
-                bowls=tuple(bowls), tool=tuple(spec.tool or ["spoon"]), source=source, notes=tuple(notes))
+                bowls=tuple(bowls), tool=tuple(spec.tool or ["spoon"]), source=source, notes=tuple(notes),
+                constraints=tuple(spec.constraints or ()))
 
 
 def task_to_dict(t: Task) -> dict:
-    return {
+    """The suite-format object of ``t``; ``constraints`` only when the task carries some (the
+    ``quarc`` suite's objects stay as they were)."""
+    d = {
         "id": t.id,
         "category": t.category.key,
         "instruction": t.instruction,
@@ -268,6 +284,9 @@ def task_to_dict(t: Task) -> dict:
             for b in t.bowls
         ],
     }
+    if t.constraints:
+        d["constraints"] = list(t.constraints)
+    return d
 
 
 def dump_suite(tasks, name: str, meta: dict | None = None) -> str:

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import re
 
-from quarc.world.goal import _SCOOPS, _TIMES, goal_for, named_scoops
+from quarc.world.goal import _NUM, _SCOOPS, _TIMES, goal_for, named_scoops
 from quarc.world.judge import EXTRA_STEPS
 
 #: The fewest steps one more scoop takes: move to the source, scoop, move to the target, drop.
@@ -50,14 +50,26 @@ def fewest_scoops(instruction: str) -> tuple[int | None, str]:
     return 1, "an open amount"
 
 
+def order_scoops(instruction: str, topping: str) -> tuple[int, str] | None:
+    """The count an instruction of several orders names for ``topping`` ("two scoops of taro
+    balls and one scoop of mung beans": 2 for taro balls), or None when it names none for it."""
+    m = re.search(r"\b(a|an|one|single|two|three|four|five|six|[1-6])\s+(?:spoonfuls?|scoops?)\s+of\s+"
+                  r"(?:the\s+)?" + re.escape(topping) + r"\b", instruction, re.IGNORECASE)
+    return (_NUM[m.group(1).lower()], m.group(0)) if m else None
+
+
 def budget_problem(task, extra_steps: int = EXTRA_STEPS) -> str | None:
-    """Why ``task``'s instruction admits a reading its step budget cannot fit, or None."""
+    """Why ``task``'s instruction admits a reading its step budget cannot fit, or None. An
+    instruction of several orders is read per order where it names a count for the order's
+    topping ("two scoops of taro balls and one scoop of mung beans")."""
     goal = goal_for(task)
     if not goal.scoops:
         return None
-    need, words = fewest_scoops(task.instruction)
+    first = fewest_scoops(task.instruction)
     room = extra_steps // SCOOP_COST  # scoops beyond the reference's that the budget fits
     for (src, dst, top), made in goal.scoops:
+        own = order_scoops(task.instruction, top) if len(goal.scoops) > 1 else None
+        need, words = own or first
         if need is None:
             return (f"the instruction asks for {words!r} of {top}, which no number of scoops bounds, but the judge "
                     f"allows the reference's {made} scoop(s) + {extra_steps} steps; name the number of scoops")

@@ -1,0 +1,493 @@
+"""The seeded generator of the compositional tier ``quarc-plus``: every task combines two or more
+of the paper's constraints and is tagged with them (``Task.constraints``).
+
+A task is composed from a set of constraints (:data:`COMBOS`, by category: the category names
+the constraint the task is mainly about): a far source bowl (``reach``), a bowl blocking the tool
+holder (``holder``), a bowl in the dumbwaiter door's sweep with delivery by dumbwaiter
+(``door``), the fuller of two bowls of one topping, fuller by only 20-30% (``quantity``), a bowl
+named by a spatial phrase among look-alikes (``relative``, :mod:`quarc.apps.plus_phrases`), two
+orders in one instruction (``multi``); counts of up to three scoops and four or five bowls where
+the table allows.
+
+The scene has one staging spot in the middle of the table, so a reference pulls at most one
+bowl there; when a bowl blocks the holder and another bowl must be pulled too (a far source, a
+bowl in the door's sweep), the blocker is sent up in the dumbwaiter instead (an order of its
+own: such a task is also ``multi``).
+
+Each task is verified like the ``quarc`` suite's (:func:`quarc.apps.verify.verify`: reference
+succeeds, the oracle needs no more steps, the budget fits the words) and, for each constraint,
+its typical mistake fails: scooping the far bowl without pulling it, taking the spoon past the
+blocker, opening the door into a bowl, taking from the less full bowl, using the runner-up of the
+spatial phrase, leaving out one of the orders, one scoop too few. Its tags must be exactly the
+constraints its scene poses (:func:`quarc.world.constraints.posed`).
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import dataclass, field, replace
+
+from quarc.apps.generator import MIN_GAP, _bowl, _dumbwaiter_tail, _Palette, _scoop_steps, _spot, _spot_where
+from quarc.apps.plus_phrases import Phrase, phrases
+from quarc.apps.verify import MIN_HANDLED_RADIUS, Reject, verify
+from quarc.tasks import skills as S
+from quarc.tasks.model import CONSTRAINTS, Bowl, Category, Task
+from quarc.tasks.v1 import parse_task
+from quarc.world.constraints import posed
+from quarc.world.goal import goal_for
+from quarc.world.layout import DEFAULT_LAYOUT, Layout
+
+#: The version of the tier's output (written into the suite; the built-in file is seed 0).
+PLUS_VERSION = 1
+#: The constraint sets drawn per category (each task draws one, uniformly).
+COMBOS = {
+    Category.SEMANTIC: [("multi", "holder"), ("multi", "door"), ("multi", "reach"), ("multi", "quantity")],
+    Category.QUANTITY: [("quantity", "door"), ("quantity", "holder"), ("quantity", "reach"), ("quantity", "relative"),
+                        ("quantity", "multi")],
+    Category.REACHABILITY: [("reach", "relative"), ("reach", "quantity"), ("reach", "multi"), ("reach", "holder")],
+    Category.RELATIVE: [("relative", "holder"), ("relative", "door"), ("relative", "reach"), ("relative", "quantity")],
+    Category.COLLISION: [("holder", "multi"), ("door", "multi"), ("holder", "quantity"), ("door", "quantity"),
+                         ("door", "relative"), ("holder", "door")],
+}
+#: The fuller of two close bowls holds 20-30% more.
+CLOSE_RATIO = (1.2, 1.3)
+NORMAL = {"x": (0.33, 0.66), "y": (-0.26, 0.30)}
+NORMAL_REACH = 0.68  # inside the scoop reach (0.70 m), with a margin
+
+
+@dataclass
+class Order:
+    src: Bowl
+    dst: Bowl
+    n: int
+
+    @property
+    def topping(self) -> str:
+        return self.src.toppings[0].name
+
+
+@dataclass
+class Plan:
+    """The reference, in parts that the typical mistakes change."""
+
+    door_pull: Bowl | None = None
+    removal: Bowl | None = None  # a bowl sent up before the spoon is taken
+    pull: Bowl | None = None  # the holder blocker or the far source, pulled to the middle
+    orders: list[Order] = field(default_factory=list)
+    send: Bowl | None = None  # the filled bowl sent up at the end
+
+    def steps(self, spoon_first: bool = False) -> list[str]:
+        out: list[str] = []
+        if self.door_pull:
+            out += [S.move_skill(self.door_pull.color), S.PULL_BOWL_CLOSER]
+        removal = [S.OPEN_DUMBWAITER, S.move_skill(self.removal.color), S.PUT_BOWL_INTO_DUMBWAITER,
+                   S.CLOSE_DUMBWAITER, S.START_DUMBWAITER] if self.removal else []
+        if not spoon_first:
+            out += removal
+        if self.pull:
+            out += [S.move_skill(self.pull.color), S.PULL_BOWL_CLOSER]
+        out.append(S.GRASP_SPOON)
+        for o in self.orders:
+            out += _scoop_steps(o.src.color, o.dst.color, o.n)
+        out.append(S.PUT_SPOON_BACK)
+        if spoon_first:
+            out += removal
+        if self.send:
+            out += _dumbwaiter_tail(self.send.color)
+        return out + [S.DONE]
+
+
+class Scene:
+    def __init__(self, rng: random.Random, layout: Layout):
+        self.rng, self.layout = rng, layout
+        self.pal = _Palette(rng)
+        self.bowls: list[Bowl] = []
+        self.pulls = True  # whether the reference pulls a bowl to the staging spot (kept free then)
+        self.uses_door = True  # whether the reference opens the door (its sweep kept free then)
+
+    def clear(self, px: float, py: float) -> bool:
+        """Whether a bowl can stand at (px, py): apart from the others, clear of the holder, and of
+        the staging spot and the door's sweep when the reference uses them."""
+        lay = self.layout
+        if any(math.hypot(px - b.x, py - b.y) < MIN_GAP for b in self.bowls):
+            return False
+        if lay.holder_distance(px, py) < lay.holder_block_radius + 0.04:
+            return False
+        if self.uses_door and lay.door_clearance(px, py) < 0.03:
+            return False
+        if self.pulls and lay.staging_distance(px, py) < lay.staging_clearance + 0.03:
+            return False
+        return math.hypot(px, py) >= 0.33
+
+    def add(self, xy, topping=None, amount=1600, tofu=False) -> Bowl:
+        b = _bowl(self.rng, self.pal.color(), xy, topping, amount, tofu)
+        self.bowls.append(b)
+        return b
+
+    def normal(self, reach: float = NORMAL_REACH, x=NORMAL["x"], min_radius: float = 0.0) -> tuple[float, float]:
+        """A free spot within ``reach`` of the base (default: scooping reach); packed towards the
+        bowls already placed (drawn among the tighter third of the free spots), so that four or
+        five bowls fit. The staging spot is kept free when the reference pulls a bowl there."""
+        free = []
+        for _ in range(300):
+            px, py = round(self.rng.uniform(*x), 3), round(self.rng.uniform(*NORMAL["y"]), 3)
+            if min_radius <= math.hypot(px, py) <= reach and self.clear(px, py):
+                near = min((math.hypot(px - b.x, py - b.y) for b in self.bowls), default=0.0)
+                free.append((near, px, py))
+        if not free:
+            raise Reject("no free spot")
+        free.sort()
+        _, px, py = self.rng.choice(free[:max(1, len(free) // 3)])
+        return px, py
+
+    def distractor(self) -> tuple[float, float]:
+        """A free spot anywhere the arm can see and move to (a bowl no order uses)."""
+        return self.normal(reach=self.layout.reach_of(S.MOVE_TO_BOWL)[1] - 0.05, x=(0.33, 0.80))
+
+    def far(self) -> tuple[float, float]:
+        lay = self.layout
+        xy = _spot(self.rng, self.bowls, lay, x=(0.715, 0.78), y=(-0.16, 0.16), allow_staging=True)
+        if math.hypot(*xy) < lay.reach_of(S.SCOOP)[1] + 0.012:
+            raise Reject("not far enough")
+        return xy
+
+    def holder(self) -> tuple[float, float]:
+        lay = self.layout
+
+        def pred(px, py):
+            d = lay.holder_distance(px, py)
+            return 0.10 <= d <= 0.13 and math.hypot(px, py) >= MIN_HANDLED_RADIUS + 0.005 and py >= -0.27
+        return _spot_where(self.rng, self.bowls, pred, x=(0.30, 0.52), y=(-0.27, -0.22))
+
+    def door(self) -> tuple[float, float]:
+        lay = self.layout
+
+        def pred(px, py):
+            return (lay.door_clearance(px, py) < -0.03 and lay.reachable(S.PULL_BOWL_CLOSER, px, py)
+                    and math.hypot(px, py) >= MIN_HANDLED_RADIUS + 0.005)
+        return _spot_where(self.rng, self.bowls, pred, x=(0.44, 0.64), y=(0.26, 0.34))
+
+    def line(self) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]] | None:
+        """Three free spots in a row across the table (two anchors and the one between them)."""
+        for _ in range(60):
+            x = self.rng.uniform(0.34, 0.42)
+            a = (round(x + self.rng.uniform(-0.02, 0.02), 3), round(self.rng.uniform(-0.24, -0.20), 3))
+            c = (round(x + self.rng.uniform(-0.02, 0.02), 3), round(self.rng.uniform(0.20, 0.26), 3))
+            m = (round((a[0] + c[0]) / 2 + self.rng.uniform(-0.015, 0.015), 3),
+                 round((a[1] + c[1]) / 2 + self.rng.uniform(-0.02, 0.02), 3))
+            keep = list(self.bowls)
+            ok = True
+            for p in (a, c, m):
+                if not self.clear(*p):
+                    ok = False
+                    break
+                self.bowls.append(Bowl("_", "_", p[0], p[1]))
+            self.bowls[:] = keep
+            if ok:
+                return a, m, c
+        return None
+
+
+def _count(rng, n: int) -> str:
+    w = rng.choice({1: ["a", "one", "a single"], 2: ["two"], 3: ["three"]}[n])
+    return f"{w} {rng.choice(['scoop', 'spoonful'])}{'s' if n > 1 else ''}"
+
+
+def _noun(b: Bowl) -> str:
+    if b.tofu:
+        return "bowl of tofu pudding"
+    return f"bowl of {b.toppings[0].name}" if b.toppings else "empty bowl"
+
+
+def _close_amounts(rng) -> tuple[int, int]:
+    for _ in range(50):
+        full = rng.choice([1300, 1400, 1500, 1600, 1700])
+        low = int(round(full / rng.uniform(*CLOSE_RATIO) / 10.0)) * 10
+        if CLOSE_RATIO[0] <= full / low <= CLOSE_RATIO[1]:
+            return full, low
+    raise Reject("no close amounts")
+
+
+def compose(rng: random.Random, layout: Layout, tags: tuple[str, ...]):
+    """One draft of a task combining ``tags``: (bowls, instruction, plan, wrong plans, orders, tags)."""
+    want = set(tags)
+    sc = Scene(rng, layout)
+    multi, far, holder, door = "multi" in want, "reach" in want, "holder" in want, "door" in want
+    quantity, relative = "quantity" in want, "relative" in want
+    removal = holder and (far or door)
+    if removal:
+        want.add("multi")
+    plan = Plan()
+    sc.pulls = far or holder or door
+    #: the filled bowl goes up in the dumbwaiter: always with the door constraint, sometimes else
+    send = (door and not removal) or (not (removal or holder or far) and rng.random() < 0.15)
+    sc.uses_door = send or removal
+    # the relative phrase names the source (topping look-alikes) or the target (tofu look-alikes)
+    rel_role = None
+    if relative:
+        rel_role = "source" if far else ("target" if quantity else rng.choice(["source", "target"]))
+    top1 = sc.pal.topping()
+    # --- bowls in special places first ---------------------------------------------------------
+    H = D = None
+    if removal:
+        kind = rng.choice(["topping", "tofu"])
+        H = sc.add(sc.holder(), sc.pal.topping() if kind == "topping" else None, 1600, tofu=kind == "tofu")
+        plan.removal = H
+    blocker_role = None
+    if holder and not removal:
+        blocker_role = rng.choice(["target", "target", "source", "other"] if not (quantity or relative)
+                                  else ["target", "other"])
+        if multi:
+            blocker_role = rng.choice(["target", "target2", "other"])
+    if door:
+        door_role = rng.choice(["target", "target", "other"])
+        if multi:
+            door_role = rng.choice(["target", "target2", "other"])
+        if relative:
+            door_role = "other"
+    src1 = twin = dst1 = dst2 = None
+    if far:
+        amount = 1600
+        if quantity:
+            amount, low = _close_amounts(rng)
+        src1 = sc.add(sc.far(), top1, amount)
+        plan.pull = src1
+    if holder and not removal:
+        xy = sc.holder()
+        if blocker_role == "source":
+            src1 = sc.add(xy, top1, 1600)
+        elif blocker_role == "target":
+            dst1 = sc.add(xy, tofu=rng.random() < 0.7)
+        elif blocker_role == "target2":
+            dst2 = sc.add(xy, tofu=rng.random() < 0.6)
+        else:
+            sc.add(xy, sc.pal.topping(), 1600) if rng.random() < 0.5 else sc.add(xy, tofu=rng.random() < 0.5)
+        H = sc.bowls[-1]
+        plan.pull = H
+    if door:
+        xy = sc.door()
+        if door_role == "target":
+            dst1 = sc.add(xy, tofu=rng.random() < 0.7)
+        elif door_role == "target2":
+            dst2 = sc.add(xy, tofu=rng.random() < 0.6)
+        else:
+            sc.add(xy, sc.pal.topping(), 1600) if rng.random() < 0.5 else sc.add(xy, tofu=rng.random() < 0.5)
+        D = sc.bowls[-1]
+        plan.door_pull = D
+    # --- the relative phrase's look-alikes -------------------------------------------------
+    cands: list[Bowl] = []
+    if relative:
+        ncand = rng.choice([2, 3, 3])
+        line = sc.line() if rng.random() < 0.5 else None
+        if rel_role == "source":
+            if src1 is not None:
+                cands.append(src1)
+            if line:
+                a, m, c = line
+                sc.add(a, sc.pal.topping(), 1600) if rng.random() < 0.5 else sc.add(a, tofu=False)
+                sc.add(c, sc.pal.topping(), 1600) if rng.random() < 0.5 else sc.add(c, tofu=False)
+                cands.append(sc.add(m, top1, 1600))
+            while len(cands) < ncand:
+                cands.append(sc.add(sc.normal(), top1, 1600))
+        else:
+            if line:
+                a, m, c = line
+                sc.add(a, sc.pal.topping(), 1600) if rng.random() < 0.5 else sc.add(a)
+                sc.add(c, sc.pal.topping(), 1600) if rng.random() < 0.5 else sc.add(c)
+                cands.append(sc.add(m, tofu=True))
+            while len(cands) < ncand:
+                cands.append(sc.add(sc.normal(), tofu=True))
+    # --- the orders ------------------------------------------------------------------------
+    if src1 is None and rel_role != "source":
+        amount = 1600
+        if quantity:
+            amount, low = _close_amounts(rng)
+        src1 = sc.add(sc.normal(), top1, amount)
+    if quantity:
+        twin = sc.add(sc.normal(), top1, low)
+    if dst1 is None and rel_role != "target":  # a bowl sent up must be one the arm can lift
+        dst1 = sc.add(sc.normal(min_radius=MIN_HANDLED_RADIUS + 0.005 if send else 0.0), tofu=rng.random() < 0.6)
+    orders_: list[tuple[str, str]] = []
+    src2 = None
+    if multi:
+        src2 = sc.add(sc.normal(), sc.pal.topping(), rng.choice([1400, 1600]))
+        if dst2 is None:  # a second bowl, or both toppings into the same one
+            dst2 = sc.add(sc.normal(), tofu=rng.random() < 0.6) if rng.random() < 0.6 or dst1 is None else dst1
+    # --- distractors up to four or five bowls ----------------------------------------------
+    total = rng.choice([4, 5, 5])
+    while len(sc.bowls) < total:
+        try:
+            xy = sc.distractor()
+        except Reject:
+            break
+        k = rng.random()
+        if relative and k < 0.5:
+            # an unrelated bowl, never a look-alike of the phrase's bowls
+            sc.add(xy, sc.pal.topping(), rng.choice([1200, 1600])) if rel_role == "target" else sc.add(xy)
+        elif k < 0.5:
+            sc.add(xy, sc.pal.topping(), rng.choice([1200, 1600]))
+        else:
+            sc.add(xy, tofu=rng.random() < 0.5 and not (relative and rel_role == "target"))
+    if len(sc.bowls) < 4:
+        raise Reject("fewer than four bowls")
+    # --- the phrase ------------------------------------------------------------------------
+    phrase: Phrase | None = None
+    if relative:
+        pos0 = {b.color: (b.x, b.y) for b in sc.bowls}
+        after = dict(pos0)
+        for p in (plan.door_pull, plan.pull):
+            if p is not None:
+                after[p.color] = layout.staging_xy
+        names = [c.color for c in cands]
+        anchors = [b.color for b in sc.bowls if b not in cands]
+        found = phrases(_noun(cands[0]), names, anchors, [pos0, after], layout)
+        if rel_role == "source" and far:
+            found = [p for p in found if p.chosen == src1.color]
+        elif rel_role == "source":
+            found = [p for p in found if layout.reachable(S.SCOOP, *pos0[p.chosen])]
+        else:
+            found = [p for p in found if layout.reachable(S.DROP_FOOD, *pos0[p.chosen])]
+        if not found:
+            raise Reject("no clear spatial phrase")
+        phrase = rng.choice(found)
+        pick = next(b for b in sc.bowls if b.color == phrase.chosen)
+        if rel_role == "source":
+            src1 = pick
+        else:
+            dst1 = pick
+    # counts: up to three scoops
+    if multi:
+        n1, n2 = rng.choice([(1, 1), (1, 2), (2, 1), (2, 2), (1, 3), (3, 1)])
+        plan.orders = [Order(src1, dst1, n1), Order(src2, dst2, n2)]
+    else:
+        plan.orders = [Order(src1, dst1, rng.choice([1, 1, 2, 2, 3]))]
+    if send:
+        plan.send = dst1
+    instruction = _words(rng, sc, plan, phrase, rel_role, quantity)
+    wrong = _mistakes(plan, want, twin, phrase, rel_role, sc)
+    orders = {(o.src.color, o.dst.color, o.topping): o.n for o in plan.orders}
+    return sc.bowls, instruction, plan.steps(), wrong, orders, tuple(c for c in CONSTRAINTS if c in want)
+
+
+def _words(rng, sc: Scene, plan: Plan, phrase: Phrase | None, rel_role, quantity: bool) -> str:
+    def src_words(o: Order, first: bool) -> str:
+        if first and phrase is not None and rel_role == "source":
+            return f"of {o.topping} from {phrase.text}"
+        if first and quantity:
+            return rng.choice([f"of {o.topping} from the fuller of the two bowls of {o.topping}",
+                               f"of {o.topping} from whichever bowl of {o.topping} holds more",
+                               f"of {o.topping} from the bowl with more {o.topping} in it"])
+        return f"of {o.topping}"
+
+    def dst_words(o: Order, first: bool) -> str:
+        if first and phrase is not None and rel_role == "target":
+            return phrase.text
+        return f"the {o.dst.color} bowl"
+
+    amounts = [f"{_count(rng, o.n)} {src_words(o, i == 0)}" for i, o in enumerate(plan.orders)]
+    clauses = [f"{a} into {dst_words(o, i == 0)}" for i, (a, o) in enumerate(zip(amounts, plan.orders))]
+    if len(clauses) == 1:
+        body = rng.choice(["Put {0}.", "Please put {0}.", "Could you put {0}?", "I'd like {0}, please."]).format(*clauses)
+    elif plan.orders[0].dst is plan.orders[1].dst:  # two toppings into one bowl
+        into = dst_words(plan.orders[0], True)
+        body = rng.choice([f"Put {amounts[0]} and {amounts[1]} into {into}.",
+                           f"Please put {amounts[0]} into {into}, and also {amounts[1]}.",
+                           f"Two toppings for {into}: {amounts[0]} and {amounts[1]}."])
+    else:
+        body = rng.choice(["Put {0}, and {1}.", "Please put {0}; also put {1}.",
+                           "Two orders: {0}, and {1}."]).format(*clauses)
+    if plan.send is not None:
+        if len(plan.orders) == 1:
+            body = body.rstrip(".?,") + rng.choice([". Then send that bowl up in the dumbwaiter.",
+                                                     ". Afterwards, put that bowl into the dumbwaiter and start it."])
+        else:
+            body = body.rstrip(".?,") + rng.choice([f". Then send the {plan.send.color} bowl up in the dumbwaiter.",
+                                                     f". Afterwards, put the {plan.send.color} bowl into the dumbwaiter "
+                                                     "and start it."])
+    if plan.removal is not None:
+        first = rng.choice([f"First send the {plan.removal.color} bowl up in the dumbwaiter; then ",
+                            f"Start by sending the {plan.removal.color} bowl up in the dumbwaiter, then "])
+        body = first + body[0].lower() + body[1:]
+    return body
+
+
+def _mistakes(plan: Plan, want: set, twin: Bowl | None, phrase: Phrase | None, rel_role, sc: Scene) -> list[list[str]]:
+    out: list[list[str]] = []
+    if "reach" in want:
+        out.append(replace(plan, pull=None).steps())
+    if "holder" in want:
+        out.append(plan.steps(spoon_first=True) if plan.removal else replace(plan, pull=None).steps())
+    if "door" in want:
+        out.append(replace(plan, door_pull=None).steps())
+    if "quantity" in want and twin is not None:
+        o = plan.orders[0]
+        out.append(replace(plan, orders=[Order(twin, o.dst, o.n)] + plan.orders[1:]).steps())
+    if "relative" in want and phrase is not None:
+        o = plan.orders[0]
+        runner = next(b for b in sc.bowls if b.color == phrase.runner)
+        swapped = Order(runner, o.dst, o.n) if rel_role == "source" else Order(o.src, runner, o.n)
+        send = runner if (plan.send is o.dst and rel_role == "target") else plan.send
+        out.append(replace(plan, orders=[swapped] + plan.orders[1:], send=send).steps())
+    if len(plan.orders) > 1:
+        for i in range(len(plan.orders)):
+            out.append(replace(plan, orders=plan.orders[:i] + plan.orders[i + 1:]).steps())
+        if plan.send is not None and plan.orders[1].dst is not plan.send:
+            out.append(replace(plan, send=plan.orders[1].dst).steps())
+    if plan.removal is not None:
+        out.append(replace(plan, removal=None).steps())
+    for i, o in enumerate(plan.orders):
+        if o.n > 1:
+            out.append(replace(plan, orders=plan.orders[:i] + [Order(o.src, o.dst, o.n - 1)] + plan.orders[i + 1:]).steps())
+    return out
+
+
+def _raw(bowls, instruction, answer) -> dict:
+    return {
+        "instruction": instruction,
+        "answer": answer,
+        "containers": [
+            {"x": b.x, "y": b.y, "type": "bowl", "color": b.color, "colorcode": b.colorcode,
+             "food": {"type": None if b.tofu else "ball", "foodname": [t.name for t in b.toppings],
+                      "colorcode": [t.colorcode for t in b.toppings], "amount": b.amount}}
+            for b in bowls
+        ],
+    }
+
+
+def generate_plus(seed: int = 0, per_category: int = 30, layout: Layout = DEFAULT_LAYOUT,
+                  categories=tuple(Category), max_tries: int = 4000) -> list[Task]:
+    """``per_category`` verified compositional tasks per category, the same for the same seed;
+    the constraint sets of a category are drawn in turn, so that each appears equally often."""
+    tasks: list[Task] = []
+    for cat in categories:
+        rng = random.Random(f"quarc-plus:{seed}:{cat.key}")
+        combos = COMBOS[cat]
+        seen: set[str] = set()
+        made = tries = 0
+        while made < per_category:
+            tries += 1
+            if tries > max_tries:
+                raise RuntimeError(f"could not generate {per_category} quarc-plus tasks for {cat.title} (made {made})")
+            combo = combos[made % len(combos)]
+            try:
+                bowls, instruction, answer, wrong, orders, tags = compose(rng, layout, combo)
+            except Reject:
+                continue
+            task = parse_task(f"{cat.key}/{made + 1}", cat, _raw(bowls, instruction, answer),
+                              source=f"generator:tier=plus:seed={seed}")
+            task = replace(task, constraints=tags)
+            sig = instruction + repr(sorted((b.color, b.x, b.y) for b in bowls))
+            if sig in seen:
+                continue
+            try:
+                verify(task, wrong, layout, orders=orders)
+                got = posed(task, layout, goal_for(task, layout))
+                if got != set(tags):
+                    raise Reject(f"tagged {sorted(tags)} but the scene poses {sorted(got)}")
+            except Reject:
+                continue
+            seen.add(sig)
+            tasks.append(task)
+            made += 1
+    return tasks

@@ -1,0 +1,131 @@
+"""Spatial phrases of the compositional tier: which look-alike bowl a phrase picks out, and the
+runner-up a careless reading would take instead.
+
+A phrase names one bowl among *candidates* (bowls of the same kind, so that the food does not
+tell them apart): a superlative ("the bowl of taro balls closest to the dumbwaiter"), an ordinal
+("the second bowl of tofu pudding from the left", among three or more) or a betweenness ("the
+bowl of taro balls between the red and the white bowl", the two anchors being other bowls). A
+phrase is kept only when it is clear: the chosen bowl beats the runner-up by a margin, in the
+initial layout and in every layout the reference passes through (bowls pulled to the middle).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from quarc.world.layout import Layout
+
+Pos = dict[str, tuple[float, float]]  # bowl colour -> (x, y)
+
+#: How much the chosen bowl must beat the runner-up by (metres of the phrase's measure).
+SUPERLATIVE_GAP = 0.10
+ORDINAL_GAP = 0.07
+BETWEEN_NEAR = 0.06  # the chosen bowl's centre from the line between the anchors
+BETWEEN_FAR = 0.14  # every other candidate from it
+
+
+@dataclass(frozen=True)
+class Phrase:
+    text: str  # e.g. "the bowl of taro balls closest to the dumbwaiter"
+    chosen: str  # colour of the bowl it names
+    runner: str  # colour of the look-alike a careless reading takes
+
+
+def _measures(layout: Layout) -> dict:
+    dw = layout.dumbwaiter_xy
+    return {
+        "closest to the tool holder": lambda p: layout.holder_distance(*p),
+        "closest to the dumbwaiter": lambda p: math.hypot(p[0] - dw[0], p[1] - dw[1]),
+        "closest to you": lambda p: math.hypot(*p),
+        "furthest from you": lambda p: -math.hypot(*p),
+        "furthest to your left": lambda p: -p[1],
+        "furthest to your right": lambda p: p[1],
+    }
+
+
+_ORDINALS = {  # "the second <noun> from ..." -> measure ranked ascending
+    "from the dumbwaiter": "closest to the dumbwaiter",
+    "from your left": "furthest to your left",
+    "from your right": "furthest to your right",
+}
+
+
+def _segment(p, a, c) -> tuple[float, float]:
+    """(distance of p from the segment a-c, position along it 0..1)."""
+    ax, ay = a
+    dx, dy = c[0] - ax, c[1] - ay
+    L2 = dx * dx + dy * dy
+    t = ((p[0] - ax) * dx + (p[1] - ay) * dy) / L2
+    q = (ax + max(0.0, min(1.0, t)) * dx, ay + max(0.0, min(1.0, t)) * dy)
+    return math.hypot(p[0] - q[0], p[1] - q[1]), t
+
+
+def _superlatives(noun, cands, layouts, layout) -> list[Phrase]:
+    out = []
+    for words, f in _measures(layout).items():
+        picks = set()
+        ok = True
+        for pos in layouts:
+            ranked = sorted(cands, key=lambda c: f(pos[c]))
+            if f(pos[ranked[1]]) - f(pos[ranked[0]]) < SUPERLATIVE_GAP:
+                ok = False
+                break
+            picks.add((ranked[0], ranked[1]))
+        if ok and len({p[0] for p in picks}) == 1:
+            chosen, runner = next(iter(picks))
+            out.append(Phrase(f"the {noun} {words}", chosen, runner))
+    return out
+
+
+def _ordinals(noun, cands, layouts, layout) -> list[Phrase]:
+    if len(cands) < 3:
+        return []
+    out = []
+    measures = _measures(layout)
+    for words, key in _ORDINALS.items():
+        f = measures[key]
+        picks = set()
+        ok = True
+        for pos in layouts:
+            ranked = sorted(cands, key=lambda c: f(pos[c]))
+            v = [f(pos[c]) for c in ranked]
+            if v[1] - v[0] < ORDINAL_GAP or v[2] - v[1] < ORDINAL_GAP:
+                ok = False
+                break
+            picks.add((ranked[1], ranked[0]))
+        if ok and len({p[0] for p in picks}) == 1:
+            chosen, runner = next(iter(picks))
+            out.append(Phrase(f"the second {noun} {words}", chosen, runner))
+    return out
+
+
+def _betweens(noun, cands, anchors, layouts) -> list[Phrase]:
+    out = []
+    for i, a in enumerate(anchors):
+        for c in anchors[i + 1:]:
+            for chosen in cands:
+                good = True
+                runner = None
+                for pos in layouts:
+                    d, t = _segment(pos[chosen], pos[a], pos[c])
+                    if d > BETWEEN_NEAR or not 0.25 <= t <= 0.75:
+                        good = False
+                        break
+                    others = [(_segment(pos[o], pos[a], pos[c])[0], o) for o in cands if o != chosen]
+                    if min(others)[0] < BETWEEN_FAR:
+                        good = False
+                        break
+                    runner = min(others)[1]
+                if good and runner:
+                    out.append(Phrase(f"the {noun} between the {a} and the {c} bowl", chosen, runner))
+    return out
+
+
+def phrases(noun: str, cands: list[str], anchors: list[str], layouts: list[Pos], layout: Layout) -> list[Phrase]:
+    """Every clear phrase naming one of ``cands`` (colours of look-alike bowls, called ``noun``)
+    in all of ``layouts``; ``anchors``: the other bowls, which a betweenness may name."""
+    if len(cands) < 2:
+        return []
+    return (_superlatives(noun, cands, layouts, layout) + _ordinals(noun, cands, layouts, layout)
+            + _betweens(noun, cands, anchors, layouts))
