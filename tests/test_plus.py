@@ -219,3 +219,50 @@ def test_plus_bowls_that_are_pulled_or_lifted_are_ones_the_arm_can_take(plus):
     for t in plus.tasks:
         assert handled_too_close(t) is None, t.id
         assert all(math.hypot(b.x, b.y) >= 0.33 for b in t.bowls)
+
+
+def test_constraint_table_counts_a_task_in_each_of_its_constraints():
+    from quarc.eval.table import constraint_table, markdown, success_table
+
+    def row(task, ok, tags=None):
+        r = {"task": task, "category": "Collision Avoidance", "planner": "p", "success": ok}
+        return dict(r, constraints=tags) if tags else r
+
+    rows = [row("obstacles/1", True, ["reach", "holder"]), row("obstacles/2", False, ["holder", "multi"]),
+            row("obstacles/3", True)]
+    t = constraint_table(rows, ["p"])["p"]
+    assert (t["reach"]["success"], t["reach"]["episodes"]) == (1, 1)
+    assert (t["holder"]["success"], t["holder"]["episodes"]) == (1, 2)
+    assert (t["multi"]["success"], t["multi"]["episodes"]) == (0, 1)
+    assert (t["All tagged"]["success"], t["All tagged"]["episodes"]) == (1, 2)
+    assert "door" not in t
+    assert constraint_table([row("obstacles/3", True)], ["p"]) == {}
+    md = markdown(success_table(rows, ["p"]), constraint_table(rows, ["p"]))
+    assert "| holder | 50.0 (1/2) |" in md and "| All tagged | 50.0 (1/2) |" in md
+
+
+def test_eval_on_quarc_plus_reports_by_constraint_and_quarc_does_not(tmp_path):
+    from quarc.apps.cli import main
+    for src, tagged in (("quarc-plus", True), ("quarc", False)):
+        out = tmp_path / src
+        assert main(["eval", "--planner", "oracle", "--tasks", src, "--sim", "symbolic", "--limit", "1",
+                     "--out", str(out)]) == 0
+        summary = json.loads((out / "summary.json").read_text())
+        assert ("constraints" in summary) is tagged
+        assert ("By constraint" in (out / "table.md").read_text()) is tagged
+        assert ('id="constraints-table"' in (out / "report.html").read_text()) is tagged
+        rows = [json.loads(line) for line in (out / "results.jsonl").read_text().splitlines()]
+        assert all(("constraints" in r) is tagged for r in rows) and len(rows) == 5
+        if tagged:
+            assert summary["constraints"]["oracle"]["All tagged"]["rate"] == 100.0
+
+
+def test_tasks_generate_plus_tier(tmp_path):
+    from quarc.apps.cli import main
+    out = tmp_path / "p.json"
+    assert main(["tasks", "generate", "--tier", "plus", "--per-category", "1", "--out", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["generator"]["tier"] == "plus" and doc["version"] == 1 and len(doc["tasks"]) == 5
+    assert all(len(t["constraints"]) >= 2 for t in doc["tasks"])
+    ts = load_tasks(out)
+    assert not ts.invalid and [t.constraints for t in ts] == [tuple(t["constraints"]) for t in doc["tasks"]]
