@@ -96,7 +96,7 @@ def cmd_eval(args) -> int:
     if "human" in cfg.planners:
         raise QuarcError("the planner 'human' needs a person at the web app: add --serve (or use quarc play)")
     summary = run_eval(cfg, log=lambda m: print(m, file=sys.stderr))
-    print(markdown(summary["table"]))
+    print(markdown(summary["table"], summary.get("constraints")))
     print(f"\nresults: {cfg.out}/results.jsonl\nreport:  {summary['report']}")
     return _exit_code(summary, lambda m: print(m, file=sys.stderr))
 
@@ -125,7 +125,7 @@ def cmd_report(args) -> int:
         say(f"warning: {w}")
     summary = write_outputs(cfg, rows, out, log=say)
     summary["not_run"] = max(0, rec.episodes - len(rows))
-    print(markdown(summary["table"]))
+    print(markdown(summary["table"], summary.get("constraints")))
     print(f"\nreport:  {summary['report']}")
     rc = _exit_code(summary, say)
     return 1 if rows.warnings else rc

@@ -169,13 +169,19 @@ class Scene:
         return _spot_where(self.rng, self.bowls, pred, x=(0.44, 0.64), y=(0.26, 0.34))
 
     def line(self) -> tuple[tuple[float, float], tuple[float, float], tuple[float, float]] | None:
-        """Three free spots in a row across the table (two anchors and the one between them)."""
+        """Three free spots in a row (two anchors and the one between them): across the table
+        near the robot, or along it beside the holder's approach."""
         for _ in range(60):
-            x = self.rng.uniform(0.34, 0.42)
-            a = (round(x + self.rng.uniform(-0.02, 0.02), 3), round(self.rng.uniform(-0.24, -0.20), 3))
-            c = (round(x + self.rng.uniform(-0.02, 0.02), 3), round(self.rng.uniform(0.20, 0.26), 3))
+            if self.rng.random() < 0.5:
+                x = self.rng.uniform(0.33, 0.40)
+                a = (round(x + self.rng.uniform(-0.01, 0.01), 3), round(self.rng.uniform(-0.17, -0.13), 3))
+                c = (round(x + self.rng.uniform(-0.01, 0.01), 3), round(self.rng.uniform(0.23, 0.28), 3))
+            else:
+                y = self.rng.uniform(-0.19, -0.15) if self.pulls else self.rng.uniform(-0.19, 0.05)
+                a = (round(self.rng.uniform(0.33, 0.36), 3), round(y + self.rng.uniform(-0.01, 0.01), 3))
+                c = (round(self.rng.uniform(0.74, 0.78), 3), round(y + self.rng.uniform(-0.01, 0.01), 3))
             m = (round((a[0] + c[0]) / 2 + self.rng.uniform(-0.015, 0.015), 3),
-                 round((a[1] + c[1]) / 2 + self.rng.uniform(-0.02, 0.02), 3))
+                 round((a[1] + c[1]) / 2 + self.rng.uniform(-0.015, 0.015), 3))
             keep = list(self.bowls)
             ok = True
             for p in (a, c, m):
@@ -350,6 +356,9 @@ def compose(rng: random.Random, layout: Layout, tags: tuple[str, ...]):
             found = [p for p in found if layout.reachable(S.DROP_FOOD, *pos0[p.chosen])]
         if not found:
             raise Reject("no clear spatial phrase")
+        betweens = [p for p in found if " between " in p.text]
+        if betweens and rng.random() < 0.7:  # the rarest kind of phrase, taken when the layout offers it
+            found = betweens
         phrase = rng.choice(found)
         pick = next(b for b in sc.bowls if b.color == phrase.chosen)
         if rel_role == "source":

@@ -159,7 +159,7 @@ def cmd_planners(args) -> int:
 
 def add_parsers(sub, bench_sub) -> None:
     def tasks_arg(q):
-        q.add_argument("--tasks", default="quarc", help="suite name (quarc), task file or folder (default: quarc)")
+        q.add_argument("--tasks", default="quarc", help="suite name (quarc, quarc-plus), task file or folder (default: quarc)")
         q.add_argument("--seed", type=non_negative_int, default=0, help="seed for positions given as [min, max] ranges")
 
     t = sub.add_parser("tasks", help="list, show or generate tasks")

@@ -145,7 +145,7 @@ def serve_eval(cfg, host: str, port: int, allow_remote: bool, open_browser: bool
             if desk is not None:
                 desk.close()
         finished = True
-        print(markdown(summary["table"]))
+        print(markdown(summary["table"], summary.get("constraints")))
         print(f"\nresults: {cfg.out}/results.jsonl\nreport:  {summary['report']}")
         print(f"quarc: the run is finished; still serving {url_of(sock, run_url(rid))} (Ctrl-C to stop)", flush=True)
         while True:
