@@ -52,7 +52,8 @@ def test_plus_suite_shape(plus):
     for t in plus.tasks:
         assert len(t.constraints) >= 2 and set(t.constraints) <= set(CONSTRAINTS)
         assert list(t.constraints) == [c for c in CONSTRAINTS if c in t.constraints]
-        assert 4 <= len(t.bowls) <= 5
+        assert 4 <= len(t.bowls) <= 7  # four or five, more only where a betweenness adds its anchors
+    assert sum(4 <= len(t.bowls) <= 5 for t in plus.tasks) >= 140
     tags = Counter(c for t in plus.tasks for c in t.constraints)
     assert all(tags[c] >= 20 for c in CONSTRAINTS), tags
     assert max(n for t in plus.tasks for _, n in goal_for(t).scoops) == 3  # counts up to three scoops
