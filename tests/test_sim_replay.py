@@ -101,7 +101,7 @@ def test_bench_sim_command(tmp_path):
 def test_bench_sim_every_reference_with_frames_on_two_workers(tmp_path, builtin, capsys):
     """``--all-references`` replays every reference of a source with a frame of the asked size
     before every step, split over worker processes; bad sizes and worker counts are errors."""
-    from quarc.cli import main
+    from quarc.apps.cli import main
     from quarc.tasks.sources import dump_suite
 
     tasks = sorted(builtin.tasks, key=lambda t: len(t.answer))[:3]

@@ -213,7 +213,9 @@ def test_episodes_and_steps_appear_live_while_eval_writes_the_run(browser, serve
         assert "success" in ep_page.inner_text("#verdict")
         eta = run_page.inner_text("#eta")
         assert re.fullmatch(r"\d+m\d\ds", eta), eta
-        assert run_page.locator('#episodes tr[data-episode]').count() == 1
+        # the list of finished episodes is a part of its own, refreshed by its own poll
+        run_page.wait_for_function("() => document.querySelectorAll('#episodes tr[data-episode]').length === 1",
+                                   timeout=15000)
         for _ in range(9):
             gate.release()
         worker.join(timeout=60)
