@@ -388,6 +388,20 @@ _MAKERS = {
 }
 
 
+def raw_task(bowls, instruction, answer) -> dict:
+    """A drawn task in the v1 schema (read by :func:`quarc.tasks.v1.parse_task`, as a task file is)."""
+    return {
+        "instruction": instruction,
+        "answer": answer,
+        "containers": [
+            {"x": b.x, "y": b.y, "type": "bowl", "color": b.color, "colorcode": b.colorcode,
+             "food": {"type": None if b.tofu else "ball", "foodname": [t.name for t in b.toppings],
+                      "colorcode": [t.colorcode for t in b.toppings], "amount": b.amount}}
+            for b in bowls
+        ],
+    }
+
+
 def generate(seed: int = 0, per_category: int = 30, layout: Layout = DEFAULT_LAYOUT,
              categories=tuple(Category), max_tries: int = 2000) -> list[Task]:
     """``per_category`` verified tasks for each category, the same for the same seed."""
@@ -404,17 +418,8 @@ def generate(seed: int = 0, per_category: int = 30, layout: Layout = DEFAULT_LAY
                 d = _MAKERS[cat](rng, layout)
             except Reject:
                 continue
-            raw = {
-                "instruction": d.instruction,
-                "answer": d.answer,
-                "containers": [
-                    {"x": b.x, "y": b.y, "type": "bowl", "color": b.color, "colorcode": b.colorcode,
-                     "food": {"type": None if b.tofu else "ball", "foodname": [t.name for t in b.toppings],
-                              "colorcode": [t.colorcode for t in b.toppings], "amount": b.amount}}
-                    for b in d.bowls
-                ],
-            }
-            task = parse_task(f"{cat.key}/{made + 1}", cat, raw, source=f"generator:seed={seed}")
+            task = parse_task(f"{cat.key}/{made + 1}", cat, raw_task(d.bowls, d.instruction, d.answer),
+                              source=f"generator:seed={seed}")
             sig = d.instruction + repr(sorted((b.color, b.x, b.y) for b in d.bowls))
             if sig in seen:
                 continue

@@ -28,7 +28,7 @@ import math
 import random
 from dataclasses import dataclass, field, replace
 
-from quarc.apps.generator import MIN_GAP, _bowl, _dumbwaiter_tail, _Palette, _scoop_steps, _spot, _spot_where
+from quarc.apps.generator import MIN_GAP, _bowl, _dumbwaiter_tail, _Palette, _scoop_steps, _spot, _spot_where, raw_task
 from quarc.apps.plus_phrases import Phrase, phrases
 from quarc.apps.verify import MIN_HANDLED_RADIUS, Reject, verify
 from quarc.tasks import skills as S
@@ -451,19 +451,6 @@ def _mistakes(plan: Plan, want: set, twin: Bowl | None, phrase: Phrase | None, r
     return out
 
 
-def _raw(bowls, instruction, answer) -> dict:
-    return {
-        "instruction": instruction,
-        "answer": answer,
-        "containers": [
-            {"x": b.x, "y": b.y, "type": "bowl", "color": b.color, "colorcode": b.colorcode,
-             "food": {"type": None if b.tofu else "ball", "foodname": [t.name for t in b.toppings],
-                      "colorcode": [t.colorcode for t in b.toppings], "amount": b.amount}}
-            for b in bowls
-        ],
-    }
-
-
 def generate_plus(seed: int = 0, per_category: int = 30, layout: Layout = DEFAULT_LAYOUT,
                   categories=tuple(Category), max_tries: int = 4000) -> list[Task]:
     """``per_category`` verified compositional tasks per category, the same for the same seed;
@@ -483,7 +470,7 @@ def generate_plus(seed: int = 0, per_category: int = 30, layout: Layout = DEFAUL
                 bowls, instruction, answer, wrong, orders, tags = compose(rng, layout, combo)
             except Reject:
                 continue
-            task = parse_task(f"{cat.key}/{made + 1}", cat, _raw(bowls, instruction, answer),
+            task = parse_task(f"{cat.key}/{made + 1}", cat, raw_task(bowls, instruction, answer),
                               source=f"generator:tier=plus:seed={seed}")
             task = replace(task, constraints=tags)
             sig = instruction + repr(sorted((b.color, b.x, b.y) for b in bowls))

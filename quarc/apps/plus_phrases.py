@@ -61,20 +61,26 @@ def _segment(p, a, c) -> tuple[float, float]:
     return math.hypot(p[0] - q[0], p[1] - q[1]), t
 
 
+def _stable_pick(cands, layouts, f, gap: float, gaps: int, pick):
+    """The (chosen, runner-up) that ranking ``cands`` by ``f`` gives in every one of ``layouts``
+    (``pick(ranked)``), each of the first ``gaps`` steps of the ranking at least ``gap`` apart;
+    None when a layout ranks them too closely or the layouts disagree on the chosen bowl."""
+    picks = set()
+    for pos in layouts:
+        ranked = sorted(cands, key=lambda c: f(pos[c]))
+        v = [f(pos[c]) for c in ranked[:gaps + 1]]
+        if any(v[k + 1] - v[k] < gap for k in range(gaps)):
+            return None
+        picks.add(pick(ranked))
+    return next(iter(picks)) if len({p[0] for p in picks}) == 1 else None
+
+
 def _superlatives(noun, cands, layouts, layout) -> list[Phrase]:
     out = []
     for words, f in _measures(layout).items():
-        picks = set()
-        ok = True
-        for pos in layouts:
-            ranked = sorted(cands, key=lambda c: f(pos[c]))
-            if f(pos[ranked[1]]) - f(pos[ranked[0]]) < SUPERLATIVE_GAP:
-                ok = False
-                break
-            picks.add((ranked[0], ranked[1]))
-        if ok and len({p[0] for p in picks}) == 1:
-            chosen, runner = next(iter(picks))
-            out.append(Phrase(f"the {noun} {words}", chosen, runner))
+        found = _stable_pick(cands, layouts, f, SUPERLATIVE_GAP, 1, lambda r: (r[0], r[1]))
+        if found:
+            out.append(Phrase(f"the {noun} {words}", *found))
     return out
 
 
@@ -84,19 +90,9 @@ def _ordinals(noun, cands, layouts, layout) -> list[Phrase]:
     out = []
     measures = _measures(layout)
     for words, key in _ORDINALS.items():
-        f = measures[key]
-        picks = set()
-        ok = True
-        for pos in layouts:
-            ranked = sorted(cands, key=lambda c: f(pos[c]))
-            v = [f(pos[c]) for c in ranked]
-            if v[1] - v[0] < ORDINAL_GAP or v[2] - v[1] < ORDINAL_GAP:
-                ok = False
-                break
-            picks.add((ranked[1], ranked[0]))
-        if ok and len({p[0] for p in picks}) == 1:
-            chosen, runner = next(iter(picks))
-            out.append(Phrase(f"the second {noun} {words}", chosen, runner))
+        found = _stable_pick(cands, layouts, measures[key], ORDINAL_GAP, 2, lambda r: (r[1], r[0]))
+        if found:
+            out.append(Phrase(f"the second {noun} {words}", *found))
     return out
 
 
