@@ -65,6 +65,18 @@ def image_size(text: str) -> tuple[int, int] | None:
     return size
 
 
+def frame_size(text: str) -> tuple[int, int]:
+    """``WxH`` of a rendered frame: an :func:`image_size`, at most 1920x1080 (the renderer's
+    offscreen buffer)."""
+    try:
+        size = image_size(text)
+    except argparse.ArgumentTypeError:
+        size = None
+    if size is None or size[0] > 1920 or size[1] > 1080:
+        raise argparse.ArgumentTypeError(f"must be WIDTHxHEIGHT from {MIN_SIDE}x{MIN_SIDE} to 1920x1080, got {text!r}")
+    return size
+
+
 def side(text: str) -> int:
     v = _int(text, MIN_SIDE, f"a number of pixels from {MIN_SIDE} to {MAX_SIDE}")
     if v > MAX_SIDE:

@@ -5,11 +5,10 @@ Nothing heavy is imported here: the commands import MuJoCo when they run.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 
-from quarc.apps.argtypes import non_negative_int, output_file, positive_int, side
+from quarc.apps.argtypes import frame_size, non_negative_int, output_file, positive_int, side
 from quarc.apps.output import open_output
 from quarc.errors import QuarcError
 
@@ -25,16 +24,6 @@ def _plan(text: str | None) -> list[str] | None:
             raise QuarcError(f"--plan is not a JSON list of skills: {e.msg}") from None
         return [str(s) for s in plan]
     return [s.strip() for s in t.split(",") if s.strip()]
-
-
-def _size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(x) for x in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, e.g. 1920x1080, not {text!r}") from None
-    if w < 16 or h < 16 or w > 1920 or h > 1080:
-        raise argparse.ArgumentTypeError(f"{text}: frames from 16x16 to 1920x1080")
-    return w, h
 
 
 def cmd_render(args) -> int:
@@ -84,7 +73,7 @@ def add_parsers(sub, bench_sub) -> None:
     b.add_argument("--modes", default="fast,full", help="physics modes, comma-separated")
     b.add_argument("--all-references", metavar="SRC",
                    help="also replay every reference answer of SRC in fast mode with a frame per step")
-    b.add_argument("--frame-size", type=_size, default=(960, 540), metavar="WxH",
+    b.add_argument("--frame-size", type=frame_size, default=(960, 540), metavar="WxH",
                    help="frame size of --all-references (default 960x540)")
     b.add_argument("--workers", type=positive_int, default=1, help="processes for --all-references (default 1)")
     b.set_defaults(func=cmd_bench_sim)
