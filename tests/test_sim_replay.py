@@ -35,10 +35,12 @@ def test_every_builtin_reference_succeeds_fast(builtin):
     _check(builtin, builtin.tasks, "fast")
 
 
+@pytest.mark.slow  # ~4 min on 2 cores; full physics stays in the default selection through the two tests below
 def test_one_reference_per_category_succeeds_full(v1):
     _check(v1, sample(v1, 1), "full")
 
 
+@pytest.mark.slow  # ~1.5 min
 def test_full_physics_second_scoop_far_drop_and_sleeping_ball(builtin):
     """Three mechanisms that failed in full physics until 2026-12-16: the second scoop from a
     pulled bowl of 100 balls (it came up empty), the drop into a tofu bowl 0.767 m out (a ball
