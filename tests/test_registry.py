@@ -101,7 +101,7 @@ def test_worlds_and_suites_are_found_by_name():
 def test_every_command_module_is_registered_and_loads():
     from quarc.apps.cli import COMMANDS, build_parser
 
-    assert COMMANDS.names() == ["eval", "models", "sim", "tasks", "web"]
+    assert COMMANDS.names() == ["eval", "models", "robustness", "sim", "tasks", "web"]
     COMMANDS.register("missing", "quarc.apps.no_such_commands:add_parsers")
     try:
         with pytest.raises(PluginError, match="command module 'missing'"):

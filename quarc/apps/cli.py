@@ -20,6 +20,7 @@ COMMANDS = Registry("command module", group="quarc.commands")
 for _name in ("tasks", "sim", "models", "eval"):
     COMMANDS.register(_name, f"quarc.apps.{_name}_commands:add_parsers")
 COMMANDS.register("web", "quarc.apps.web.commands:add_parsers")
+COMMANDS.register("robustness", "quarc.apps.robustness_commands:add_parsers")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -19,6 +19,8 @@ from quarc.eval.runner import EvalConfig, run_episodes, run_eval
 from quarc.eval.summary import write_outputs
 from quarc.eval.table import markdown
 from quarc.models.cache import default_cache_path
+from quarc.world.faults import parse_faults
+from quarc.world.perception import parse_perturbations
 from quarc.world.worlds import WORLDS
 
 
@@ -50,6 +52,10 @@ def add_parsers(sub, bench_sub) -> None:
     e.add_argument("--stop-after-unreachable", type=non_negative_int, default=3, metavar="N",
                    help="stop scheduling episodes after N in a row could not reach the model (0: never; default 3)")
     e.add_argument("--quiet", action="store_true", help="no progress lines")
+    e.add_argument("--faults", nargs="+", default=[], metavar="NAME[=P]",
+                   help="inject execution faults, each striking with probability P (see quarc faults; default: none)")
+    e.add_argument("--perturb", nargs="+", default=[], metavar="NAME[=P]",
+                   help="perturb the planner's object list, per episode with probability P (see quarc perturbations)")
     add_serve_arguments(e, flag=True)
     e.set_defaults(func=cmd_eval)
 
@@ -85,6 +91,7 @@ def config_from_args(args) -> EvalConfig:
         max_tokens=args.max_tokens, constrain={"auto": None, "on": True, "off": False}[args.constrain],
         cache=args.cache, cache_path=args.cache_path or str(default_cache_path()), max_replans=args.max_replans, samples=args.samples,
         progress=not args.quiet, stop_after_unreachable=args.stop_after_unreachable,
+        faults=parse_faults(args.faults), perturb=parse_perturbations(args.perturb),
     )
 
 

@@ -11,7 +11,9 @@ from quarc.eval.rows import error_kind
 from quarc.planners.base import Observation, Planner
 from quarc.tasks.model import Task
 from quarc.world.dynamics import Outcome
+from quarc.world.faults import FaultPlan, install
 from quarc.world.goal import goal_for
+from quarc.world.verify import verify
 from quarc.world.judge import EXTRA_STEPS, Verdict, judge
 from quarc.tasks.skills import DONE, skill_set
 from quarc.world.symbolic import SymbolicWorld
@@ -27,11 +29,13 @@ class StepRecord:
     exec_s: float = 0.0  # executing the skill in the world
     render_s: float = 0.0  # rendering and encoding the observation image
     image: str | None = None  # where the observation image of this step was saved
+    verified: tuple[str, ...] = ()  # what the verification of its effect found wrong (quarc.world.verify)
 
     def to_dict(self) -> dict:
         return {"index": self.index, "skill": self.skill, "wall_s": round(self.wall_s, 6),
                 "exec_s": round(self.exec_s, 6), "render_s": round(self.render_s, 6), "image": self.image,
-                "outcome": self.outcome.to_dict() if self.outcome else None, "trace": self.trace}
+                "outcome": self.outcome.to_dict() if self.outcome else None, "trace": self.trace,
+                **({"verified": list(self.verified)} if self.verified else {})}
 
 
 def encode_png(rgb) -> bytes:
@@ -57,6 +61,8 @@ class Episode:
     error_trace: str | None = None
     final_image: str | None = None
     error_kind: str | None = None  # quarc.eval.rows.ErrorKind of ``error``
+    injected: list[dict] | None = None  # with --faults: the faults that struck (quarc.world.faults.Injected)
+    perturbed: list[dict] | None = None  # with --perturb: what the object list got wrong
 
     @property
     def plan(self) -> list[str]:
@@ -81,10 +87,16 @@ class EpisodeLoop:
     DONE included. With ``image_size`` (width, height) the world renders an observation before
     every decision and after the last step; ``image_sink(step, png_bytes)`` may store each image
     and return its path.
+
+    ``faults``: the episode's :class:`~quarc.world.faults.FaultPlan` (installed in the world; each
+    fault that strikes adds its recovery steps to the step limit and to the judge's allowance).
+    ``objects`` and ``perturbed``: the object list the planner is given instead of the task's
+    (a perturbed detector, :func:`quarc.world.perception.perceive`) and what it gets wrong.
     """
 
     def __init__(self, task: Task, world=None, step_limit: int | None = None, extra_steps: int = EXTRA_STEPS,
-                 image_size: tuple[int, int] | None = None, image_sink=None):
+                 image_size: tuple[int, int] | None = None, image_sink=None, faults: FaultPlan | None = None,
+                 objects: list[str] | None = None, perturbed: list[dict] | None = None):
         self.task = task
         self.world = world or SymbolicWorld(task)
         self.limit = step_limit if step_limit is not None else task.reference_steps + extra_steps
@@ -93,6 +105,10 @@ class EpisodeLoop:
         self.goal = goal_for(task)  # the task's meaning, from the symbolic model; the world decides only what is achieved
         self.t0 = time.perf_counter()
         self.world.reset()
+        self.faults = faults
+        install(self.world, faults)
+        self.objects = tuple(objects) if objects is not None else tuple(task.object_list())
+        self.perturbed = perturbed
         self.skills = skill_set(task.colors)
         self.steps: list[StepRecord] = []
         self.done = False
@@ -124,10 +140,11 @@ class EpisodeLoop:
         self._image = (path, t_render)
         task, world = self.task, self.world
         return Observation(
-            task_id=task.id, instruction=task.instruction, objects=tuple(task.object_list()), skills=self.skills,
+            task_id=task.id, instruction=task.instruction, objects=self.objects, skills=self.skills,
             step=step, step_limit=self.limit, history=tuple(s.skill for s in self.steps),
             outcomes=tuple(s.outcome for s in self.steps if s.outcome is not None), state=world.state,
             check=world.check, image=png if with_image else None, image_path=path,
+            verification=tuple(s.verified for s in self.steps if s.outcome is not None),
         )
 
     def record(self, skill: str, trace: dict | None = None, plan_s: float = 0.0, model_calls: int = 0,
@@ -143,8 +160,16 @@ class EpisodeLoop:
             self.done = True
         else:
             te = time.perf_counter()
+            before = self.world.state
+            if self.faults is not None:
+                self.faults.step = index
             outcome = self.world.execute(skill)
-            rec = StepRecord(index, skill, outcome, trace or {}, plan_s, time.perf_counter() - te, t_render, path)
+            if self.faults is not None:
+                more = self.faults.settle(outcome.effect)
+                self.limit += more
+                self.extra_steps += more
+            rec = StepRecord(index, skill, outcome, trace or {}, plan_s, time.perf_counter() - te, t_render, path,
+                             tuple(verify(skill, before, self.world.state, self.world.layout)))
         self.steps.append(rec)
         return rec
 
@@ -168,8 +193,10 @@ class EpisodeLoop:
         if self.image_size is not None and final_image is None:
             _, final_image, _ = self._render(len(steps) + 1)
         verdict = self.verdict()
+        injected = [i.to_dict() for i in self.faults.injected] if self.faults is not None else None
         return Episode(self.task, planner, steps, verdict, self.done, self.error, time.perf_counter() - self.t0,
-                       self.model_calls, self.tokens, self.error_trace, final_image, self.error_kind)
+                       self.model_calls, self.tokens, self.error_trace, final_image, self.error_kind,
+                       injected, self.perturbed)
 
 
 def run_episode(
@@ -181,6 +208,9 @@ def run_episode(
     image_size: tuple[int, int] | None = None,
     image_sink=None,
     on_step=None,
+    faults: FaultPlan | None = None,
+    objects: list[str] | None = None,
+    perturbed: list[dict] | None = None,
 ) -> Episode:
     """Run ``planner`` on ``task`` in ``world`` (symbolic by default) and judge the result.
 
@@ -188,7 +218,7 @@ def run_episode(
     the error is recorded as its reason. Images go to planners that use them. ``on_step(record)``
     is called with each :class:`StepRecord` as soon as it is complete (to show a running episode).
     """
-    loop = EpisodeLoop(task, world, step_limit, extra_steps, image_size, image_sink)
+    loop = EpisodeLoop(task, world, step_limit, extra_steps, image_size, image_sink, faults, objects, perturbed)
     planner.reset(task)
     while not loop.over:
         obs = loop.observe(with_image=planner.uses_image)

@@ -63,6 +63,23 @@ def constraint_html(table: dict) -> str:
     return f'<table id="constraints-table">{head}{"".join(rows)}</table>'
 
 
+def robustness_html(summary: dict) -> str:
+    """The recovery rate under faults (``recovery-table``) and success with and without a
+    perturbed object list (``perturbation-table``), for runs that had them."""
+    html = ""
+    rec = summary.get("recovery")
+    if rec:
+        html += ("<h2>Recovery rate under injected faults (%)</h2><p>Episodes in which at least one fault struck "
+                 "that still succeeded.</p>" + table_html(rec).replace('id="results-table"', 'id="recovery-table"'))
+    pert = summary.get("perturbation")
+    if pert:
+        planners = list(pert)
+        head = "<tr><th>object list</th>" + "".join(f"<th>{escape(p)}</th>" for p in planners) + "</tr>"
+        rows = [f"<tr><th>{c}</th>{''.join(_cell(pert[p].get(c)) for p in planners)}</tr>" for c in ("clean", "perturbed")]
+        html += f'<h2>Perception perturbations</h2><table id="perturbation-table">{head}{"".join(rows)}</table>'
+    return html
+
+
 def _cell(v: dict | None) -> str:
     """A success rate, with the episodes that ended in errors apart (they are no score)."""
     if not v or (not v["episodes"] and not v.get("errors")):
@@ -101,7 +118,8 @@ def write_report(out: Path, rows, summary: dict, cfg) -> Path:
         f"{_invalid_html(out)}"
         f"<h2>Success rate (%)</h2>{table_html(summary['table'])}"
         + (f"<h2>By constraint</h2><p>A task counts in every constraint it carries.</p>"
-           f"{constraint_html(summary['constraints'])}" if summary.get("constraints") else "") +
+           f"{constraint_html(summary['constraints'])}" if summary.get("constraints") else "")
+        + robustness_html(summary) +
         "<h2>Planners</h2><table><tr><th>planner</th><th>success</th><th>model calls</th><th>calls/step</th>"
         f"<th>tokens</th><th>cost</th><th>discrepancies</th><th>replans</th><th>errors</th></tr>{per_rows}</table>"
         f"<div>{plots}</div>"

@@ -75,6 +75,10 @@ class ResultRow(Strict):
     notes: list[str] = []
     constraints: list[str] | None = None  # the task's constraint tags (quarc-plus); absent for untagged tasks
     effects: list[str] = []
+    faults: dict[str, Annotated[float, Field(ge=0.0, le=1.0)]] | None = None  # --faults of the run; absent without
+    injected: list[dict[str, Any]] | None = None  # the faults that struck (step, fault, skill, effect)
+    perturb: dict[str, Annotated[float, Field(ge=0.0, le=1.0)]] | None = None  # --perturb of the run; absent without
+    perturbed: list[dict[str, Any]] | None = None  # what the planner's object list got wrong
     backend_config: dict[str, Any] | None = None  # trial rows: the model's settings (no secrets)
     steps_trace: list[dict[str, Any]] | None = None  # trial rows: every step with its trace
 

@@ -27,6 +27,8 @@ from quarc.errors import QuarcError
 from quarc.models.registry import check_options
 from quarc.planners.registry import factory, names, needs_model
 from quarc.strict import Strict, did_you_mean, one_line
+from quarc.world.faults import FAULTS
+from quarc.world.perception import PERTURBATIONS
 
 RUN_FORMAT = "quarc-run/1"
 Positive = Annotated[int, Field(ge=1)]
@@ -76,9 +78,15 @@ class RunConfig(Strict):
     extra_steps: NonNegative = 3
     progress: bool = True
     stop_after_unreachable: NonNegative = 3
+    faults: dict[str, Annotated[float, Field(ge=0.0, le=1.0)]] = {}
+    perturb: dict[str, Annotated[float, Field(ge=0.0, le=1.0)]] = {}
 
     @model_validator(mode="after")
     def _sensible(self):
+        for field_name, known in (("faults", FAULTS), ("perturb", PERTURBATIONS)):
+            for k in getattr(self, field_name):
+                if k not in known:
+                    raise ValueError(f"{field_name}: unknown name {k!r}{did_you_mean(k, known)}")
         _unique("planners", self.planners)
         _unique("seeds", self.seeds)
         _unique("task ids", self.task_ids)

@@ -28,6 +28,7 @@ from pathlib import Path
 from quarc.errors import Interrupted, QuarcError, Terminated
 from quarc.eval.breaker import CircuitBreaker
 from quarc.eval.episode import run_episode
+from quarc.eval.robustness import robustness, robustness_fields
 from quarc.eval.live import LiveEpisode, run_marker
 from quarc.eval.progress import Progress
 from quarc.eval.results import ResultsWriter, episode_id, file_id, read_results, write_json_atomic
@@ -46,7 +47,7 @@ from quarc.world.worlds import create_for_run as create_world
 #: Fields that decide which episodes a run holds; a resumed run must match them.
 _IDENTITY = ("tasks", "planners", "model", "base_url", "categories", "task_ids", "limit", "seeds", "sim", "physics",
              "temperature", "max_tokens", "constrain", "max_replans", "samples", "extra_steps", "image_size",
-             "model_options")
+             "model_options", "faults", "perturb")
 
 #: Backend options that change how a request is made, not what it answers: not part of a run's identity.
 _TRANSPORT_OPTIONS = ("timeout", "max_retries", "key_env", "base_url")
@@ -83,6 +84,8 @@ class EvalConfig:
     extra_steps: int = 3
     progress: bool = True
     stop_after_unreachable: int = 3  # stop scheduling after this many episodes in a row cannot reach the model (0: never)
+    faults: dict = field(default_factory=dict)  # execution faults, name -> P (quarc.world.faults); empty: none
+    perturb: dict = field(default_factory=dict)  # perception perturbations, name -> P (quarc.world.perception)
 
     def identity(self) -> dict:
         d = dataclasses.asdict(self)
@@ -219,7 +222,7 @@ def _run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
             world.record_video(str(video), size=(640, 360))
         ep = run_episode(task, planner, world, extra_steps=cfg.extra_steps,
                          image_size=tuple(cfg.image_size) if cfg.image_size else None, image_sink=sink,
-                         on_step=live.step)
+                         on_step=live.step, **robustness(cfg, task, seed))
         if video is not None and hasattr(world, "stop_video"):
             world.stop_video()
         ran = True
@@ -267,6 +270,7 @@ def _row_and_trace(cfg: EvalConfig, ep, eid: str, seed: int, out: Path, wall: fl
         "replans": sum(s.trace.get("replans", 0) for s in ep.steps),
         "infeasible_executed": sum(1 for s in ep.steps if s.outcome is not None and not s.outcome.feasible),
         **tags(ep.task),
+        **robustness_fields(cfg, ep),
     }
 
 

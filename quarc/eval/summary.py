@@ -8,7 +8,8 @@ from pathlib import Path
 from quarc.eval.plots import plot_all
 from quarc.eval.report import write_report
 from quarc.eval.results import invalid_tasks, write_json_atomic
-from quarc.eval.table import constraint_table, markdown, success_table
+from quarc.eval.robustness import by_perturbation, recovery
+from quarc.eval.table import constraint_table, markdown, robustness_markdown, success_table
 
 
 def summarise(rows, planners) -> dict:
@@ -35,6 +36,12 @@ def summarise(rows, planners) -> dict:
     by_constraint = constraint_table(rows, planners)
     if by_constraint:  # tagged tasks only (quarc-plus); v1 and quarc summaries stay as they were
         out["constraints"] = by_constraint
+    rec = recovery(rows)
+    if rec:  # runs with --faults only: episodes with at least one fault that still succeeded
+        out["recovery"] = rec
+    pert = by_perturbation(rows)
+    if pert:  # runs with --perturb only: success with and without a perturbed object list
+        out["perturbation"] = pert
     return out
 
 
@@ -49,6 +56,7 @@ def write_outputs(cfg, rows, out: Path, log=print) -> dict:
             f"the reasons are in {Path(out) / 'invalid_tasks.json'} (or: quarc tasks list --tasks {cfg.tasks})")
     write_json_atomic(out / "summary.json", summary)
     md = markdown(summary["table"], summary.get("constraints")) if planners else "(no episodes)"
+    md += robustness_markdown(summary.get("recovery"), summary.get("perturbation")) if planners else ""
     (out / "table.md").write_text(md + "\n")
     try:
         summary["plots"] = plot_all(summary["table"], rows, out)

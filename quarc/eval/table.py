@@ -94,3 +94,21 @@ def _markdown_categories(table: dict) -> str:
             cells.append(cell_text(table[p].get(c)))
         lines.append(f"| {c} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def robustness_markdown(recovery: dict | None, perturbation: dict | None) -> str:
+    """The recovery rate by category (runs with ``--faults``: episodes in which at least one fault
+    struck, and how many still succeeded) and success with and without a perturbed object list
+    (runs with ``--perturb``), as Markdown; ``""`` when the run had neither."""
+    text = ""
+    if recovery:
+        text += "\n\nRecovery rate (episodes with at least one injected fault that still succeeded):\n\n"
+        text += _markdown_categories(recovery)
+    if perturbation:
+        planners = list(perturbation)
+        lines = ["", "", "Success with and without a perturbed object list:", "",
+                 "| object list | " + " | ".join(planners) + " |", "|---|" + "---|" * len(planners)]
+        for c in ("clean", "perturbed"):
+            lines.append(f"| {c} | " + " | ".join(cell_text(perturbation[p].get(c)) for p in planners) + " |")
+        text += "\n".join(lines)
+    return text

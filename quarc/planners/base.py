@@ -33,6 +33,7 @@ class Observation:
     check: Callable[[str], Affordance]
     image: Any = None  # H x W x 3 uint8 array, when the world renders
     image_path: str | None = None
+    verification: tuple[tuple[str, ...], ...] = ()  # per executed skill: what its verification found wrong (quarc.world.verify)
 
 
 @dataclass

@@ -11,6 +11,9 @@ cot-sc         yes      yes    the whole remaining sequence; vote against the se
 cot-sc-sa      yes      yes    cot-sc + affordance check of the chosen skill; on failure the
                                feedback goes into the prompt, the buffer is cleared, and the
                                model replans (at most ``max_replans`` times per step)
+cot-sc-sav     yes      yes    cot-sc-sa + verification: each executed skill's observed effect
+                               in the prompt; a skill that failed clears the buffer and becomes
+                               feedback (repeat or repair), within the same replan budget
 sc-sample      yes      yes    classic self-consistency: ``samples`` answers per step, majority
 =============  =======  =====  ==========================================================
 
@@ -285,6 +288,29 @@ class CoTSCSAPlanner(CoTSCPlanner):
             replans += 1
         trace["replans"] = replans
         return self.commit(obs, trace, skill, seq, feedback=list(self.feedback))
+
+
+class CoTSCSAVPlanner(CoTSCSAPlanner):
+    """The paper's method plus verification: after each skill the planner is told its observed
+    effect and what the verification of that effect found (:mod:`quarc.world.verify`). A skill
+    that did not do what it should clears the sequence buffer (its predictions assumed success)
+    and becomes a feedback line, so that the model repeats or repairs it; replanning stays within
+    the same ``max_replans`` per step."""
+
+    name = "cot-sc-sav"
+    mode = PromptMode("sequence", feedback=True, image=True, verify=True)
+
+    def act(self, obs: Observation) -> Decision:
+        found = obs.verification[-1] if obs.verification else ()
+        if found:
+            last = obs.history[-1]
+            self.feedback.append(f"In iteration {obs.step - 1}, {display(last)} did not do what it should: "
+                                 f"{'; '.join(found)}. Repeat it or repair the plan.")
+            self.buffer.clear()
+        d = super().act(obs)
+        if found:
+            d.trace["verification"] = list(found)
+        return d
 
 
 class SCSamplePlanner(ModelPlanner):

@@ -27,7 +27,7 @@ from quarc.world.state import WorldState
 
 
 def _dead(goal: Goal, s: WorldState) -> bool:
-    if s.spills:
+    if s.planner_spills:
         return True
     want = goal.scoop_map
     got = s.scoops()

@@ -20,7 +20,7 @@ from quarc.tasks.skills import KINDS, skill_set
 from quarc.world.specs import descriptions
 
 TEMPLATES = ("system", "user", "output_single", "output_cot", "output_sequence", "reasoning",
-             "discrepancy", "format_reminder")
+             "discrepancy", "format_reminder", "verification")
 #: Built-in tasks used as the two worked examples; another pair is used when one of them is under test.
 EXAMPLE_IDS = (("obstacles/6", "general_easy/2"), ("obstacles/7", "general_easy/5"))
 
@@ -53,6 +53,7 @@ class PromptMode:
     output: str  # "single" | "cot" | "sequence"
     feedback: bool  # the planner sends affordance feedback
     image: bool  # the planner sends the current image
+    verify: bool = False  # the planner is told each executed skill's observed effect and its verification
 
 
 def skill_descriptions() -> str:
@@ -115,9 +116,15 @@ def render_system(prompts: PromptSet, mode: PromptMode, examples) -> str:
     feedback_format = ("Previous affordance feedback: skills that could not be executed in earlier iterations, "
                        "why, and what to do instead. Take it into account.\n") if mode.feedback else ""
     image_format = "Current observation: an image of the table as it is now.\n" if mode.image else ""
+    reasoning = prompts.render("reasoning").rstrip() if mode.output != "single" else ""
+    if mode.verify:  # one more section, after the reasoning (other planners' prompts are unchanged)
+        reasoning += "\n\n" + prompts.render("verification").rstrip()
+    if mode.verify:
+        feedback_format += ("Observed effect: under each executed iteration, what the skill did and, when it did not "
+                            "do what it should, what the verification found.\n")
     return prompts.render(
         "system",
-        reasoning=prompts.render("reasoning").rstrip() if mode.output != "single" else "",
+        reasoning=reasoning,
         skill_descriptions=skill_descriptions(),
         feedback_format=feedback_format,
         image_format=image_format,
@@ -135,8 +142,14 @@ def render_user(prompts: PromptSet, mode: PromptMode, obs, feedback: list[str], 
         fb = "    Previous affordance feedback:" + ("".join(f"\n        {f}" for f in feedback) if feedback else " none") + "\n"
     image_note = "    Current observation: the attached image.\n" if image_attached else ""
     its = []
+    effects = list(obs.outcomes) if mode.verify else []
+    checks = list(obs.verification) if mode.verify else []
     for i, s in enumerate(obs.history, 1):
         its += [f"    Iteration {i}:", f"        Output: {letters.get(s, display(s))}"]
+        if i <= len(effects):
+            its.append(f"        Observed effect: {effects[i - 1].effect}")
+            if i <= len(checks) and checks[i - 1]:
+                its.append(f"        Verification: {'; '.join(checks[i - 1])}")
     its += [f"    Iteration {obs.step}:", "        Output:"]
     return prompts.render(
         "user",

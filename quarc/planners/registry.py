@@ -26,6 +26,8 @@ for _name, _target, _description in (
      "whole remaining sequence, vote against the sequence buffer, discrepancy prompt (paper: CoT+SC)"),
     ("cot-sc-sa", "quarc.planners.llm:CoTSCSAPlanner",
      "cot-sc + skill affordance checks, feedback and bounded replanning (paper's method)"),
+    ("cot-sc-sav", "quarc.planners.llm:CoTSCSAVPlanner",
+     "cot-sc-sa + verification of each skill's observed effect: repeat or repair within the replan budget"),
     ("sc-sample", "quarc.planners.llm:SCSamplePlanner", "classic self-consistency: k samples per step, majority vote"),
     ("human", "quarc.planners.human:HumanPlanner",
      "a person chooses each skill in the web app, with the affordance check of cot-sc-sa (needs --serve)"),

@@ -9,6 +9,7 @@ import math
 import numpy as np
 
 from quarc.sim.config import SceneConfig
+from quarc.sim import food as F
 from quarc.sim.food import TofuPiece
 from quarc.sim.observe import SPOON
 from quarc.sim.physics import Sim
@@ -116,6 +117,26 @@ class Toolkit:
             groups[(tofu_source, tgt, TOFU)] = 1
         self.view.invalidate()
         return sorted({k[1] for k in groups})
+
+    # -- injected faults (quarc.world.faults) --------------------------------------------------------
+    def fall_back(self, color: str, n: int | None = None) -> int:
+        k = self._bowl_index(color)
+        if n is None and self.tofu.on_spoon():
+            self.tofu.to_bowl(k)
+            self.view.invalidate()
+            return 1
+        on = sorted(self.spoon_load())
+        balls = on if n is None else on[len(on) - min(n, len(on)):]
+        F.fall_back(self.sim, balls, k)
+        self.view.invalidate()
+        return len(balls)
+
+    def miss(self, color: str, n: int) -> int:
+        on = sorted(self.spoon_load())
+        balls = on[len(on) - min(n, len(on)):]
+        F.miss(self.sim, balls, self._bowl_index(color))
+        self.view.invalidate()
+        return len(balls)
 
     # -- what the judge counts ----------------------------------------------------------------------
     def tally(self, tally: Tally) -> None:

@@ -88,6 +88,7 @@ class MujocoWorld:
         self._renderer: Renderer | None = None
         self._video: VideoWriter | None = None
         self._video_next = 0.0
+        self.faults = None  # the episode's FaultPlan (quarc.world.faults.install), if any
         self.stats = {"skills": 0, "sim_s": 0.0, "wall_s": 0.0, "mujoco_warnings": 0}
         self.reset()
         if video:
@@ -116,6 +117,8 @@ class MujocoWorld:
         t0 = time.perf_counter()
         s0 = self.state
         spec, sit, aff, course = attempt(skill, s0, self.layout)
+        if self.faults is not None and spec is not None:
+            course = self.faults.strike(sit, aff, course)
         sim_t0 = self.sim.sim_time
         if spec is not None and spec.tally is not None:
             self.toolkit.tally(spec.tally)

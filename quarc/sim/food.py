@@ -144,6 +144,37 @@ def spill_bowl(sim: Sim, k: int, direction) -> list[int]:
 
 
 # --- both modes ------------------------------------------------------------------------------------
+def fall_back(sim: Sim, balls: list[int], k: int) -> None:
+    """Balls of the spoon fall back into bowl ``k`` (an injected short or empty scoop): in fast
+    mode onto free places of its pile, in full mode just above its pile, where physics drops them."""
+    if not balls:
+        return
+    if sim.fast:
+        for i, p in zip(balls, free_slots(sim, k, len(balls))):
+            sim.place_ball(i, p, k)
+        return
+    cfg = sim.cfg
+    c = sim.d.xpos[sim.h.bowls[k].body]
+    d = 2 * cfg.ball_radius + 0.002
+    z = c[2] + cfg.bowl.height + cfg.ball_radius + 0.004
+    for n, i in enumerate(balls):
+        ring, j = divmod(n, 6)
+        a = j * math.pi / 3 + ring * 0.5
+        rad = d * (ring % 2 + 0.5) if n else 0.0
+        sim.place_ball(i, (c[0] + rad * math.cos(a), c[1] + rad * math.sin(a), z + d * (ring // 2)), WORLD_ANCHOR)
+
+
+def miss(sim: Sim, balls: list[int], k: int) -> None:
+    """Balls of the spoon land on the table in front of bowl ``k`` (an injected partly missed drop)."""
+    if not balls:
+        return
+    c = sim.d.xpos[sim.h.bowls[k].body]
+    n = math.hypot(c[0], c[1]) or 1.0
+    front = (c[0] - c[0] / n * 0.12, c[1] - c[1] / n * 0.12)
+    for i, p in zip(balls, table_spots(sim, front, len(balls))):
+        sim.place_ball(i, p + np.array([0, 0, 0.0 if sim.fast else 0.004]), WORLD_ANCHOR)
+
+
 def flick(sim: Sim, k: int, ball_bowl: np.ndarray) -> list[int]:
     """The spoon catches the near rim of bowl ``k``: the top of its pile lands on the table in
     front of it. ``ball_bowl``: the current container of every ball."""

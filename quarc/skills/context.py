@@ -74,3 +74,11 @@ class SkillContext(Protocol):
 
     def place_hand(self, color: str | None) -> None:
         """The hand is now at the ``color`` bowl (None: at no bowl)."""
+
+    def fall_back(self, color: str, n: int | None = None) -> int:
+        """An injected fault: ``n`` balls (None: all, tofu pudding too) of the spoon fall back into
+        the ``color`` bowl; returns how many did."""
+
+    def miss(self, color: str, n: int) -> int:
+        """An injected fault: ``n`` balls of the spoon land on the table in front of the ``color``
+        bowl (where and why: set by :meth:`lose_food` first); returns how many did."""

@@ -20,7 +20,10 @@ from quarc.skills.context import SkillContext
 from quarc.skills.path import Event, SkillPath
 from quarc.tasks import skills as S
 from quarc.world.specs.base import Course, Situation
-from quarc.world.specs.drop_food import FELL, NO_BOWL, NO_BOWL_SPILL, SHORT, dropped, landed_short, short_spill
+from quarc.world.faults import PART_MISS
+from quarc.world.specs.drop_food import (
+    FELL, NO_BOWL, NO_BOWL_SPILL, SHORT, dropped, landed_short, miss_spill, missed_share, partly_missed, short_spill,
+)
 
 SKILL = S.DROP_FOOD
 
@@ -124,10 +127,17 @@ def run(ctx: SkillContext, sit: Situation, course: Course) -> str:
         ctx.record_transfers(before, tofu)
         ctx.lose_food(*FELL_OFF)
         return landed_short(c)
+    missed = 0
+    if course.way == PART_MISS and ld is not None and len(before) >= 2:  # an injected fault: part of it misses
+        ctx.lose_food(*miss_spill(c))
+        missed = ctx.miss(c, missed_share(len(before)))
+        before = ctx.spoon_load()
     ctx.lose_food("on the table", f"it missed the {c} bowl")
     ctx.follow(path(ctx.cfg, x, y, c), target=c)
     into = ctx.record_transfers(before, tofu)
     ctx.lose_food(*FELL_OFF)
     if c not in into:
         return f"the food missed the {c} bowl"
+    if missed:
+        return partly_missed(ld.topping, ld.source, c, missed)
     return dropped(ld.topping, ld.source, c)

@@ -19,7 +19,8 @@ from quarc.skills.path import CLOSED, OPEN, Event, SkillPath
 from quarc.tasks import skills as S
 from quarc.world.specs.base import Course, Situation
 from quarc.world.specs.common import HOLDER_HIT, knocked_over
-from quarc.world.specs.grasp_spoon import GRASPED
+from quarc.world.faults import SLIP
+from quarc.world.specs.grasp_spoon import GRASPED, SLIPPED
 
 SKILL = S.GRASP_SPOON
 HAND_YAW = math.pi / 2  # the hand's +x is the spoon's -x
@@ -48,12 +49,31 @@ def path(cfg: SceneConfig) -> SkillPath:
     return SkillPath(SKILL, wps)
 
 
+def slip_path(cfg: SceneConfig) -> SkillPath:
+    """An injected slip: the hand comes down onto the grip and closes, but the spoon slips out of
+    the fingers (no weld), which open again; the hand rises with nothing and the spoon stays put."""
+    g = grasp_hand(cfg)
+    safe = cfg.table_top + SAFE_HEIGHT
+    wps = (
+        hand_wp((g[0], g[1], safe), HAND_YAW, 0.7, gripper=OPEN, label="hover"),
+        hand_wp(g, HAND_YAW, 0.6, label="descend"),
+        hand_wp(g, HAND_YAW, 0.4, gripper=CLOSED, label="close"),
+        hand_wp(g, HAND_YAW, 0.3, gripper=OPEN, label="slip"),
+        hand_wp((g[0], g[1], safe), HAND_YAW, 0.6, label="rise", check=False),
+    )
+    return SkillPath(SKILL, wps)
+
+
 def _tray_under(cfg: SceneConfig, hand: tuple[float, float, float]) -> tuple[float, float, float]:
     """A tray position roughly below a hand position (for the carrying pose)."""
     return (hand[0] - 0.04, hand[1] - 0.02, hand[2] - cfg.grip_depth - cfg.spoon.tray_z)
 
 
 def run(ctx: SkillContext, sit: Situation, course: Course) -> str:
+    if course.way == SLIP:
+        ctx.follow(slip_path(ctx.cfg), strike=knock(HOLDER_HIT))
+        ctx.place_hand(None)
+        return SLIPPED + knocked_over(ctx.struck(), "the arm")
     ctx.follow(path(ctx.cfg), strike=knock(HOLDER_HIT))
     ctx.place_hand(None)
     return GRASPED + knocked_over(ctx.struck(), "the arm")

@@ -14,7 +14,8 @@ from quarc.skills.path import OPEN, Event, SkillPath
 from quarc.tasks import skills as S
 from quarc.world.specs.base import Course, Situation
 from quarc.world.specs.common import knocked_over
-from quarc.world.specs.pull_bowl_closer import pulled
+from quarc.world.faults import SHORT_PULL, short_pull_point
+from quarc.world.specs.pull_bowl_closer import pulled, stopped_short
 
 SKILL = S.PULL_BOWL_CLOSER
 
@@ -45,5 +46,8 @@ def run(ctx: SkillContext, sit: Situation, course: Course) -> str:
     c = sit.target.color
     text, cause = pulled(c)
     x, y = ctx.bowl_xy(c)
+    if course.way == SHORT_PULL:  # an injected fault: the pull stops partway, on a free place
+        ctx.follow(path(ctx.cfg, x, y, c, to=short_pull_point(sit)), target=c, strike=knock(cause))
+        return stopped_short(c, *ctx.bowl_xy(c)) + knocked_over(ctx.struck())
     ctx.follow(path(ctx.cfg, x, y, c), target=c, strike=knock(cause))
     return text + knocked_over(ctx.struck())

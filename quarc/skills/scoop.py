@@ -18,7 +18,8 @@ from quarc.skills.path import Event, SkillPath
 from quarc.tasks import skills as S
 from quarc.world.specs.base import Course, Situation
 from quarc.world.specs.common import FLICK, flick_spill, flicked
-from quarc.world.specs.scoop import holds
+from quarc.world.faults import EMPTY_SCOOP, SHORT_SCOOP
+from quarc.world.specs.scoop import came_up_empty, came_up_short, holds, short_share
 
 SKILL = S.SCOOP
 
@@ -105,6 +106,13 @@ def run(ctx: SkillContext, sit: Situation, course: Course) -> str:
     ctx.follow(path(ctx.cfg, x, y, c), target=c)
     ctx.lose_food(*FELL_OFF)
     ld = ctx.state.load
+    if course.way == EMPTY_SCOOP:  # an injected fault: everything falls back in as the spoon lifts
+        ctx.fall_back(c)
+        return came_up_empty(c)
     if ld is None:
         return f"the spoon came up empty from the {c} bowl"
+    if course.way == SHORT_SCOOP and ld.balls >= 2:  # an injected fault: about half falls back in
+        ctx.fall_back(c, ld.balls - short_share(ld.balls))
+        ld = ctx.state.load
+        return came_up_short(ld.balls, ld.topping, c)
     return holds(ld.topping, c)

@@ -48,10 +48,14 @@ class Outcome:
 
 
 def apply(s: WorldState, skill: str, layout: Layout = DEFAULT_LAYOUT,
-          affordance: Affordance | None = None) -> tuple[WorldState, Outcome]:
+          affordance: Affordance | None = None, faults=None) -> tuple[WorldState, Outcome]:
     """Execute ``skill`` (canonical name) in ``s``; return the next state and the outcome.
-    ``affordance``: its preconditions in ``s`` when the caller has checked them already."""
+    ``affordance``: its preconditions in ``s`` when the caller has checked them already;
+    ``faults``: the episode's :class:`~quarc.world.faults.FaultPlan`, which may turn the course
+    into a fault's."""
     spec, sit, aff, course = attempt(skill, s, layout, affordance)
+    if faults is not None and spec is not None:
+        course = faults.strike(sit, aff, course)
     if spec is not None and spec.tally is not None:
         sit = sit._replace(state=spec.tally.record(s))
     if course.no_effect:

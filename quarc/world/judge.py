@@ -46,7 +46,7 @@ def _scoops(n: int) -> str:
 def effect_failures(goal: Goal, s: WorldState) -> list[str]:
     """Every way the state ``s`` falls short of ``goal`` (empty when the effects are right)."""
     reasons: list[str] = []
-    for sp in s.spills:
+    for sp in s.planner_spills:  # food an injected fault knocked off is not the planner's
         reasons.append(f"spilled: {sp}")
     got = s.scoops()
     want = goal.scoop_map

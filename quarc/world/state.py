@@ -13,6 +13,9 @@ from quarc.tasks.model import TOFU, Task
 
 HOLDER = "holder"
 HAND = "hand"
+#: The cause of food that an injected execution fault (``--faults``) put on the table starts with
+#: this: it is recorded as the harness's doing, never as the planner's spill.
+INJECTED = "injected fault"
 
 
 @dataclass(frozen=True)
@@ -79,6 +82,11 @@ class Spill:
     def __str__(self) -> str:
         return f"{self.what} {self.where} ({self.cause})"
 
+    @property
+    def injected(self) -> bool:
+        """Put there by an injected fault, not by the planner."""
+        return self.cause.startswith(INJECTED)
+
 
 @dataclass(frozen=True)
 class WorldState:
@@ -104,6 +112,11 @@ class WorldState:
     @property
     def table_bowls(self) -> tuple[BowlState, ...]:
         return tuple(b for b in self.bowls if b.on_table and not b.knocked)
+
+    @property
+    def planner_spills(self) -> tuple[Spill, ...]:
+        """The spills the planner caused (those of injected faults left out)."""
+        return tuple(sp for sp in self.spills if not sp.injected)
 
     @property
     def knocked(self) -> tuple[str, ...]:

@@ -18,6 +18,7 @@ class SymbolicWorld:
         self.task = task
         self.layout = layout
         self._state = initial_state(task)
+        self.faults = None  # the episode's FaultPlan (quarc.world.faults.install), if any
 
     def reset(self) -> WorldState:
         self._state = initial_state(self.task)
@@ -31,7 +32,7 @@ class SymbolicWorld:
         return check(self._state, skill, self.layout)
 
     def execute(self, skill: str) -> Outcome:
-        self._state, outcome = apply(self._state, skill, self.layout)
+        self._state, outcome = apply(self._state, skill, self.layout, faults=self.faults)
         return outcome
 
     def render(self, width=None, height=None):

@@ -3,11 +3,15 @@ the food falls onto the table; a bowl out of reach gets it short of its rim."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from quarc.tasks import skills as S
 from quarc.world.affordance import Failure
 from quarc.world.specs.base import DO, Course, Effect, Situation, SkillSpec, nothing, when
 from quarc.world.specs.common import at_bowl, holding, holds_spoon, in_reach
+from quarc.world.faults import PART_MISS
 from quarc.world.specs.effects import deliver, spill_load
+from quarc.world.state import INJECTED, Load, Spill
 
 SHORT = "short"  # the bowl is out of reach: the food lands short of it
 NO_BOWL = "no bowl"  # the hand is at no bowl: the food falls onto whatever is below
@@ -26,6 +30,20 @@ def landed_short(color: str) -> str:
 
 def dropped(topping: str, source: str, color: str) -> str:
     return f"{topping} from the {source} bowl dropped into the {color} bowl"
+
+
+def missed_share(balls: int) -> int:
+    """How many balls of a load of ``balls`` a partly missed drop puts on the table."""
+    return balls // 2
+
+
+def miss_spill(color: str) -> tuple[str, str]:
+    """Where the balls of a partly missed drop land, and the (injected) cause."""
+    return f"on the table beside the {color} bowl", f"{INJECTED}: the drop partly missed the {color} bowl"
+
+
+def partly_missed(topping: str, source: str, color: str, missed: int) -> str:
+    return f"{dropped(topping, source, color)}, but {missed} balls fell on the table beside it"
 
 
 def _loaded(sit: Situation) -> Failure | None:
@@ -49,6 +67,11 @@ def _effect(sit, course, aff):
     if course.way == SHORT:
         return spill_load(s, *short_spill(t.color)), Effect(landed_short(t.color), spilled=True)
     ld = s.load
+    if course.way == PART_MISS:
+        miss = missed_share(ld.balls)
+        s = replace(s, load=Load(ld.source, ld.topping, ld.balls - miss),
+                    spills=s.spills + (Spill(f"{miss} balls of {ld.topping}", *miss_spill(t.color)),))
+        return deliver(s, t), Effect(partly_missed(ld.topping, ld.source, t.color, miss), spilled=True)
     return deliver(s, t), Effect(dropped(ld.topping, ld.source, t.color))
 
 
@@ -60,5 +83,5 @@ SPEC = SkillSpec(
                     lambda sit: f"pull the {sit.target.color} bowl closer (with an empty gripper) first")),
     course=_course,
     effect=_effect,
-    ways=(DO, SHORT, NO_BOWL),
+    ways=(DO, SHORT, NO_BOWL, PART_MISS),
 )

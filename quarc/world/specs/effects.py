@@ -24,12 +24,13 @@ def load_words(ld: Load) -> str:
     return f"{ld.balls} balls of {ld.topping}" if ld.topping != TOFU else TOFU
 
 
-def take(b: BowlState) -> tuple[BowlState, Load]:
-    """A spoonful out of ``b``: the bowl after, and the load."""
+def take(b: BowlState, balls: int | None = None) -> tuple[BowlState, Load]:
+    """A spoonful out of ``b`` (``balls`` of it, when fewer than a full scoop stay on the spoon):
+    the bowl after, and the load."""
     if b.tofu:
         return b, Load(b.color, TOFU, 1)
     topping = b.main_topping
-    n = scoop_yield(b.amount_of(topping))
+    n = scoop_yield(b.amount_of(topping)) if balls is None else balls
     contents = tuple((t, c - n if t == topping else c) for t, c in b.contents)
     return replace(b, contents=tuple(x for x in contents if x[1] > 0)), Load(b.color, topping, n)
 

@@ -3,12 +3,14 @@ in the middle of the table. A bowl already standing there is knocked over by the
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 from quarc.tasks import skills as S
 from quarc.world.affordance import Failure
-from quarc.world.specs.base import GO, Effect, Situation, SkillSpec
+from quarc.world.specs.base import DO, GO, Effect, Situation, SkillSpec
 from quarc.world.specs.common import at_bowl, gripper_blocked, hand_free, in_reach, knocked_over
+from quarc.world.faults import SHORT_PULL, short_pull_point
 from quarc.world.specs.effects import knock
 
 
@@ -29,8 +31,16 @@ def _staging_free(sit: Situation) -> Failure | None:
                    f"leave the {t.color} bowl where it is or move the {others[0]} bowl first", tuple(others))
 
 
+def stopped_short(color: str, x: float, y: float) -> str:
+    return (f"the {color} bowl stopped short of the middle of the table, "
+            f"{math.hypot(x, y):.2f} m from the robot; the hand is still at it")
+
+
 def _effect(sit, course, aff):
     t, lay = sit.target, sit.layout
+    if course.way == SHORT_PULL:
+        x, y = short_pull_point(sit)
+        return sit.state.with_bowl(replace(t, x=x, y=y)), Effect(stopped_short(t.color, x, y))
     text, cause = pulled(t.color)
     s = sit.state.with_bowl(replace(t, x=lay.staging_xy[0], y=lay.staging_xy[1]))
     blocked = aff.failed("staging_free")
@@ -47,4 +57,5 @@ SPEC = SkillSpec(
            _staging_free),
     course=lambda sit, aff: gripper_blocked(sit, aff) or GO,
     effect=_effect,
+    ways=(DO, SHORT_PULL),
 )

@@ -8,16 +8,36 @@ from dataclasses import replace
 from quarc.tasks import skills as S
 from quarc.world.specs.base import DO, Effect, SkillSpec
 from quarc.world.specs.common import FLICK, flick, spoon_work_course, spoon_work_needs
-from quarc.world.specs.effects import take
+from quarc.world.faults import EMPTY_SCOOP, SHORT_SCOOP
+from quarc.world.specs.effects import scoop_yield, take
 
 
 def holds(topping: str, color: str) -> str:
     return f"the spoon holds {topping} from the {color} bowl"
 
 
+def came_up_short(balls: int, topping: str, color: str) -> str:
+    return f"the spoon came up short: it holds only {balls} balls of {topping} from the {color} bowl; the rest fell back in"
+
+
+def came_up_empty(color: str) -> str:
+    return f"the spoon came up empty from the {color} bowl: it holds 0 balls; the food fell back into the bowl"
+
+
+def short_share(balls: int) -> int:
+    """How many balls a short scoop keeps of a full one of ``balls``."""
+    return max(1, balls // 2)
+
+
 def _effect(sit, course, aff):
     if course.way == FLICK:
         return flick(sit)
+    t = sit.target
+    if course.way == EMPTY_SCOOP:
+        return sit.state, Effect(came_up_empty(t.color))
+    if course.way == SHORT_SCOOP:
+        bowl, ld = take(t, short_share(scoop_yield(t.amount_of(t.main_topping))))
+        return replace(sit.state.with_bowl(bowl), load=ld), Effect(came_up_short(ld.balls, ld.topping, t.color))
     bowl, ld = take(sit.target)
     return replace(sit.state.with_bowl(bowl), load=ld), Effect(holds(ld.topping, sit.target.color))
 
@@ -28,5 +48,5 @@ SPEC = SkillSpec(
     needs=spoon_work_needs("scoop from"),
     course=lambda sit, aff: spoon_work_course(sit, aff, full_spoon_stops=True),
     effect=_effect,
-    ways=(DO, FLICK),
+    ways=(DO, FLICK, SHORT_SCOOP, EMPTY_SCOOP),
 )

@@ -1,0 +1,75 @@
+"""Execution faults in MuJoCo (fast physics) on a tiny scene, one episode per fault and world:
+the same seed strikes the same step in the symbolic world and in MuJoCo, what the fault does is
+read back from the physics (balls back in the bowl, balls on the table, a bowl short of the
+staging spot, the spoon still in the holder), and the oracle recovers in both worlds."""
+
+import math
+
+import pytest
+
+from helpers import bowl, task
+from quarc.eval.episode import run_episode
+from quarc.planners.oracle import OraclePlanner
+from quarc.world.faults import FaultPlan
+from quarc.world.symbolic import SymbolicWorld
+
+pytest.importorskip("mujoco")
+from quarc.robot.world import MujocoWorld  # noqa: E402
+
+SRC = bowl("white", 0.45, 0.1, "taro balls", amount=300)
+DST = bowl("purple", 0.45, -0.12, tofu=True)
+FAR = bowl("white", 0.76, 0.25, "taro balls", amount=300)  # scooped only after a pull
+ANSWER = ["grasp_spoon", "move_to_white_bowl", "scoop", "move_to_purple_bowl", "drop_food", "put_spoon_back", "DONE"]
+CASES = {
+    "scoop-empty": ([SRC, DST], ANSWER),
+    "scoop-short": ([SRC, DST], ANSWER),
+    "drop-miss": ([SRC, DST], ANSWER),
+    "grasp-slip": ([SRC, DST], ANSWER),
+    "pull-short": ([FAR, DST], ["move_to_white_bowl", "pull_bowl_closer", *ANSWER]),
+}
+
+
+def both_worlds(name, physics="fast"):
+    bowls, answer = CASES[name]
+    t = task(bowls, answer)
+    out = {}
+    for world in (SymbolicWorld(t), MujocoWorld(t, physics=physics)):
+        states = []
+        try:
+            ep = run_episode(t, OraclePlanner(), world, faults=FaultPlan({name: 1.0}, 7, t.id),
+                             on_step=lambda rec: states.append(world.state))
+        finally:
+            world.close()
+        out[world.name] = (ep, states)
+    return out
+
+
+@pytest.mark.parametrize("physics", ["fast", pytest.param("full", marks=pytest.mark.slow)])
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_a_fault_strikes_alike_in_both_worlds_and_is_physical_in_mujoco(name, physics):
+    runs = both_worlds(name, physics)
+    for ep, _ in runs.values():
+        assert ep.verdict.success, ep.verdict.reasons
+        assert [i["fault"] for i in ep.injected] == [name]
+    (sym, _), (mj, states) = runs["symbolic"], runs["mujoco"]
+    if physics == "full":  # real balls: a scoop may itself come up with fewer, and plans then differ in length
+        return
+    assert [(i["step"], i["skill"]) for i in sym.injected] == [(i["step"], i["skill"]) for i in mj.injected]
+    k = mj.injected[0]["step"] - 1
+    after = states[k]
+    if name == "scoop-empty":
+        assert after.load is None and mj.steps[k].verified == ("the spoon holds 0 balls",)
+        assert after.bowl("white").balls == states[k - 1].bowl("white").balls  # everything fell back in
+    elif name == "scoop-short":
+        full = states[k - 1].bowl("white").balls - after.bowl("white").balls
+        assert 1 <= after.load.balls and full == after.load.balls and "came up short" in mj.steps[k].outcome.effect
+    elif name == "drop-miss":
+        spills = after.spills
+        assert spills and all(sp.injected for sp in spills) and "fell on the table" in mj.steps[k].outcome.effect
+        assert after.bowl("purple").balls >= 1  # the rest arrived
+    elif name == "grasp-slip":
+        assert after.spoon == "holder" and mj.steps[k + 1].skill == "grasp_spoon"
+    elif name == "pull-short":
+        b = after.bowl("white")
+        assert math.hypot(b.x - 0.58, b.y - 0.01) > 0.07 and math.hypot(b.x, b.y) < math.hypot(FAR.x, FAR.y) - 0.03
+        assert not b.knocked and "stopped short" in mj.steps[k].outcome.effect
