@@ -82,12 +82,14 @@ def test_faults_are_seeded_by_seed_task_and_step():
 
 
 @pytest.mark.parametrize("source", ["quarc", "../shared/quarc-v1"])
-def test_every_task_stays_solvable_under_every_fault(source):
+@pytest.mark.parametrize("every", [pytest.param(1, marks=pytest.mark.slow), 8])
+def test_every_task_stays_solvable_under_every_fault(source, every):
     """Every fault at its first chance (P = 1), all at once: the oracle, replanning from the
-    observed state, still succeeds on every task of both suites (each fault alone: the slow test)."""
+    observed state, still succeeds on every task of both suites (the default selection: every
+    8th task; each fault alone on every task: the slow test below)."""
     ts = load_tasks(source)
     failed = []
-    for t in ts.tasks:
+    for t in ts.tasks[::every]:
         ep = episode(t, {name: 1.0 for name in FAULTS})
         assert ep.injected
         if not ep.verdict.success:
@@ -177,22 +179,17 @@ def follower(t):
 
     def answer(messages, params):
         text = messages[1].text
-        lines = text.split("Iteration 1:", 1)[-1].splitlines() if "Iteration 1:" in text else []
-        ptr, last_failed, step = 0, False, 1
-        for ln in lines:
-            ln = ln.strip()
-            if ln.startswith("Iteration"):
-                step += 1
-            elif ln.startswith("Output:") and ln != "Output:":
+        done = text.split("Iteration 1:", 1)[-1].splitlines() if "Iteration 1:" in text else []
+        ptr = 0  # how much of the reference is done
+        for ln in (x.strip() for x in done):
+            if ln.startswith("Output:") and ln != "Output:":
                 s = by_letter[ln.split(":", 1)[1].strip().split(".")[0]]
                 ptr += 1 if ptr < len(ref) and s == ref[ptr] else 0
-            elif ln.startswith("Verification:"):
+            elif ln.startswith("Verification:") and "fell" not in ln:
                 ptr -= 1  # the skill failed: do it again
-        step = text.count("Iteration") - 2 * 0
-        rest = ref[ptr:] or ["DONE"]
         cur = text.rstrip().count("Iteration")
         return "Description: follow the plan\n" + "\n".join(
-            f"Iteration {cur + i}:\n    Output: {letter[s]}" for i, s in enumerate(rest))
+            f"Iteration {cur + i}:\n    Output: {letter[s]}" for i, s in enumerate(ref[ptr:] or ["DONE"]))
 
     return answer
 
@@ -204,8 +201,7 @@ def test_cot_sc_sav_recovers_from_scoop_faults_more_often_than_cot_sc_sa():
     for name in ("cot-sc-sa", "cot-sc-sav"):
         wins[name] = sum(run_episode(t, create(name, model=ScriptedModel(follower(t))),
                                      faults=FaultPlan({"scoop-empty": 1.0}, 0, t.id)).verdict.success for t in sample)
-    assert wins["cot-sc-sav"] > wins["cot-sc-sa"], wins
-    assert wins["cot-sc-sav"] == len(sample)
+    assert wins["cot-sc-sav"] == len(sample) and wins["cot-sc-sa"] < len(sample), wins
     clean = [run_episode(t, create("cot-sc-sav", model=ScriptedModel(follower(t)))) for t in sample]
     assert all(ep.verdict.success and ep.plan == list(t.answer) for ep, t in zip(clean, sample))
 
