@@ -36,6 +36,7 @@ from quarc.planners.parsing import ParsedAnswer, display, lettered, parse_answer
 from quarc.planners.prompts import PromptMode, PromptSet, pick_examples, prompt_hash, render_system, render_user
 from quarc.tasks.model import Task
 from quarc.tasks.skills import DONE
+from quarc.world.verify import failures
 
 
 class ModelPlanner(Planner):
@@ -302,11 +303,16 @@ class CoTSCSAVPlanner(CoTSCSAPlanner):
 
     def act(self, obs: Observation) -> Decision:
         found = obs.verification[-1] if obs.verification else ()
-        if found:
-            last = obs.history[-1]
-            self.feedback.append(f"In iteration {obs.step - 1}, {display(last)} did not do what it should: "
-                                 f"{'; '.join(found)}. Repeat it or repair the plan.")
+        failed = failures(found)
+        fell = [f for f in found if f not in failed]
+        last, k = (obs.history[-1] if obs.history else ""), obs.step - 1
+        if failed:  # the buffer's predictions assumed it had worked
+            self.feedback.append(f"In iteration {k}, {display(last)} did not do what it should: "
+                                 f"{'; '.join(failed)}. Repeat it or repair the plan.")
             self.buffer.clear()
+        if fell:
+            self.feedback.append(f"In iteration {k}, after {display(last)}: {'; '.join(fell)}. "
+                                 "That food cannot be put back; go on with the order.")
         d = super().act(obs)
         if found:
             d.trace["verification"] = list(found)

@@ -28,5 +28,14 @@ def verify(skill: str, before: WorldState, after: WorldState, layout: Layout = D
         if b is not None and b.on_table and not b.knocked and layout.staging_distance(b.x, b.y) > layout.staging_clearance / 2:
             out.append(f"the {b.color} bowl is not in the middle of the table")
     for sp in after.spills[len(before.spills):]:
-        out.append(f"{sp.what} fell {sp.where}")
+        out.append(f"{sp.what}{FELL}{sp.where}")
     return out
+
+
+FELL = " fell "  # in the sentences of food that left the bowls: it cannot be put back
+
+
+def failures(found) -> list[str]:
+    """Of what :func:`verify` found, what the skill failed to do (a repeat or repair can fix it;
+    food that fell cannot be put back)."""
+    return [f for f in found if FELL not in f]
