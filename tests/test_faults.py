@@ -218,3 +218,13 @@ def test_cot_sc_sav_prompt_adds_one_section_and_the_observed_effects():
     sa = ScriptedModel(follower(t))
     run_episode(t, create("cot-sc-sa", model=sa))
     assert "# Verification" not in sa.calls[0][0][0].text and "Observed effect" not in sa.calls[-1][0][1].text
+
+
+def test_cot_sc_sav_reports_food_that_fell_without_asking_for_a_repeat():
+    t = task([SRC, DST], SCOOP_ANSWER)
+    m = ScriptedModel(follower(t))
+    ep = run_episode(t, create("cot-sc-sav", model=m), faults=FaultPlan({"drop-miss": 1.0}, 0, t.id))
+    assert ep.verdict.success and ep.plan == SCOOP_ANSWER  # the drop counted: nothing is repeated
+    fb = ep.steps[5].trace["feedback"]
+    assert any("fell on the table" in f and "cannot be put back" in f for f in fb)
+    assert not any("Repeat it" in f for f in fb)
