@@ -152,6 +152,8 @@ def test_eval_rows_summary_table_and_report_carry_recovery(tmp_path):
     assert "Recovery rate" in (out / "table.md").read_text()
     html = (out / "report.html").read_text()
     assert 'id="recovery-table"' in html and 'id="perturbation-table"' in html
+    page = next((out / "episodes").glob("oracle*general_easy*1*.html")).read_text()
+    assert "Injected fault</b> at step" in page and "Perturbed object list" in page
     config = json.loads((out / "config.json").read_text())["config"]
     assert config["faults"] == {"scoop-empty": 1.0} and config["perturb"] == {"swap-colors": 1.0}
     assert recovery([{k: v for k, v in r.items() if k != "injected"} for r in rows]) == {}

@@ -177,6 +177,12 @@ def episode_body(tr: dict) -> str:
         f"<p><b>Planner:</b> {escape(tr['planner'])} &nbsp; <b>model:</b> {escape(str(tr.get('model')))} &nbsp; "
         f"<b>seed:</b> {tr['seed']}</p>",
     ]
+    for f in tr.get("injected") or ():  # --faults: what the harness did, not the planner
+        parts.append(f"<p class=\"fault\"><b>Injected fault</b> at step {f['step']} ({escape(f['fault'])}, "
+                     f"{escape(f['skill'])}): {escape(f['effect'])}</p>")
+    for p in tr.get("perturbed") or ():  # --perturb: what the planner's object list got wrong
+        parts.append(f"<p class=\"fault\"><b>Perturbed object list</b> ({escape(p['perturbation'])}): "
+                     f"{escape(p['detail'])}</p>")
     if v:
         parts += [
             f"<h2 id=\"verdict\">Verdict: {_verdict(v['success'])}</h2>",

@@ -248,6 +248,7 @@ def _row_and_trace(cfg: EvalConfig, ep, eid: str, seed: int, out: Path, wall: fl
         "seed": seed, "verdict": ep.verdict.to_dict(), "done": ep.done, "error": ep.error, "error_trace": ep.error_trace,
         "steps": [s.to_dict() for s in ep.steps], "final_image": ep.final_image,
         "video": str(Path(video).relative_to(out)) if video and Path(video).exists() else None,
+        **robustness_fields(cfg, ep),
     }
     if system:  # stored once per hash; each call in the trace names its system_hash
         p = out / "prompts" / f"{prompt_hash(system)}.txt"
