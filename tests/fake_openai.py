@@ -117,7 +117,8 @@ class FakeOpenAI:
                     return self._send(404, b'{"error": {"message": "Not Found"}}')
                 with fake.lock:
                     behaviour = fake.script.pop(0) if fake.script else "ok"
-                    fake.requests.append({"path": self.path, "headers": dict(self.headers), "body": body})
+                    fake.requests.append({"path": self.path, "headers": dict(self.headers), "body": body,
+                                          "t": time.monotonic()})
                     fake.behaviours.append(behaviour)
                 try:
                     self._behave(behaviour, body)

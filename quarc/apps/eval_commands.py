@@ -6,7 +6,8 @@ import json
 import sys
 from pathlib import Path
 
-from quarc.apps.argtypes import image_size, non_negative_int, output_dir, output_file, positive_int, temperature
+from quarc.apps.argtypes import (image_size, non_negative_int, output_dir, output_file, positive_float, positive_int,
+                                 temperature)
 from quarc.apps.bench_loop import bench_loop
 from quarc.apps.demo import run_demo
 from quarc.apps.models_commands import add_model_arguments, model_options
@@ -32,6 +33,12 @@ def add_parsers(sub, bench_sub) -> None:
     e.add_argument("--limit", type=positive_int, help="at most N tasks per category")
     e.add_argument("--seeds", nargs="+", type=non_negative_int, default=[0], help="seeds (each once)")
     e.add_argument("--workers", type=positive_int, default=1, help="episodes run at once")
+    e.add_argument("--concurrency", type=positive_int, default=None, metavar="K",
+                   help="episodes in flight per worker while others wait on the model (default: 8 for a model behind "
+                        "a server, else 1)")
+    e.add_argument("--rpm", type=positive_int, default=None, help="at most N requests per minute to the model server, "
+                   "shared by every episode of the run (a 429's Retry-After pauses them all)")
+    e.add_argument("--tpm", type=positive_int, default=None, help="at most N tokens per minute, likewise")
     e.add_argument("--backend", default="local", choices=["local", "ray"], help="local processes or a Ray cluster")
     e.add_argument("--ray-address", help="address of an existing Ray cluster (default: start a local one)")
     e.add_argument("--out", default="runs/eval", type=output_dir, help="output folder (new or empty; --resume: a run's)")
@@ -67,6 +74,20 @@ def add_parsers(sub, bench_sub) -> None:
     b.add_argument("--episodes", type=positive_int, default=5, help="one task of each category, this many in all")
     b.set_defaults(func=cmd_bench_loop)
 
+    w = bench_sub.add_parser("sweep", help="episodes per minute against a loopback model server of fixed latency, "
+                             "against what the latency alone allows")
+    w.add_argument("--json", default="-", type=output_file, help="output path or - (default)")
+    w.add_argument("--latency", type=positive_float, default=2.0, help="seconds the server takes per answer (default 2)")
+    w.add_argument("--concurrency", type=positive_int, default=32, help="episodes in flight per worker (default 32)")
+    w.add_argument("--workers", type=positive_int, default=1, help="worker processes (default 1)")
+    w.add_argument("--planner", default="cot-sc-sa")
+    w.add_argument("--tasks", default="quarc")
+    w.add_argument("--limit", type=positive_int, help="at most N tasks per category (default: all)")
+    w.add_argument("--sim", default="mujoco", choices=WORLDS.names())
+    w.add_argument("--physics", default="fast", choices=["fast", "full"])
+    w.add_argument("--image-size", default=(960, 540), type=image_size, help="observation image WxH, or none")
+    w.set_defaults(func=cmd_bench_sweep)
+
     q = sub.add_parser("demo", help="run the offline demo")
     q.add_argument("--out", default="runs/demo", type=output_dir, help="folder for the demo's results")
     q.add_argument("--model", default="local", help="model for the closed-loop part (default: the embedded one)")
@@ -78,14 +99,23 @@ def add_parsers(sub, bench_sub) -> None:
 def config_from_args(args) -> EvalConfig:
     return EvalConfig(
         tasks=args.tasks, planners=args.planners or ["cot-sc-sa"], model=args.model, base_url=args.base_url,
-        model_options=model_options(args),
+        model_options=_with_limits(model_options(args), args),
         categories=args.categories, task_ids=args.task_ids, limit=args.limit, seeds=args.seeds, workers=args.workers,
+        concurrency=args.concurrency,
         backend=args.backend, ray_address=args.ray_address, out=args.out, resume=args.resume, retry_errors=args.retry_errors, sim=args.sim,
         physics=args.physics, image_size=args.image_size, video=args.video, temperature=args.temperature,
         max_tokens=args.max_tokens, constrain={"auto": None, "on": True, "off": False}[args.constrain],
         cache=args.cache, cache_path=args.cache_path or str(default_cache_path()), max_replans=args.max_replans, samples=args.samples,
         progress=not args.quiet, stop_after_unreachable=args.stop_after_unreachable,
     )
+
+
+def _with_limits(opts: dict, args) -> dict:
+    """``--rpm``/``--tpm`` are options of the model's limiter (checked with the model's options)."""
+    for k in ("rpm", "tpm"):
+        if getattr(args, k, None) is not None:
+            opts[k] = getattr(args, k)
+    return opts
 
 
 def cmd_eval(args) -> int:
@@ -147,6 +177,24 @@ def cmd_bench_loop(args) -> int:
         with open_output(args.json) as f:
             f.write(text + "\n")
     print(text)
+    return 0
+
+
+def cmd_bench_sweep(args) -> int:
+    from quarc.apps.bench_sweep import bench_sweep  # starts a server process; only for this command
+
+    if args.physics != "fast" and args.sim != "mujoco":
+        raise QuarcError(f"--physics {args.physics} is a MuJoCo setting; the symbolic world has no physics")
+    res = bench_sweep(latency_s=args.latency, concurrency=args.concurrency, workers=args.workers, planner=args.planner,
+                      tasks=args.tasks, limit=args.limit, sim=args.sim, physics=args.physics,
+                      image_size=args.image_size)
+    text = json.dumps(res, indent=1)
+    if args.json != "-":
+        with open_output(args.json) as f:
+            f.write(text + "\n")
+    print(text)
+    print(f"{res['episodes_per_minute']} episodes/min against {res['model_bound_episodes_per_minute']} model-bound "
+          f"({res['ratio']:.0%}) with {res['in_flight']} in flight at {res['latency_s']:g} s", file=sys.stderr)
     return 0
 
 

@@ -24,7 +24,7 @@ from typing import Annotated, Any, Literal
 from pydantic import Field, ValidationError, model_validator
 
 from quarc.errors import QuarcError
-from quarc.models.registry import check_options
+from quarc.models.registry import backend_name, check_options
 from quarc.planners.registry import factory, names, needs_model
 from quarc.strict import Strict, did_you_mean, one_line
 
@@ -57,6 +57,7 @@ class RunConfig(Strict):
     limit: Positive | None = None
     seeds: Annotated[list[NonNegative], Field(min_length=1)]
     workers: Positive = 1
+    concurrency: Annotated[int, Field(ge=1, le=1024)] | None = None
     backend: Literal["local", "ray"] = "local"
     ray_address: str | None = None
     out: Annotated[str, Field(min_length=1)]
@@ -95,6 +96,30 @@ def _takers(planners, setting: str) -> list[str]:
     return [p for p in planners if setting in getattr(factory(p), "run_settings", ())]
 
 
+#: Episodes in flight per process by default for a model behind a server (an API model).
+DEFAULT_API_CONCURRENCY = 8
+_WAITING_BACKENDS = ("openai",)  # backends whose calls wait on a server (asynchronous client)
+
+
+def _waits_on_server(c) -> bool:
+    if not _model_planners(c.planners):
+        return False
+    opts = {"base_url": c.base_url} if c.base_url else {}
+    try:
+        return backend_name(c.model, **opts) in _WAITING_BACKENDS
+    except QuarcError:
+        return False
+
+
+def concurrency(c) -> int:
+    """Episodes in flight per worker: ``c.concurrency``, else :data:`DEFAULT_API_CONCURRENCY` for
+    a model behind a server on the local backend, else 1 (the embedded, replayed and scripted
+    models compute in the process: more threads would only share its cores)."""
+    if c.concurrency is not None:
+        return c.concurrency
+    return DEFAULT_API_CONCURRENCY if _waits_on_server(c) and c.backend == "local" else 1
+
+
 def idle_options(c: RunConfig) -> list[str]:
     """Options set to something that changes nothing in this combination (one line each). What a
     planner takes is what its class declares in ``run_settings``; no planner is named here."""
@@ -107,6 +132,16 @@ def idle_options(c: RunConfig) -> list[str]:
         out.append(f"--physics {c.physics} is a MuJoCo setting; the symbolic world has no physics")
     if c.ray_address and c.backend != "ray":
         out.append("--ray-address only acts with --backend ray")
+    for k in ("rpm", "tpm"):
+        if (c.model_options or {}).get(k) is not None and _model_planners(c.planners) and not _waits_on_server(c):
+            out.append(f"--{k} limits the requests to a model server; {c.model!r} computes in the process")
+    if c.concurrency is not None and c.concurrency > 1:
+        if not _waits_on_server(c):
+            out.append(f"--concurrency {c.concurrency} only acts on a model behind a server (an OpenAI-compatible "
+                       f"--model or --base-url); {c.model!r} with {', '.join(c.planners)} computes in the process")
+        elif c.backend == "ray":
+            out.append("--concurrency acts on the local backend; with --backend ray each episode is a Ray task "
+                       "(use --workers)")
     planners = ", ".join(c.planners)
     if not _model_planners(c.planners):
         for name, value in (("--base-url", c.base_url), ("--model-option/--timeout/--max-retries", c.model_options or None)):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import hashlib
 import json
 import multiprocessing as mp
@@ -27,12 +28,13 @@ from pathlib import Path
 
 from quarc.errors import Interrupted, QuarcError, Terminated
 from quarc.eval.breaker import CircuitBreaker
+from quarc.eval.inflight import in_processes, in_threads
 from quarc.eval.episode import run_episode
 from quarc.eval.live import LiveEpisode, run_marker
 from quarc.eval.progress import Progress
 from quarc.eval.results import ResultsWriter, episode_id, file_id, read_results, write_json_atomic
 from quarc.eval.rows import error_kind, row_line, tags
-from quarc.eval.runconfig import RUN_FORMAT, check_config, prepare_folder, read_run_record
+from quarc.eval.runconfig import RUN_FORMAT, check_config, concurrency, prepare_folder, read_run_record
 from quarc.eval.summary import write_outputs
 from quarc.models.local import THREADS_ENV, cpu_count
 from quarc.models.registry import create_cached
@@ -49,7 +51,7 @@ _IDENTITY = ("tasks", "planners", "model", "base_url", "categories", "task_ids",
              "model_options")
 
 #: Backend options that change how a request is made, not what it answers: not part of a run's identity.
-_TRANSPORT_OPTIONS = ("timeout", "max_retries", "key_env", "base_url")
+_TRANSPORT_OPTIONS = ("timeout", "max_retries", "key_env", "base_url", "rpm", "tpm")
 
 
 @dataclass
@@ -64,6 +66,7 @@ class EvalConfig:
     limit: int | None = None  # at most this many tasks per category
     seeds: list[int] = field(default_factory=lambda: [0])
     workers: int = 1
+    concurrency: int | None = None  # episodes in flight per worker; None: 8 for a model behind a server, else 1
     backend: str = "local"  # "local" (processes) or "ray"
     ray_address: str | None = None  # an existing Ray cluster; None starts a local one
     out: str = "runs/eval"
@@ -132,20 +135,28 @@ def run_episodes(cfg: EvalConfig) -> dict[tuple, str | None]:
 _WORKER: dict = {}
 
 
+_WORKER_LOCK = threading.Lock()  # the episodes of a process's threads share its model and tasks
+
+
 def _model_for(cfg: EvalConfig):
     opts = {k: v for k, v in (cfg.model_options or {}).items() if v is not None}
+    for k in ("rpm", "tpm"):  # the run's budget, shared out between its processes (each has one limiter)
+        if opts.get(k) and cfg.workers > 1:
+            opts[k] = max(1, opts[k] // cfg.workers)
     key = ("model", cfg.model, cfg.base_url, json.dumps(opts, sort_keys=True, default=str), cfg.cache, cfg.cache_path)
-    if key not in _WORKER:
-        _WORKER[key] = create_cached(cfg.model, cache=cfg.cache, cache_path=cfg.cache_path, base_url=cfg.base_url,
-                                     **opts)
-    return _WORKER[key]
+    with _WORKER_LOCK:
+        if key not in _WORKER:
+            _WORKER[key] = create_cached(cfg.model, cache=cfg.cache, cache_path=cfg.cache_path,
+                                         base_url=cfg.base_url, **opts)
+        return _WORKER[key]
 
 
 def _tasks_for(cfg: EvalConfig, seed: int):
     key = ("tasks", cfg.tasks, seed)
-    if key not in _WORKER:
-        _WORKER[key] = load_tasks(cfg.tasks, seed=seed)
-    return _WORKER[key]
+    with _WORKER_LOCK:
+        if key not in _WORKER:
+            _WORKER[key] = load_tasks(cfg.tasks, seed=seed)
+        return _WORKER[key]
 
 
 def planner_settings(cfg: EvalConfig) -> dict:
@@ -425,8 +436,8 @@ def _worker_start(workers: int) -> None:
 def _execute(cfg: EvalConfig, cfg_dict: dict, todo, stop=lambda: False):
     """Yield result rows as episodes finish; no new episode starts once ``stop()`` is true.
 
-    At most ``workers`` episodes are in flight (so that a stop acts at once, and an interrupt
-    loses at most those)."""
+    At most ``workers x concurrency`` episodes are in flight (so that a stop acts at once, and an
+    interrupt loses at most those): :mod:`quarc.eval.inflight`."""
     if not todo:
         return
     if cfg.backend == "ray":
@@ -434,6 +445,14 @@ def _execute(cfg: EvalConfig, cfg_dict: dict, todo, stop=lambda: False):
         return
     if cfg.backend != "local":
         raise QuarcError(f"unknown backend {cfg.backend!r} (local or ray)")
+    k = concurrency(cfg)
+    if cfg.workers <= 1 and k > 1:
+        yield from in_threads(functools.partial(run_one, cfg_dict), todo, k, stop)
+        return
+    if k > 1:
+        yield from in_processes(functools.partial(run_one, cfg_dict), todo, cfg.workers, k, stop,
+                                init=_worker_start, init_args=(cfg.workers,))
+        return
     if cfg.workers <= 1:
         for key in todo:
             if stop():

@@ -18,24 +18,33 @@ llama.cpp's server or a hosted provider (a local server needs no real key).
   llama.cpp's servers, the default when ``base_url`` is given; ``None`` for OpenAI, which has
   no grammars: the constraint is then left out and ``meta["constraint"]`` says so).
 - Token usage is recorded per call and the cost computed from :mod:`quarc.models.pricing`.
+- Requests go through the ``openai`` SDK's asynchronous client on the process's model loop
+  (:mod:`quarc.models.aio`): ``complete()`` is called synchronously from an episode's thread,
+  which waits without holding a core, so that many episodes of a process can be in flight
+  (``quarc eval --concurrency K``). Every request of a model passes its
+  :class:`~quarc.models.ratelimit.RateLimiter` (``rpm``, ``tpm``); a 429 pauses all of them for
+  the server's ``Retry-After``.
 - The key is held in a :class:`~quarc.models.secrets.Secret`: not in ``repr``, ``config()``,
   the cache identity, logs or error messages.
 """
 
 from __future__ import annotations
 
+import asyncio
 import base64
 import json
 import logging
 import os
 import time
 
+from quarc.models import aio
 from quarc.models.base import (Capabilities, Completion, GenerationParams, Message, ModelError, ModelResponseError,
                                ModelUnavailable, fold_system)
 from quarc.models.catalogue import model_info
 from quarc.models.pricing import cost
-from quarc.models.retry import Retryable, RetryPolicy, parse_retry_after, retry_call
 from quarc.models.options import check_backend_options
+from quarc.models.ratelimit import RateLimiter
+from quarc.models.retry import Retryable, RetryPolicy, parse_retry_after, retry_call_async
 from quarc.models.secrets import Secret, masked, public_url, redact
 
 log = logging.getLogger("quarc.models.openai")
@@ -46,6 +55,8 @@ BASE_URL_ENV = "OPENAI_BASE_URL"
 #: Sent as the key to servers that need none (the client insists on a value).
 NO_KEY = "no-key-needed"
 _RETRY_STATUS = {408, 409, 425, 429}
+#: Tokens an image is taken to cost before the server says (a 960x540 frame at OpenAI's high detail).
+_IMAGE_TOKENS_ESTIMATE = 1105
 
 
 def _mime(data: bytes) -> str:
@@ -73,8 +84,8 @@ class OpenAICompatModel:
                  system_role: bool | None = None, grammar_field: str | None = "auto",
                  json_schema_style: str = "openai", image_detail: str | None = None,
                  max_tokens_field: str | None = None, extra_body: dict | None = None,
-                 organization: str | None = None, key_env: str = KEY_ENV,
-                 sleep=None, rng=None):
+                 organization: str | None = None, key_env: str = KEY_ENV, rpm: int | None = None,
+                 tpm: int | None = None, sleep=None, rng=None):
         if not model:
             raise ModelUnavailable("an OpenAI-compatible model needs a model name")
         self.name = model
@@ -107,10 +118,20 @@ class OpenAICompatModel:
         self.organization = organization
         self.timeout = float(timeout)
         self.policy = RetryPolicy(max_retries=int(max_retries), base_delay=float(backoff), max_delay=float(max_backoff))
-        self._sleep = sleep or time.sleep
         self._rng = rng
         self._client = None
         self.calls = 0
+        if sleep is None:
+            self._sleep, clock = None, time.monotonic  # asyncio.sleep, on the model loop
+        else:  # tests: waits are recorded, not slept, and the limiter's clock moves by them
+            self._skipped = 0.0
+
+            def fake_sleep(d: float) -> None:
+                sleep(d)
+                self._skipped += d
+
+            self._sleep, clock = fake_sleep, (lambda: time.monotonic() + self._skipped)
+        self.limiter = RateLimiter(rpm, tpm, clock=clock, sleep=self._sleep)
 
     # --- identity, config, repr (never the key) --------------------------------------------
     def __repr__(self) -> str:
@@ -145,18 +166,21 @@ class OpenAICompatModel:
             except ImportError:
                 raise ModelUnavailable("the OpenAI-compatible backend needs the openai package: "
                                        "pip install 'quarc[models]'") from None
-            self._client = openai.OpenAI(api_key=self._key.reveal() or NO_KEY, base_url=self.base_url,
-                                         organization=self.organization, timeout=self.timeout, max_retries=0)
+            self._client = openai.AsyncOpenAI(api_key=self._key.reveal() or NO_KEY, base_url=self.base_url,
+                                              organization=self.organization, timeout=self.timeout, max_retries=0)
         return self._client
 
     def check(self, timeout: float = 10.0) -> list[str]:
         """The server's model ids (GET /models); :class:`ModelUnavailable` when it cannot be reached."""
-        client = self.client()
-        import openai  # loaded by client() just above
+        import openai  # heavy, and an extra: ModelUnavailable from client() when it is missing
 
-        try:
-            page = client.with_options(timeout=timeout).models.list()
+        async def models() -> list[str]:
+            page = await self.client().with_options(timeout=timeout).models.list()
             return [m.id for m in page.data]
+
+        self.client()
+        try:
+            return aio.run(models())
         except openai.AuthenticationError as e:
             raise self._auth_error(e) from None
         except openai.APIConnectionError as e:
@@ -222,13 +246,18 @@ class OpenAICompatModel:
         return ModelUnavailable(f"the model server at {url} requires an API key ({e.status_code}): set "
                                 f"${self._key_env}")
 
-    def _attempt(self, body: dict):
+    async def _attempt(self, body: dict, tokens: int):
         client = self.client()  # ModelUnavailable when the openai package is missing
         import openai  # loaded by client() just above
 
         url = public_url(self.base_url)
+        entry = await self.limiter.acquire(tokens)
         try:
-            return client.chat.completions.create(**body)
+            resp = await client.chat.completions.create(**body)
+            usage = getattr(resp, "usage", None)
+            if usage is not None and getattr(usage, "total_tokens", None) is not None:
+                self.limiter.settle(entry, usage.total_tokens)
+            return resp
         except openai.APITimeoutError:
             raise Retryable(f"no answer from {url} within {self.timeout:g} s", kind="timeout") from None
         except openai.APIConnectionError as e:
@@ -252,20 +281,29 @@ class OpenAICompatModel:
             raise ModelResponseError(f"{url} sent a body that is not a chat completion: "
                                      f"{type(e).__name__}: {redact(str(e))[:200]}") from None
 
-    def complete(self, messages: list[Message], params: GenerationParams = GenerationParams()) -> Completion:
-        body, notes = self.request(messages, params)
-        self.calls += 1
-        t0 = time.perf_counter()
+    def _on_retryable(self, e: Retryable, wait: float) -> None:
+        """A 429 stops every request of this model, for the server's delay (else the backoff's)."""
+        if e.kind == "429":
+            self.limiter.pause(e.retry_after if e.retry_after is not None else wait)
 
+    async def _call(self, body: dict, tokens: int):
         def on_retry(n: int, e: Retryable, wait: float) -> None:
             log.warning("model %s: %s; retry %d/%d in %.2f s", self.name, redact(str(e)), n,
                         self.policy.max_retries, wait)
 
-        kw = {"sleep": self._sleep, "on_retry": on_retry}
+        kw = {"sleep": self._sleep or asyncio.sleep, "on_retry": on_retry, "on_retryable": self._on_retryable}
         if self._rng is not None:
             kw["rng"] = self._rng
+        return await retry_call_async(lambda: self._attempt(body, tokens), self.policy, **kw)
+
+    def complete(self, messages: list[Message], params: GenerationParams = GenerationParams()) -> Completion:
+        body, notes = self.request(messages, params)
+        self.calls += 1
+        t0 = time.perf_counter()
+        tokens = (sum(len(m.text) for m in messages) // 4 + int(params.max_tokens)
+                  + _IMAGE_TOKENS_ESTIMATE * sum(len(m.images) for m in messages) * (notes["images_dropped"] == 0))
         try:
-            resp, retries = retry_call(lambda: self._attempt(body), self.policy, **kw)
+            resp, retries = aio.run(self._call(body, tokens))
         except Retryable as e:
             n = getattr(e, "retries", self.policy.max_retries)
             err = ModelUnavailable if e.kind in ("timeout", "connection") else ModelResponseError

@@ -45,6 +45,8 @@ class OpenAIOptions(_Options):
     extra_body: dict[str, Any] | None = None
     organization: str | None = None
     key_env: Annotated[str, Field(min_length=1)] = "OPENAI_API_KEY"
+    rpm: Annotated[int, Field(ge=1)] | None = None  # requests per minute, shared by the process's requests
+    tpm: Annotated[int, Field(ge=1)] | None = None  # tokens per minute, likewise
     sleep: Any = None  # tests: a replacement for time.sleep
     rng: Any = None  # tests: the backoff's random source
 

@@ -113,6 +113,11 @@ def create(spec: str = DEFAULT_MODEL, **options):
     return BACKENDS.create(name, arg, **options)
 
 
+def backend_name(spec: str = DEFAULT_MODEL, **options) -> str:
+    """The backend :func:`create` would use for ``spec`` (``openai``, ``local``, ``replay``, ...)."""
+    return _resolve((spec or DEFAULT_MODEL).strip(), _given(options))[0]
+
+
 def check_options(spec: str = DEFAULT_MODEL, **options) -> None:
     """Refuse (:class:`~quarc.errors.QuarcError`, one line) what :func:`create` would refuse of
     ``spec`` and ``options`` (an unknown backend, an unknown option, a value of the wrong type),

@@ -19,10 +19,12 @@ boundaries where the v1 answers need them is in ``docs/WORLD.md``, section "MuJo
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from quarc.sim._mj import MJ_LOCK
 from quarc.sim._mj import mujoco as _mujoco
 from quarc.sim.config import DEFAULT_CONFIG, SceneConfig
 from quarc.sim.frames import SPOON_IN_HAND, add, qmul, rotate, slerp
@@ -105,7 +107,8 @@ class _Probe:
         P.add_holder_and_spoon(spec, cfg, pos, quat)
         P.add_bowl(spec, cfg, "probe", 0.0, 0.0, "grey")
         P.add_dumbwaiter(spec, cfg)
-        m = spec.compile()
+        with MJ_LOCK:
+            m = spec.compile()
         self.m, self.d = m, mujoco.MjData(m)
         body = lambda n: m.body(n).id  # noqa: E731
         self.spoon_q = m.jnt_qposadr[m.joint("spoon_free").id]
@@ -176,14 +179,15 @@ class _Probe:
         return False
 
 
-_ENGINES: dict[int, tuple[SceneConfig, ReachEngine]] = {}
+_ENGINES = threading.local()  # an engine poses its own MjData: one per thread (episodes may run in threads)
 
 
 def engine(cfg: SceneConfig = DEFAULT_CONFIG) -> ReachEngine:
-    """The process-wide engine of ``cfg`` (built on first use)."""
-    hit = _ENGINES.get(id(cfg))
+    """The thread's engine of ``cfg`` (built on first use)."""
+    engines: dict[int, tuple[SceneConfig, ReachEngine]] = _ENGINES.__dict__.setdefault("by_cfg", {})
+    hit = engines.get(id(cfg))
     if hit is None or hit[0] is not cfg:
-        hit = _ENGINES[id(cfg)] = (cfg, ReachEngine(cfg))
+        hit = engines[id(cfg)] = (cfg, ReachEngine(cfg))
     return hit[1]
 
 

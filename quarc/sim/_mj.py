@@ -12,8 +12,14 @@ import ctypes
 import ctypes.util
 import os
 import sys
+import threading
 
 _BACKEND_NOTE: str | None = None
+
+#: Held around the MuJoCo calls that are not safe from several threads at once: compiling a
+#: spec and everything on an OpenGL context (episodes may run in threads, quarc eval --concurrency).
+#: Stepping separate MjData needs no lock.
+MJ_LOCK = threading.RLock()
 
 
 def _egl_works() -> tuple[bool, str]:

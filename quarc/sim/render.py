@@ -14,7 +14,7 @@ import os
 import numpy as np
 
 from quarc.errors import QuarcError
-from quarc.sim._mj import backend_note
+from quarc.sim._mj import MJ_LOCK, backend_note
 from quarc.sim._mj import mujoco as _mujoco
 
 mujoco = _mujoco()
@@ -79,6 +79,10 @@ class Renderer:
 
     def render(self, data, width: int, height: int) -> np.ndarray:
         """An (height, width, 3) uint8 RGB image."""
+        with MJ_LOCK:  # one GL context current at a time in the process (episodes may run in threads)
+            return self._render(data, width, height)
+
+    def _render(self, data, width: int, height: int) -> np.ndarray:
         width, height = int(width), int(height)
         g = self.model.vis.global_
         if width > g.offwidth or height > g.offheight or width < 1 or height < 1:
@@ -100,6 +104,10 @@ class Renderer:
         return np.flipud(out).copy()
 
     def close(self) -> None:
+        with MJ_LOCK:
+            self._close()
+
+    def _close(self) -> None:
         if self._ctx is not None:
             try:
                 self._ctx.make_current()

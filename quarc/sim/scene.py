@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from quarc.errors import UnknownNameError
+from quarc.sim._mj import MJ_LOCK
 from quarc.sim._mj import mujoco as _mujoco
 from quarc.sim.config import DEFAULT_CONFIG, SceneConfig, ball_count
 from quarc.sim.handles import Handles, resolve
@@ -95,7 +96,8 @@ def build_scene(task: Task, physics: str = "fast", cfg: SceneConfig = DEFAULT_CO
         raise UnknownNameError("physics mode", physics, ["fast", "full"])
     drawn_spec = P.new_drawn_spec() if physics == "fast" else None
     spec, topping, origin = scene_spec(task.bowls, cfg, physics, balls_spec=drawn_spec)
-    model = spec.compile()
-    drawn = drawn_spec.compile() if drawn_spec is not None else None
+    with MJ_LOCK:
+        model = spec.compile()
+        drawn = drawn_spec.compile() if drawn_spec is not None else None
     handles = resolve(model, tuple((b.color, b.tofu) for b in task.bowls), len(topping), physics, drawn)
     return Scene(model, handles, BallInfo(topping, origin), task.bowls, physics, cfg, drawn)

@@ -1,0 +1,131 @@
+"""Many episodes in flight: threads in this process, or threads in each of several processes.
+
+An episode that waits on a model server holds no core (the asynchronous client waits on the
+model loop, :mod:`quarc.models.aio`), so one process can run ``concurrency`` episodes at once in
+threads while MuJoCo steps and renders the others (MuJoCo releases the GIL in its C calls).
+With ``workers`` processes each runs ``concurrency`` threads: ``workers x concurrency`` episodes in
+flight in all. Rows come back as episodes finish (the order of ``results.jsonl`` is the order of
+completion, as with ``--workers``); no new episode starts once ``stop()`` is true.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import queue
+import threading
+from collections.abc import Callable, Iterable, Iterator
+
+from quarc.errors import QuarcError
+
+_POLL_S = 0.5
+
+
+def in_threads(run: Callable, todo: Iterable, k: int, stop=lambda: False) -> Iterator:
+    """``run(key)`` for every key of ``todo``, at most ``k`` at once in daemon threads; yields the
+    results as they finish. ``run`` must not raise (a runner's ``run_one`` records errors as rows).
+
+    On an interrupt the episodes in flight are abandoned (daemon threads end with the process; their
+    rows are never yielded, so ``--resume`` reruns them)."""
+    feed: queue.Queue = queue.Queue()
+    done: queue.Queue = queue.Queue()
+
+    def worker() -> None:
+        while (key := feed.get()) is not None:
+            done.put(run(key))
+
+    threads = [threading.Thread(target=worker, name=f"quarc-episode-{i}", daemon=True) for i in range(k)]
+    for t in threads:
+        t.start()
+    keys = iter(todo)
+    pending = 0
+    try:
+        while True:
+            while pending < k and not stop():
+                key = next(keys, None)
+                if key is None:
+                    break
+                feed.put(key)
+                pending += 1
+            if not pending:
+                return
+            while True:
+                try:
+                    row = done.get(timeout=_POLL_S)  # a timeout, so that Ctrl-C is taken at once
+                    break
+                except queue.Empty:
+                    continue
+            pending -= 1
+            yield row
+    finally:
+        for _ in threads:
+            feed.put(None)
+
+
+def _process_main(run: Callable, k: int, feed, done, init, init_args) -> None:
+    """A worker process: ``k`` threads that each take the next key and put back its row."""
+    init(*init_args)
+
+    def worker() -> None:
+        while (key := feed.get()) is not None:
+            done.put(run(key))
+
+    threads = [threading.Thread(target=worker, daemon=True) for _ in range(k)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+
+
+def in_processes(run: Callable, todo: Iterable, workers: int, k: int, stop=lambda: False, init=None,
+                 init_args=()) -> Iterator:
+    """:func:`in_threads` in ``workers`` spawned processes of ``k`` threads each (``run`` and
+    ``init`` are picklable module functions; ``init(*init_args)`` starts each process). A process
+    that dies ends the run with a :class:`QuarcError`; the rows that came back are the caller's."""
+    ctx = mp.get_context("spawn")
+    feed, done = ctx.Queue(), ctx.Queue()
+    procs = [ctx.Process(target=_process_main, args=(run, k, feed, done, init or _noop, init_args), daemon=True)
+             for _ in range(workers)]
+    for p in procs:
+        p.start()
+    keys = iter(todo)
+    pending = 0
+    ok = False
+    try:
+        while True:
+            while pending < workers * k and not stop():
+                key = next(keys, None)
+                if key is None:
+                    break
+                feed.put(key)
+                pending += 1
+            if not pending:
+                break
+            while True:
+                try:
+                    row = done.get(timeout=_POLL_S)
+                    break
+                except queue.Empty:
+                    dead = [p for p in procs if not p.is_alive()]
+                    if dead:
+                        raise QuarcError(f"a worker process ended (exit code {dead[0].exitcode}) with episodes in "
+                                         "flight; they are not recorded: --resume runs them") from None
+            pending -= 1
+            yield row
+        ok = True
+    finally:
+        if ok:
+            for _ in range(workers * k):
+                feed.put(None)
+            for p in procs:
+                p.join(timeout=30)
+        for p in procs:
+            if p.is_alive():
+                p.terminate()
+        for p in procs:
+            p.join(timeout=5)
+        feed.close()
+        done.close()
+
+
+def _noop(*_a) -> None:
+    pass

@@ -1,0 +1,241 @@
+"""Many episodes in flight (``quarc eval --concurrency K``) and the shared rate limiter.
+
+Real sockets on 127.0.0.1: the package's reference server (:mod:`quarc.apps.reference_server`)
+for whole runs, the misbehaving fake server for 429s. Symbolic world (cheap); the MuJoCo check of
+the same is slow.
+"""
+
+import asyncio
+import json
+import threading
+import time
+
+import pytest
+
+from fake_openai import FakeOpenAI
+from quarc.apps.reference_server import MODEL_NAME, ReferenceServer
+from quarc.errors import QuarcError
+from quarc.eval.results import read_results
+from quarc.eval.runconfig import check_config, concurrency
+from quarc.eval.runner import EvalConfig, run_eval
+from quarc.models import create
+from quarc.models.base import GenerationParams, Message
+from quarc.models.ratelimit import RateLimiter
+
+#: Fields that say how long something took, not what happened.
+_TIMING = {"wall_s", "latency_s", "exec_s", "render_s"}
+
+
+@pytest.fixture(scope="module")
+def reference_server(builtin):
+    srv = ReferenceServer("127.0.0.1", 0, builtin.tasks, latency_s=0.01)
+    t = threading.Thread(target=srv.serve_forever, kwargs={"poll_interval": 0.05}, daemon=True)
+    t.start()
+    yield srv
+    srv.shutdown()
+    srv.server_close()
+
+
+def _cfg(url, out, **kw) -> EvalConfig:
+    base = dict(tasks="quarc", planners=["cot-sc-sa"], model=MODEL_NAME, base_url=url, limit=1, sim="symbolic",
+                image_size=None, cache="off", out=str(out), progress=False, model_options={"max_retries": 0})
+    base.update(kw)
+    return EvalConfig(**base)
+
+
+def _rows(out) -> list[dict]:
+    return list(read_results(out / "results.jsonl"))
+
+
+def _untimed(obj):
+    if isinstance(obj, dict):
+        return {k: _untimed(v) for k, v in obj.items() if k not in _TIMING}
+    if isinstance(obj, list):
+        return [_untimed(v) for v in obj]
+    return obj
+
+
+def _by_episode(out) -> dict:
+    rows = _rows(out)
+    keys = [(r["planner"], r["task"], r["seed"]) for r in rows]
+    assert len(keys) == len(set(keys)), "an episode was counted twice"
+    return {k: _untimed(r) for k, r in zip(keys, rows)}
+
+
+def _traces(out) -> dict:
+    return {p.name: _untimed(json.loads(p.read_text())) for p in sorted((out / "traces").glob("*.json"))}
+
+
+def test_episodes_in_flight_give_the_rows_and_traces_of_a_sequential_run(reference_server, tmp_path):
+    a, b = tmp_path / "seq", tmp_path / "par"
+    run_eval(_cfg(reference_server.url, a, concurrency=1), log=lambda m: None)
+    t0 = time.perf_counter()
+    run_eval(_cfg(reference_server.url, b, concurrency=5), log=lambda m: None)
+    assert time.perf_counter() - t0 < 30
+    seq, par = _by_episode(a), _by_episode(b)
+    assert len(seq) == 5 and seq == par
+    assert all(r["success"] and r["model_calls"] > 0 for r in seq.values())
+    assert _traces(a) == _traces(b)
+    rec = json.loads((b / "config.json").read_text())
+    assert rec["config"]["concurrency"] == 5
+
+
+def test_a_killed_run_resumes_with_every_episode_once(reference_server, tmp_path):
+    out = tmp_path / "run"
+    run_eval(_cfg(reference_server.url, out, concurrency=4), log=lambda m: None)
+    full = _by_episode(out)
+    lines = (out / "results.jsonl").read_text().splitlines(keepends=True)
+    (out / "results.jsonl").write_text("".join(lines[:2]) + lines[2][:40])  # killed while writing the third row
+    run_eval(_cfg(reference_server.url, out, concurrency=4, resume=True), log=lambda m: None)
+    assert _by_episode(out) == full
+
+
+def test_errored_episodes_rerun_once_with_retry_errors(builtin, tmp_path):
+    from fake_openai import reference_answerer  # the fake server answers one task's reference
+
+    task = builtin.get("general_easy/1")
+    out = tmp_path / "run"
+    with FakeOpenAI(reference_answerer(task)) as srv:
+        srv.push("500", "500")  # two episodes fail at their first call (no retries)
+        cfg = _cfg(srv.url, out, task_ids=["general_easy/1"], seeds=[0, 1, 2, 3], limit=None, concurrency=4,
+                   model="fake-model")
+        run_eval(cfg, log=lambda m: None)
+        rows = _rows(out)
+        assert len(rows) == 4 and sum(1 for r in rows if r.get("error")) == 2
+        run_eval(_cfg(srv.url, out, task_ids=["general_easy/1"], seeds=[0, 1, 2, 3], limit=None, concurrency=4,
+                      model="fake-model", resume=True, retry_errors=True), log=lambda m: None)
+    rows = _rows(out)
+    assert sorted(r["seed"] for r in rows) == [0, 1, 2, 3]
+    assert all(r["success"] and not r.get("error") for r in rows)
+
+
+def test_one_429_pauses_every_request_for_the_servers_delay(builtin):
+    with FakeOpenAI(lambda body: "Output: A") as srv:
+        m = create("fake-model", base_url=srv.url, max_retries=2, timeout=5)
+        msg = [Message("user", "Iteration 1:")]
+        m.complete(msg, GenerationParams(max_tokens=8))  # the client is up: its start is not the pause
+        srv.push("429:1.5")
+        out: list = []
+        first = threading.Thread(target=lambda: out.append(m.complete(msg, GenerationParams(max_tokens=8))))
+        first.start()
+        while len(srv.chat_requests) < 2:
+            time.sleep(0.01)
+        t429 = srv.chat_requests[1]["t"]
+        time.sleep(0.2)  # the 429 has been answered; three more episodes ask now
+        others = [threading.Thread(target=lambda: out.append(m.complete(msg, GenerationParams(max_tokens=8))))
+                  for _ in range(3)]
+        for t in others:
+            t.start()
+        for t in [first, *others]:
+            t.join(timeout=20)
+        later = srv.chat_requests[2:]
+        assert len(later) == 4 and len(out) == 4  # the retry and the three others
+        assert min(r["t"] for r in later) >= t429 + 1.4, [round(r["t"] - t429, 2) for r in later]
+        assert out[0].retries == 1 or any(c.retries == 1 for c in out)
+
+
+class _Clock:
+    def __init__(self):
+        self.t = 0.0
+        self.slept: list[float] = []
+
+    def __call__(self):
+        return self.t
+
+    def sleep(self, d):
+        self.slept.append(d)
+        self.t += d
+
+
+def _acquire(lim, tokens=0):
+    return asyncio.run(lim.acquire(tokens))
+
+
+def test_rpm_admits_that_many_requests_a_minute():
+    c = _Clock()
+    lim = RateLimiter(rpm=3, clock=c, sleep=c.sleep)
+    for _ in range(3):
+        _acquire(lim)
+    assert c.slept == []
+    c.t = 10.0
+    _acquire(lim)  # the fourth waits for the first to leave the window
+    assert c.slept == [50.0] and c.t == 60.0
+
+
+def test_tpm_counts_the_tokens_the_server_reported():
+    c = _Clock()
+    lim = RateLimiter(tpm=1000, clock=c, sleep=c.sleep)
+    e = _acquire(lim, 900)
+    RateLimiter.settle(e, 300)  # the server said the request took 300
+    _acquire(lim, 600)
+    assert c.slept == []
+    _acquire(lim, 200)  # 300 + 600 + 200 > 1000: waits for the first to leave the window
+    assert c.slept == [60.0]
+    big = RateLimiter(tpm=100, clock=c, sleep=c.sleep)
+    _acquire(big, 500)  # larger than the budget: goes alone in an empty window
+    _acquire(big, 1)
+    assert c.slept[-1] == 60.0
+
+
+def test_a_pause_holds_everybody():
+    c = _Clock()
+    lim = RateLimiter(clock=c, sleep=c.sleep)
+    lim.pause(7.0)
+    _acquire(lim)
+    _acquire(lim)
+    assert c.slept == [7.0] and c.t == 7.0
+
+
+@pytest.mark.parametrize("kw, needle", [
+    (dict(model="local", base_url=None), "only acts on a model behind a server"),
+    (dict(model="scripted:a", base_url=None), "only acts on a model behind a server"),
+    (dict(planners=["oracle"], base_url=None, model_options={}), "only acts on a model behind a server"),
+    (dict(backend="ray"), "--backend ray"),
+])
+def test_concurrency_that_would_do_nothing_is_refused(tmp_path, kw, needle):
+    cfg = _cfg("http://127.0.0.1:9/v1", tmp_path / "x", concurrency=4, **kw)
+    with pytest.raises(QuarcError) as e:
+        check_config(cfg)
+    assert needle in str(e.value) and "\n" not in str(e.value)
+
+
+def test_rate_limits_of_a_model_in_the_process_are_refused(tmp_path):
+    cfg = _cfg(None, tmp_path / "x", model="local", base_url=None, model_options={"rpm": 60})
+    with pytest.raises(QuarcError, match="--rpm limits the requests to a model server"):
+        check_config(cfg)
+
+
+def test_default_concurrency(tmp_path):
+    assert concurrency(_cfg("http://127.0.0.1:9/v1", tmp_path)) == 8
+    assert concurrency(_cfg(None, tmp_path, model="local", base_url=None)) == 1
+    assert concurrency(_cfg("http://127.0.0.1:9/v1", tmp_path, backend="ray")) == 1
+    assert concurrency(_cfg("http://127.0.0.1:9/v1", tmp_path, planners=["oracle"], base_url=None,
+                            model_options={})) == 1
+
+
+def test_the_cli_takes_concurrency_rpm_and_tpm():
+    from quarc.apps.cli import build_parser  # the command line, as a user types it
+    from quarc.apps.eval_commands import config_from_args
+
+    args = build_parser().parse_args(["eval", "--model", "m", "--base-url", "http://127.0.0.1:9/v1", "--concurrency",
+                                      "16", "--rpm", "500", "--tpm", "90000", "--sim", "symbolic"])
+    cfg = config_from_args(args)
+    assert cfg.concurrency == 16 and cfg.model_options["rpm"] == 500 and cfg.model_options["tpm"] == 90000
+    assert "rpm" not in cfg.identity()["model_options"]  # a resumed run may change its pace
+    check_config(cfg)
+
+
+@pytest.mark.slow
+def test_in_mujoco_episodes_in_threads_give_the_rows_of_a_sequential_run(reference_server, tmp_path):
+    """Threads share the process's MuJoCo: the reach engines are per thread, compiling and GL are
+    serialised; the rows, traces and images' paths are those of a sequential run."""
+    a, b = tmp_path / "seq", tmp_path / "par"
+    kw = dict(sim="mujoco", physics="fast", image_size=(480, 270), model_options={"max_retries": 0, "vision": True})
+    run_eval(_cfg(reference_server.url, a, concurrency=1, **kw), log=lambda m: None)
+    run_eval(_cfg(reference_server.url, b, concurrency=5, **kw), log=lambda m: None)
+    seq, par = _by_episode(a), _by_episode(b)
+    assert len(seq) == 5 and seq == par
+    assert _traces(a) == _traces(b)
+    imgs = sorted(p.relative_to(a) for p in (a / "images").rglob("*.png"))
+    assert imgs and imgs == sorted(p.relative_to(b) for p in (b / "images").rglob("*.png"))
+    assert all((a / p).read_bytes() == (b / p).read_bytes() for p in imgs)  # the same pixels
