@@ -19,6 +19,7 @@ unknown name raises :class:`~quarc.errors.UnknownNameError` with "did you mean".
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+import threading
 from dataclasses import dataclass, field
 from importlib import import_module, metadata
 from typing import Any
@@ -68,6 +69,9 @@ class Entry:
         return self.target
 
 
+_PLUGINS_LOCK = threading.RLock()
+
+
 class Registry:
     """Names of one kind (``kind`` is used in messages: "unknown planner 'x'")."""
 
@@ -94,11 +98,14 @@ class Registry:
     def _load_plugins(self) -> None:
         if self._plugins_loaded:
             return
-        self._plugins_loaded = True
-        for ep in metadata.entry_points(group=self.group):
-            if ep.name not in self._entries:
-                self._entries[ep.name] = Entry(ep.name, ep.value, {"description": f"plugin from {ep.value}"},
-                                               f"entry point {self.group}")
+        with _PLUGINS_LOCK:  # episodes in threads look names up at once: none may see a half-read group
+            if self._plugins_loaded:
+                return
+            for ep in metadata.entry_points(group=self.group):
+                if ep.name not in self._entries:
+                    self._entries[ep.name] = Entry(ep.name, ep.value, {"description": f"plugin from {ep.value}"},
+                                                   f"entry point {self.group}")
+            self._plugins_loaded = True
 
     def names(self) -> list[str]:
         self._load_plugins()

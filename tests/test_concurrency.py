@@ -80,6 +80,17 @@ def test_episodes_in_flight_give_the_rows_and_traces_of_a_sequential_run(referen
     assert rec["config"]["concurrency"] == 5
 
 
+@pytest.mark.slow  # spawns two worker processes
+def test_workers_times_concurrency_in_flight_give_the_same_rows(reference_server, tmp_path):
+    a, b = tmp_path / "seq", tmp_path / "par"
+    run_eval(_cfg(reference_server.url, a, concurrency=1, categories=["general_easy", "distance"], limit=2),
+             log=lambda m: None)
+    run_eval(_cfg(reference_server.url, b, concurrency=2, workers=2, categories=["general_easy", "distance"],
+                  limit=2), log=lambda m: None)
+    seq = _by_episode(a)
+    assert len(seq) == 4 and seq == _by_episode(b)
+
+
 def test_a_killed_run_resumes_with_every_episode_once(reference_server, tmp_path):
     out = tmp_path / "run"
     run_eval(_cfg(reference_server.url, out, concurrency=4), log=lambda m: None)
@@ -205,12 +216,10 @@ def test_rate_limits_of_a_model_in_the_process_are_refused(tmp_path):
         check_config(cfg)
 
 
-def test_default_concurrency(tmp_path):
-    assert concurrency(_cfg("http://127.0.0.1:9/v1", tmp_path)) == 8
+def test_concurrency_is_off_unless_asked_for(tmp_path):
+    assert concurrency(_cfg("http://127.0.0.1:9/v1", tmp_path)) == 1
+    assert concurrency(_cfg("http://127.0.0.1:9/v1", tmp_path, concurrency=16)) == 16
     assert concurrency(_cfg(None, tmp_path, model="local", base_url=None)) == 1
-    assert concurrency(_cfg("http://127.0.0.1:9/v1", tmp_path, backend="ray")) == 1
-    assert concurrency(_cfg("http://127.0.0.1:9/v1", tmp_path, planners=["oracle"], base_url=None,
-                            model_options={})) == 1
 
 
 def test_the_cli_takes_concurrency_rpm_and_tpm():
@@ -239,3 +248,17 @@ def test_in_mujoco_episodes_in_threads_give_the_rows_of_a_sequential_run(referen
     imgs = sorted(p.relative_to(a) for p in (a / "images").rglob("*.png"))
     assert imgs and imgs == sorted(p.relative_to(b) for p in (b / "images").rglob("*.png"))
     assert all((a / p).read_bytes() == (b / p).read_bytes() for p in imgs)  # the same pixels
+
+
+def test_bench_sweep_against_the_loopback_server(tmp_path):
+    from quarc.apps.bench_sweep import bench_sweep, model_bound_makespan  # starts the server process
+
+    assert model_bound_makespan([2, 2, 1], 1.0, 2) == 3.0  # two slots: 2 | 2, then 1 after the first
+    assert model_bound_makespan([3, 1, 1, 1], 1.0, 2) == 3.0
+    r = bench_sweep(latency_s=0.02, concurrency=5, sim="symbolic", image_size=None, limit=1, out=str(tmp_path / "run"))
+    for k in ("episodes_per_minute", "model_bound_episodes_per_minute", "ratio", "in_flight", "latency_s", "episodes",
+              "mb_per_episode"):
+        assert k in r
+    assert r["episodes"] == 5 and r["successes"] == 5 and r["in_flight"] == 5 and r["latency_s"] == 0.02
+    assert r["model_calls"] == sum(x["model_calls"] for x in read_results(tmp_path / "run" / "results.jsonl"))
+    assert 0 < r["episodes_per_minute"] and 0 < r["ratio"] <= 1.1

@@ -12,14 +12,16 @@ written:
   out on ``in_flight`` slots in the run's order, as the scheduler does; ``N / that makespan``
   (the tail of a finite run, with fewer episodes than slots left, is in both);
 - ``ratio`` of the two; ``mb_per_episode``: the process's peak resident memory over what it
-  held before the run, per episode in flight (every worker process counted).
+  held before the run, per episode in flight (every worker process counted);
+- ``cpu_s_per_episode``: CPU seconds of the run's processes and the server per episode, and
+  ``cpu_bound_episodes_per_minute``: what the machine's cores allow at that cost (the harness's
+  own bound; on a machine shared with other jobs the measured rate falls below both).
 """
 
 from __future__ import annotations
 
 import heapq
 import os
-import resource
 import subprocess
 import sys
 import tempfile
@@ -75,6 +77,12 @@ class _MemoryWatch:
         self._t.join()
 
 
+def _cpu_s() -> float:
+    """CPU seconds of this process and of its children that have ended."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
+
 def start_server(latency_s: float, tasks: str) -> tuple[subprocess.Popen, str]:
     """The reference server in a process of its own; its URL once it listens."""
     p = subprocess.Popen([sys.executable, "-m", "quarc.apps.reference_server", "--latency", str(latency_s),
@@ -111,6 +119,7 @@ def bench_sweep(latency_s: float = 2.0, concurrency: int = 32, workers: int = 1,
                          model_options={"vision": True, "max_retries": 0}, limit=limit, workers=workers,
                          concurrency=concurrency, sim=sim, physics=physics, image_size=image_size, cache="off",
                          out=out, progress=False, stop_after_unreachable=0)
+        cpu0 = _cpu_s()
         with _MemoryWatch() as mem:
             t0 = time.time()
             summary = run_eval(cfg, log=lambda m: None)
@@ -126,6 +135,7 @@ def bench_sweep(latency_s: float = 2.0, concurrency: int = 32, workers: int = 1,
             server.kill()
         if tmp is not None:
             tmp.cleanup()
+    cpu = _cpu_s() - cpu0  # the run's processes and the server's, waited for above
     errors = [r for r in rows if r.get("error")]
     if errors:
         raise QuarcError(f"{len(errors)} episode(s) of the sweep ended in errors (the first: {errors[0]['error']})")
@@ -144,5 +154,6 @@ def bench_sweep(latency_s: float = 2.0, concurrency: int = 32, workers: int = 1,
         "rss_before_mb": round(mem.base, 1), "planner": planner, "sim": sim, "physics": physics if sim == "mujoco" else None,
         "image_size": list(image_size) if image_size else None, "tasks": tasks, "limit_per_category": limit,
         "load_average_after": [round(x, 2) for x in load], "machine": machine(),
-        "not_run": summary.get("not_run", 0),
+        "not_run": summary.get("not_run", 0), "cpu_s_per_episode": round(cpu / max(1, n), 2),
+        "cpu_bound_episodes_per_minute": round((os.cpu_count() or 1) * 60 * n / cpu, 2) if cpu > 0 else None,
     }

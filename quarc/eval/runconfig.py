@@ -96,8 +96,6 @@ def _takers(planners, setting: str) -> list[str]:
     return [p for p in planners if setting in getattr(factory(p), "run_settings", ())]
 
 
-#: Episodes in flight per process by default for a model behind a server (an API model).
-DEFAULT_API_CONCURRENCY = 8
 _WAITING_BACKENDS = ("openai",)  # backends whose calls wait on a server (asynchronous client)
 
 
@@ -112,12 +110,12 @@ def _waits_on_server(c) -> bool:
 
 
 def concurrency(c) -> int:
-    """Episodes in flight per worker: ``c.concurrency``, else :data:`DEFAULT_API_CONCURRENCY` for
-    a model behind a server on the local backend, else 1 (the embedded, replayed and scripted
-    models compute in the process: more threads would only share its cores)."""
-    if c.concurrency is not None:
-        return c.concurrency
-    return DEFAULT_API_CONCURRENCY if _waits_on_server(c) and c.backend == "local" else 1
+    """Episodes in flight per worker: ``c.concurrency``, else 1. Off by default, so that a run
+    that does not ask for it is scheduled as before (one episode after the other per worker; a
+    dead server stops the run after ``stop_after_unreachable`` episodes, not after that many plus
+    those in flight). More than 1 is refused for the embedded, replayed and scripted models (they
+    compute in the process: threads would only share its cores) and for model-free planners."""
+    return c.concurrency or 1
 
 
 def idle_options(c: RunConfig) -> list[str]:

@@ -37,12 +37,13 @@ from quarc.eval.rows import error_kind, row_line, tags
 from quarc.eval.runconfig import RUN_FORMAT, check_config, concurrency, prepare_folder, read_run_record
 from quarc.eval.summary import write_outputs
 from quarc.models.local import THREADS_ENV, cpu_count
-from quarc.models.registry import create_cached
+from quarc.models.registry import BACKENDS, backend_name, create_cached
 from quarc.planners.prompts import prompt_hash
 from quarc.planners.registry import create_for_run as create_planner
-from quarc.planners.registry import needs_model
+from quarc.planners.registry import factory, needs_model
 from quarc.tasks import load_tasks
 from quarc.tasks.model import Category
+from quarc.world.worlds import WORLDS
 from quarc.world.worlds import create_for_run as create_world
 
 #: Fields that decide which episodes a run holds; a resumed run must match them.
@@ -66,7 +67,7 @@ class EvalConfig:
     limit: int | None = None  # at most this many tasks per category
     seeds: list[int] = field(default_factory=lambda: [0])
     workers: int = 1
-    concurrency: int | None = None  # episodes in flight per worker; None: 8 for a model behind a server, else 1
+    concurrency: int | None = None  # episodes in flight per worker (a model behind a server); None: 1
     backend: str = "local"  # "local" (processes) or "ray"
     ray_address: str | None = None  # an existing Ray cluster; None starts a local one
     out: str = "runs/eval"
@@ -433,6 +434,23 @@ def _worker_start(workers: int) -> None:
     _init_worker(workers)
 
 
+def _warm(cfg_dict: dict) -> None:
+    """Import the run's world, planners and model backend in this thread before episodes start in
+    threads (a module imported by several threads at once may be seen half made)."""
+    cfg = EvalConfig(**cfg_dict)
+    WORLDS.load(cfg.sim)
+    for p in cfg.planners:
+        factory(p)
+    if any(needs_model(p) for p in cfg.planners):
+        opts = {"base_url": cfg.base_url} if cfg.base_url else {}
+        BACKENDS.load(backend_name(cfg.model, **opts))
+
+
+def _threaded_worker_start(workers: int, cfg_dict: dict) -> None:
+    _worker_start(workers)
+    _warm(cfg_dict)
+
+
 def _execute(cfg: EvalConfig, cfg_dict: dict, todo, stop=lambda: False):
     """Yield result rows as episodes finish; no new episode starts once ``stop()`` is true.
 
@@ -447,11 +465,12 @@ def _execute(cfg: EvalConfig, cfg_dict: dict, todo, stop=lambda: False):
         raise QuarcError(f"unknown backend {cfg.backend!r} (local or ray)")
     k = concurrency(cfg)
     if cfg.workers <= 1 and k > 1:
+        _warm(cfg_dict)
         yield from in_threads(functools.partial(run_one, cfg_dict), todo, k, stop)
         return
     if k > 1:
         yield from in_processes(functools.partial(run_one, cfg_dict), todo, cfg.workers, k, stop,
-                                init=_worker_start, init_args=(cfg.workers,))
+                                init=_threaded_worker_start, init_args=(cfg.workers, cfg_dict))
         return
     if cfg.workers <= 1:
         for key in todo:
