@@ -142,7 +142,8 @@ def idle_options(c: RunConfig) -> list[str]:
                        "(use --workers)")
     planners = ", ".join(c.planners)
     if not _model_planners(c.planners):
-        for name, value in (("--base-url", c.base_url), ("--model-option/--timeout/--max-retries", c.model_options or None)):
+        for name, value in (("--base-url", c.base_url),
+                            ("--model-option/--timeout/--max-retries/--rpm/--tpm", c.model_options or None)):
             if value is not None:
                 out.append(f"{name} only acts on model planners, and {planners} use no model")
     for flag, setting, given in (("--max-replans", "max_replans", c.max_replans != _DEFAULT_MAX_REPLANS),
