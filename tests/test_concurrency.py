@@ -101,6 +101,41 @@ def test_a_killed_run_resumes_with_every_episode_once(reference_server, tmp_path
     assert _by_episode(out) == full
 
 
+@pytest.mark.slow  # two quarc processes: ~13 s on the loaded machine
+def test_a_run_killed_with_episodes_in_flight_loses_nothing_written(builtin, tmp_path):
+    import os  # only here: the kill
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    srv = ReferenceServer("127.0.0.1", 0, builtin.tasks, latency_s=0.15)
+    t = threading.Thread(target=srv.serve_forever, kwargs={"poll_interval": 0.05}, daemon=True)
+    t.start()
+    out = tmp_path / "run"
+    try:
+        argv = [str(Path(sys.executable).with_name("quarc")), "eval", "--model", MODEL_NAME, "--base-url", srv.url,
+                "--limit", "2", "--sim", "symbolic", "--image-size", "none", "--cache", "off", "--quiet",
+                "--concurrency", "4", "--out", str(out)]
+        p = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        end = time.monotonic() + 120
+        while p.poll() is None and time.monotonic() < end and (
+                not (out / "results.jsonl").exists() or len((out / "results.jsonl").read_text().splitlines()) < 3):
+            time.sleep(0.05)
+        assert p.poll() is None, "the run ended before it could be killed"
+        os.kill(p.pid, signal.SIGKILL)  # no handler runs: whatever is on disk is what a crash leaves
+        p.wait()
+        kept = _by_episode(out)
+        assert 3 <= len(kept) < 10
+        r = subprocess.run(argv + ["--resume"], capture_output=True, text=True, timeout=300)
+        assert r.returncode == 0, r.stderr[-1500:]
+    finally:
+        srv.shutdown()
+        srv.server_close()
+    final = _by_episode(out)  # asserts every episode once
+    assert len(final) == 10 and all(final[k] == v for k, v in kept.items())
+
+
 def test_errored_episodes_rerun_once_with_retry_errors(builtin, tmp_path):
     from fake_openai import reference_answerer  # the fake server answers one task's reference
 
