@@ -297,3 +297,22 @@ def test_bench_sweep_against_the_loopback_server(tmp_path):
     assert r["episodes"] == 5 and r["successes"] == 5 and r["in_flight"] == 5 and r["latency_s"] == 0.02
     assert r["model_calls"] == sum(x["model_calls"] for x in read_results(tmp_path / "run" / "results.jsonl"))
     assert 0 < r["episodes_per_minute"] and 0 < r["ratio"] <= 1.1
+
+
+def test_the_processes_of_a_run_share_a_pause(tmp_path):
+    c1, c2 = _Clock(), _Clock()
+    wall = [1000.0]
+    path = str(tmp_path / "pause")
+    a = RateLimiter(clock=c1, sleep=c1.sleep, pause_file=path, wall=lambda: wall[0])
+    b = RateLimiter(clock=c2, sleep=c2.sleep, pause_file=path, wall=lambda: wall[0])
+
+    def sleep_b(d):  # b's waits move the shared wall clock
+        c2.sleep(d)
+        wall[0] += d
+
+    b._sleep = sleep_b
+    a.pause(5.0)  # a 429 in one process
+    _acquire(b)  # the other waits for it
+    assert c2.slept == [5.0]
+    _acquire(b)
+    assert c2.slept == [5.0]

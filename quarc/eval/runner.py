@@ -19,6 +19,7 @@ import platform
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -52,7 +53,7 @@ _IDENTITY = ("tasks", "planners", "model", "base_url", "categories", "task_ids",
              "model_options")
 
 #: Backend options that change how a request is made, not what it answers: not part of a run's identity.
-_TRANSPORT_OPTIONS = ("timeout", "max_retries", "key_env", "base_url", "rpm", "tpm")
+_TRANSPORT_OPTIONS = ("timeout", "max_retries", "key_env", "base_url", "rpm", "tpm", "pause_file")
 
 
 @dataclass
@@ -370,7 +371,7 @@ def run_eval(cfg: EvalConfig, log=print) -> dict:
     breaker = CircuitBreaker(cfg.stop_after_unreachable)
     try:
         with _sigterm_as_interrupt(), ResultsWriter(results_path) as writer, \
-                run_marker(out, len(keys), len(done_rows), cfg.workers):
+                run_marker(out, len(keys), len(done_rows), cfg.workers), _shared_pauses(cfg, cfg_dict):
             for row in _execute(cfg, cfg_dict, todo, stop=breaker.tripped):
                 writer.write(row)
                 rows.append(row)
@@ -388,6 +389,26 @@ def run_eval(cfg: EvalConfig, log=print) -> dict:
     if summary["stopped"]:
         log(summary["stopped"])
     return summary
+
+
+@contextlib.contextmanager
+def _shared_pauses(cfg: EvalConfig, cfg_dict: dict):
+    """With several local worker processes and a model behind a server, a 429 in one pauses the
+    requests of all of them: their limiters share a pause file (a temp file, removed after)."""
+    if cfg.backend != "local" or cfg.workers <= 1 or not any(needs_model(p) for p in cfg.planners):
+        yield
+        return
+    opts = {"base_url": cfg.base_url} if cfg.base_url else {}
+    if backend_name(cfg.model, **opts) != "openai":
+        yield
+        return
+    fd, path = tempfile.mkstemp(prefix="quarc-pause-")
+    os.close(fd)
+    cfg_dict["model_options"] = {**(cfg_dict.get("model_options") or {}), "pause_file": path}
+    try:
+        yield
+    finally:
+        Path(path).unlink(missing_ok=True)
 
 
 @contextlib.contextmanager

@@ -85,7 +85,7 @@ class OpenAICompatModel:
                  json_schema_style: str = "openai", image_detail: str | None = None,
                  max_tokens_field: str | None = None, extra_body: dict | None = None,
                  organization: str | None = None, key_env: str = KEY_ENV, rpm: int | None = None,
-                 tpm: int | None = None, sleep=None, rng=None):
+                 tpm: int | None = None, pause_file: str | None = None, sleep=None, rng=None):
         if not model:
             raise ModelUnavailable("an OpenAI-compatible model needs a model name")
         self.name = model
@@ -131,7 +131,7 @@ class OpenAICompatModel:
                 self._skipped += d
 
             self._sleep, clock = fake_sleep, (lambda: time.monotonic() + self._skipped)
-        self.limiter = RateLimiter(rpm, tpm, clock=clock, sleep=self._sleep)
+        self.limiter = RateLimiter(rpm, tpm, clock=clock, sleep=self._sleep, pause_file=pause_file)
 
     # --- identity, config, repr (never the key) --------------------------------------------
     def __repr__(self) -> str:

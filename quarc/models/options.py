@@ -47,6 +47,7 @@ class OpenAIOptions(_Options):
     key_env: Annotated[str, Field(min_length=1)] = "OPENAI_API_KEY"
     rpm: Annotated[int, Field(ge=1)] | None = None  # requests per minute, shared by the process's requests
     tpm: Annotated[int, Field(ge=1)] | None = None  # tokens per minute, likewise
+    pause_file: str | None = None  # set by the runner: the run's processes share 429 pauses through it
     sleep: Any = None  # tests: a replacement for time.sleep
     rng: Any = None  # tests: the backoff's random source
 

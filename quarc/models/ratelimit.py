@@ -10,11 +10,16 @@ server's ``429`` pauses.
 
 It lives on the model loop (:mod:`quarc.models.aio`): its methods are called from that one
 thread, so it needs no lock. The clock and sleep are injectable for tests.
+
+``pause_file``: the processes of one run (``--workers N``) share their pauses through this file
+(the wall-clock time until which everybody waits); their rpm/tpm budgets are split between them
+instead (:func:`quarc.eval.runner._model_for`).
 """
 
 from __future__ import annotations
 
 import asyncio
+import os
 import time
 from collections import deque
 
@@ -22,8 +27,10 @@ WINDOW_S = 60.0
 
 
 class RateLimiter:
-    def __init__(self, rpm: int | None = None, tpm: int | None = None, clock=time.monotonic, sleep=None):
+    def __init__(self, rpm: int | None = None, tpm: int | None = None, clock=time.monotonic, sleep=None,
+                 pause_file: str | None = None, wall=time.time):
         self.rpm, self.tpm = rpm, tpm
+        self.pause_file, self._wall = pause_file, wall
         self._clock = clock
         self._sleep = sleep or asyncio.sleep
         self._window: deque[list] = deque()  # [start time, tokens] of the requests of the last minute
@@ -33,6 +40,24 @@ class RateLimiter:
     def pause(self, seconds: float) -> None:
         """Every request waits until ``seconds`` from now (a server's ``Retry-After``)."""
         self.paused_until = max(self.paused_until, self._clock() + max(0.0, seconds))
+        if self.pause_file:
+            until = self._wall() + max(0.0, seconds)
+            if until > self._shared_pause():
+                tmp = f"{self.pause_file}.{os.getpid()}.tmp"
+                try:
+                    with open(tmp, "w", encoding="ascii") as f:
+                        f.write(repr(until))
+                    os.replace(tmp, self.pause_file)
+                except OSError:  # the pause still holds in this process
+                    pass
+
+    def _shared_pause(self) -> float:
+        """Until when (wall clock) the run's other processes asked everybody to wait."""
+        try:
+            with open(self.pause_file, encoding="ascii") as f:
+                return float(f.read().strip() or 0.0)
+        except (OSError, ValueError):
+            return 0.0
 
     def _delay(self, tokens: int) -> float:
         now = self._clock()
@@ -40,6 +65,10 @@ class RateLimiter:
             self._window.popleft()
         if self.paused_until > now:
             return self.paused_until - now
+        if self.pause_file:
+            left = self._shared_pause() - self._wall()
+            if left > 0:
+                return left
         if self._window:
             oldest = self._window[0][0] + WINDOW_S - now
             if self.rpm is not None and len(self._window) >= self.rpm:
