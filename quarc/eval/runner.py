@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 import hashlib
 import json
 import multiprocessing as mp
@@ -18,6 +19,7 @@ import platform
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
@@ -27,21 +29,23 @@ from pathlib import Path
 
 from quarc.errors import Interrupted, QuarcError, Terminated
 from quarc.eval.breaker import CircuitBreaker
+from quarc.eval.inflight import in_processes, in_threads
 from quarc.eval.episode import run_episode
 from quarc.eval.robustness import robustness, robustness_fields
 from quarc.eval.live import LiveEpisode, run_marker
 from quarc.eval.progress import Progress
 from quarc.eval.results import ResultsWriter, episode_id, file_id, read_results, write_json_atomic
 from quarc.eval.rows import error_kind, row_line, tags
-from quarc.eval.runconfig import RUN_FORMAT, check_config, prepare_folder, read_run_record
+from quarc.eval.runconfig import RUN_FORMAT, check_config, concurrency, prepare_folder, read_run_record
 from quarc.eval.summary import write_outputs
 from quarc.models.local import THREADS_ENV, cpu_count
-from quarc.models.registry import create_cached
+from quarc.models.registry import BACKENDS, backend_name, create_cached
 from quarc.planners.prompts import prompt_hash
 from quarc.planners.registry import create_for_run as create_planner
-from quarc.planners.registry import needs_model
+from quarc.planners.registry import factory, needs_model
 from quarc.tasks import load_tasks
 from quarc.tasks.model import Category
+from quarc.world.worlds import WORLDS
 from quarc.world.worlds import create_for_run as create_world
 
 #: Fields that decide which episodes a run holds; a resumed run must match them.
@@ -50,7 +54,7 @@ _IDENTITY = ("tasks", "planners", "model", "base_url", "categories", "task_ids",
              "model_options", "faults", "perturb")
 
 #: Backend options that change how a request is made, not what it answers: not part of a run's identity.
-_TRANSPORT_OPTIONS = ("timeout", "max_retries", "key_env", "base_url")
+_TRANSPORT_OPTIONS = ("timeout", "max_retries", "key_env", "base_url", "rpm", "tpm", "pause_file")
 
 
 @dataclass
@@ -65,6 +69,7 @@ class EvalConfig:
     limit: int | None = None  # at most this many tasks per category
     seeds: list[int] = field(default_factory=lambda: [0])
     workers: int = 1
+    concurrency: int | None = None  # episodes in flight per worker (a model behind a server); None: 1
     backend: str = "local"  # "local" (processes) or "ray"
     ray_address: str | None = None  # an existing Ray cluster; None starts a local one
     out: str = "runs/eval"
@@ -135,20 +140,28 @@ def run_episodes(cfg: EvalConfig) -> dict[tuple, str | None]:
 _WORKER: dict = {}
 
 
+_WORKER_LOCK = threading.Lock()  # the episodes of a process's threads share its model and tasks
+
+
 def _model_for(cfg: EvalConfig):
     opts = {k: v for k, v in (cfg.model_options or {}).items() if v is not None}
+    for k in ("rpm", "tpm"):  # the run's budget, shared out between its processes (each has one limiter)
+        if opts.get(k) and cfg.workers > 1:
+            opts[k] = max(1, opts[k] // cfg.workers)
     key = ("model", cfg.model, cfg.base_url, json.dumps(opts, sort_keys=True, default=str), cfg.cache, cfg.cache_path)
-    if key not in _WORKER:
-        _WORKER[key] = create_cached(cfg.model, cache=cfg.cache, cache_path=cfg.cache_path, base_url=cfg.base_url,
-                                     **opts)
-    return _WORKER[key]
+    with _WORKER_LOCK:
+        if key not in _WORKER:
+            _WORKER[key] = create_cached(cfg.model, cache=cfg.cache, cache_path=cfg.cache_path,
+                                         base_url=cfg.base_url, **opts)
+        return _WORKER[key]
 
 
 def _tasks_for(cfg: EvalConfig, seed: int):
     key = ("tasks", cfg.tasks, seed)
-    if key not in _WORKER:
-        _WORKER[key] = load_tasks(cfg.tasks, seed=seed)
-    return _WORKER[key]
+    with _WORKER_LOCK:
+        if key not in _WORKER:
+            _WORKER[key] = load_tasks(cfg.tasks, seed=seed)
+        return _WORKER[key]
 
 
 def planner_settings(cfg: EvalConfig) -> dict:
@@ -363,7 +376,7 @@ def run_eval(cfg: EvalConfig, log=print) -> dict:
     breaker = CircuitBreaker(cfg.stop_after_unreachable)
     try:
         with _sigterm_as_interrupt(), ResultsWriter(results_path) as writer, \
-                run_marker(out, len(keys), len(done_rows), cfg.workers):
+                run_marker(out, len(keys), len(done_rows), cfg.workers), _shared_pauses(cfg, cfg_dict):
             for row in _execute(cfg, cfg_dict, todo, stop=breaker.tripped):
                 writer.write(row)
                 rows.append(row)
@@ -381,6 +394,26 @@ def run_eval(cfg: EvalConfig, log=print) -> dict:
     if summary["stopped"]:
         log(summary["stopped"])
     return summary
+
+
+@contextlib.contextmanager
+def _shared_pauses(cfg: EvalConfig, cfg_dict: dict):
+    """With several local worker processes and a model behind a server, a 429 in one pauses the
+    requests of all of them: their limiters share a pause file (a temp file, removed after)."""
+    if cfg.backend != "local" or cfg.workers <= 1 or not any(needs_model(p) for p in cfg.planners):
+        yield
+        return
+    opts = {"base_url": cfg.base_url} if cfg.base_url else {}
+    if backend_name(cfg.model, **opts) != "openai":
+        yield
+        return
+    fd, path = tempfile.mkstemp(prefix="quarc-pause-")
+    os.close(fd)
+    cfg_dict["model_options"] = {**(cfg_dict.get("model_options") or {}), "pause_file": path}
+    try:
+        yield
+    finally:
+        Path(path).unlink(missing_ok=True)
 
 
 @contextlib.contextmanager
@@ -427,11 +460,28 @@ def _worker_start(workers: int) -> None:
     _init_worker(workers)
 
 
+def _warm(cfg_dict: dict) -> None:
+    """Import the run's world, planners and model backend in this thread before episodes start in
+    threads (a module imported by several threads at once may be seen half made)."""
+    cfg = EvalConfig(**cfg_dict)
+    WORLDS.load(cfg.sim)
+    for p in cfg.planners:
+        factory(p)
+    if any(needs_model(p) for p in cfg.planners):
+        opts = {"base_url": cfg.base_url} if cfg.base_url else {}
+        BACKENDS.load(backend_name(cfg.model, **opts))
+
+
+def _threaded_worker_start(workers: int, cfg_dict: dict) -> None:
+    _worker_start(workers)
+    _warm(cfg_dict)
+
+
 def _execute(cfg: EvalConfig, cfg_dict: dict, todo, stop=lambda: False):
     """Yield result rows as episodes finish; no new episode starts once ``stop()`` is true.
 
-    At most ``workers`` episodes are in flight (so that a stop acts at once, and an interrupt
-    loses at most those)."""
+    At most ``workers x concurrency`` episodes are in flight (so that a stop acts at once, and an
+    interrupt loses at most those): :mod:`quarc.eval.inflight`."""
     if not todo:
         return
     if cfg.backend == "ray":
@@ -439,6 +489,15 @@ def _execute(cfg: EvalConfig, cfg_dict: dict, todo, stop=lambda: False):
         return
     if cfg.backend != "local":
         raise QuarcError(f"unknown backend {cfg.backend!r} (local or ray)")
+    k = concurrency(cfg)
+    if cfg.workers <= 1 and k > 1:
+        _warm(cfg_dict)
+        yield from in_threads(functools.partial(run_one, cfg_dict), todo, k, stop)
+        return
+    if k > 1:
+        yield from in_processes(functools.partial(run_one, cfg_dict), todo, cfg.workers, k, stop,
+                                init=_threaded_worker_start, init_args=(cfg.workers, cfg_dict))
+        return
     if cfg.workers <= 1:
         for key in todo:
             if stop():
