@@ -16,7 +16,7 @@ from fake_openai import FakeOpenAI
 from quarc.apps.reference_server import MODEL_NAME, ReferenceServer
 from quarc.errors import QuarcError
 from quarc.eval.results import read_results
-from quarc.eval.runconfig import check_config, concurrency
+from quarc.eval.runconfig import DEFAULT_SERVER_CONCURRENCY, check_config, concurrency
 from quarc.eval.runner import EvalConfig, run_eval
 from quarc.models import create
 from quarc.models.base import GenerationParams, Message
@@ -251,8 +251,10 @@ def test_rate_limits_of_a_model_in_the_process_are_refused(tmp_path):
         check_config(cfg)
 
 
-def test_concurrency_is_off_unless_asked_for(tmp_path):
-    assert concurrency(_cfg("http://127.0.0.1:9/v1", tmp_path)) == 1
+def test_concurrency_defaults_to_several_only_for_a_model_behind_a_server(tmp_path):
+    assert concurrency(_cfg("http://127.0.0.1:9/v1", tmp_path)) == DEFAULT_SERVER_CONCURRENCY > 1
+    assert concurrency(_cfg("http://127.0.0.1:9/v1", tmp_path, backend="ray")) == 1
+    assert concurrency(_cfg("http://127.0.0.1:9/v1", tmp_path, planners=["oracle"])) == 1
     assert concurrency(_cfg("http://127.0.0.1:9/v1", tmp_path, concurrency=16)) == 16
     assert concurrency(_cfg(None, tmp_path, model="local", base_url=None)) == 1
 

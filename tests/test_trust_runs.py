@@ -284,7 +284,8 @@ def test_a_dead_backend_trips_the_breaker(tmp_path, capsys):
     out = tmp_path / "run"
     argv = ["eval", "--planner", "naive-llm", "--model", "served-model", "--base-url", f"http://127.0.0.1:{port}/v1",
             "--max-retries", "0", "--timeout", "2", "--cache", "off", "--categories", "distance", "--limit", "5",
-            "--sim", "symbolic", "--image-size", "none", "--quiet", "--stop-after-unreachable", "2", "--out", str(out)]
+            "--sim", "symbolic", "--image-size", "none", "--quiet", "--stop-after-unreachable", "2", "--out", str(out),
+            "--concurrency", "1"]
     rc, stdout, err = _cli(argv, capsys)
     assert rc == 1
     rows = read_results(out / "results.jsonl")
@@ -294,6 +295,28 @@ def test_a_dead_backend_trips_the_breaker(tmp_path, capsys):
     # the server is still dead: --resume --retry-errors tries again and stops again, nothing counted twice
     rc, stdout, err = _cli([*argv, "--resume", "--retry-errors"], capsys)
     assert rc == 1 and len(read_results(out / "results.jsonl")) == 2
+
+
+def test_a_dead_backend_with_episodes_in_flight(tmp_path, capsys):
+    """By default a model behind a server has several episodes in flight: those already started
+    end as errors once the breaker trips, each recorded once, and no new one starts."""
+    import socket
+
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    out = tmp_path / "run"
+    argv = ["eval", "--planner", "naive-llm", "--model", "served-model", "--base-url", f"http://127.0.0.1:{port}/v1",
+            "--max-retries", "0", "--timeout", "2", "--cache", "off", "--limit", "4",
+            "--sim", "symbolic", "--image-size", "none", "--quiet", "--stop-after-unreachable", "2", "--out", str(out)]
+    rc, stdout, err = _cli(argv, capsys)
+    assert rc == 1
+    rows = read_results(out / "results.jsonl")
+    ids = [r["task"] for r in rows]
+    assert 2 <= len(rows) < 20 and len(set(ids)) == len(ids)
+    assert all(r["error_kind"] == "unavailable" for r in rows)
+    assert f"{20 - len(rows)} episode(s) not run" in err
 
 
 @pytest.mark.parametrize("size", [[], ["--image-size", "320x180"]], ids=["default image size", "320x180"])

@@ -36,8 +36,8 @@ def add_parsers(sub, bench_sub) -> None:
     e.add_argument("--seeds", nargs="+", type=non_negative_int, default=[0], help="seeds (each once)")
     e.add_argument("--workers", type=positive_int, default=1, help="episodes run at once")
     e.add_argument("--concurrency", type=positive_int, default=None, metavar="K",
-                   help="episodes in flight per worker while others wait on a model server (default 1; e.g. 16-32 "
-                        "for an API model)")
+                   help="episodes in flight per worker while others wait on a model server (default 8 for a "
+                        "model behind a server, 1 otherwise; e.g. 16-32 for an API model)")
     e.add_argument("--rpm", type=positive_int, default=None, help="at most N requests per minute to the model server, "
                    "shared by every episode of the run (a 429's Retry-After pauses them all)")
     e.add_argument("--tpm", type=positive_int, default=None, help="at most N tokens per minute, likewise")

@@ -117,13 +117,24 @@ def _waits_on_server(c) -> bool:
         return False
 
 
+#: Episodes in flight per worker for a model behind a server when ``--concurrency`` is not given:
+#: enough to hide a 2 s answer behind the CPU work of the others on a laptop, far from an API's
+#: rate limits (~130-280 MB per episode in MuJoCo, docs/PERFORMANCE.md).
+DEFAULT_SERVER_CONCURRENCY = 8
+
+
 def concurrency(c) -> int:
-    """Episodes in flight per worker: ``c.concurrency``, else 1. Off by default, so that a run
-    that does not ask for it is scheduled as before (one episode after the other per worker; a
-    dead server stops the run after ``stop_after_unreachable`` episodes, not after that many plus
-    those in flight). More than 1 is refused for the embedded, replayed and scripted models (they
-    compute in the process: threads would only share its cores) and for model-free planners."""
-    return c.concurrency or 1
+    """Episodes in flight per worker: ``c.concurrency`` if given; else
+    :data:`DEFAULT_SERVER_CONCURRENCY` for model planners behind a server on the local backend,
+    and 1 for everything that computes in the process (the embedded, replayed and scripted models,
+    model-free planners: threads would only share its cores) and for ``--backend ray`` (each
+    episode is a Ray task). With more than one in flight, a dead server still stops the run after
+    ``stop_after_unreachable`` episodes, and the ones already in flight end as errors."""
+    if c.concurrency is not None:
+        return c.concurrency
+    if getattr(c, "backend", "local") == "local" and _waits_on_server(c):
+        return DEFAULT_SERVER_CONCURRENCY
+    return 1
 
 
 def idle_options(c: RunConfig) -> list[str]:
