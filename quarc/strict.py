@@ -14,6 +14,7 @@ refused).
 from __future__ import annotations
 
 import difflib
+import re
 from typing import Any, ClassVar
 
 from pydantic import BaseModel, ConfigDict, ValidationError, model_validator
@@ -82,6 +83,9 @@ def one_line(err: ValidationError, where: str = "") -> str:
         msg = e["msg"]
         if e["type"] not in ("unknown_key", "value_error", "missing", "assertion_error") and "input" in e:
             msg += f" (got {_short(e['input'])})"
+        if e["type"] == "literal_error" and isinstance(e.get("input"), str):  # "hgh" -> did you mean 'high'
+            known = re.findall(r"'([^']*)'", str((e.get("ctx") or {}).get("expected", "")))
+            msg += did_you_mean(e["input"].lower(), known) or did_you_mean(e["input"], known)
         if e["type"] == "value_error" and msg.startswith("Value error, "):
             msg = msg[len("Value error, "):]
         text = f"{loc}: {msg}" if loc else msg

@@ -265,3 +265,24 @@ def test_a_recorded_run_replays_without_the_server(server, task, tmp_path):
     other = load_tasks("quarc").get("distance/1")  # never recorded: a clean, recorded failure
     ep = episode(other, create(f"replay:{db}"))
     assert not ep.verdict.success and "not recorded" in ep.error
+
+
+@pytest.mark.parametrize("detail", ["high", "low", "auto"])
+def test_image_detail_is_sent_with_every_image(server, detail):
+    png = b"\x89PNG\r\n\x1a\n" + b"\x01" * 40
+    model_for(server, image_detail=detail).complete([Message("user", "look", (png, png))], GenerationParams(max_tokens=8))
+    parts = server.chat_requests[-1]["body"]["messages"][0]["content"]
+    assert [p["image_url"]["detail"] for p in parts if p["type"] == "image_url"] == [detail, detail]
+    model_for(server).complete([Message("user", "look", (png,))], GenerationParams(max_tokens=8))
+    assert "detail" not in server.chat_requests[-1]["body"]["messages"][0]["content"][1]["image_url"]
+
+
+def test_a_bad_image_detail_is_refused_before_any_request(server, capsys):
+    from quarc.apps.cli import main
+
+    with pytest.raises(Exception, match="did you mean 'high'"):
+        model_for(server, image_detail="hgh")
+    n = len(server.requests)
+    code = main(["models", "check", "--model", "fake-model", "--base-url", server.url, "--model-option", "image_detail=hgh"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1 and "did you mean 'high'" in err and len(server.requests) == n

@@ -8,6 +8,8 @@ import argparse
 import math
 from pathlib import Path
 
+from quarc.tasks.variants import MAX_VARIANTS
+
 #: Bounds of an image side in pixels (observation images, renders).
 MIN_SIDE, MAX_SIDE = 16, 7680
 
@@ -47,6 +49,14 @@ def positive_float(text: str) -> float:
 def temperature(text: str) -> float:
     """A sampling temperature: 0 (greedy) to 2, the range OpenAI-compatible servers take."""
     return _float(text, 0.0, 2.0, "a temperature from 0 to 2")
+
+
+def variant_count(text: str) -> int:
+    """The number of phrasings or layouts per task: 2..10 (the task's own is the first)."""
+    v = _int(text, 2, f"a number of variants from 2 to {MAX_VARIANTS} (the task's own is the first)")
+    if v > MAX_VARIANTS:
+        raise argparse.ArgumentTypeError(f"must be a number of variants from 2 to {MAX_VARIANTS}, got {text!r}")
+    return v
 
 
 def image_size(text: str) -> tuple[int, int] | None:

@@ -12,6 +12,7 @@ import platform
 import time
 
 from quarc.eval.episode import run_episode
+from quarc.eval.runconfig import PAPER_IMAGE_SIZE
 from quarc.models.base import Capabilities, Completion
 from quarc.models.scripted import ScriptedModel
 from quarc.planners import create, factory
@@ -66,7 +67,7 @@ class ReferenceFollower:
         return Completion(text=text, model=self.name, prompt_tokens=len(user.split()), completion_tokens=len(text.split()))
 
 
-def bench_loop(sim="mujoco", physics="fast", image_size=(960, 540), planner="cot-sc-sa", tasks="quarc", episodes=5) -> dict:
+def bench_loop(sim="mujoco", physics="fast", image_size=PAPER_IMAGE_SIZE, planner="cot-sc-sa", tasks="quarc", episodes=5) -> dict:
     ts = load_tasks(tasks)
     chosen = [next(t for t in ts.tasks if t.category is c) for c in TABLE_ORDER]
     chosen = (chosen * ((episodes + len(chosen) - 1) // len(chosen)))[:episodes]

@@ -6,7 +6,8 @@ import json
 import sys
 from pathlib import Path
 
-from quarc.apps.argtypes import image_size, non_negative_int, output_dir, output_file, positive_int, temperature
+from quarc.apps.argtypes import (image_size, non_negative_int, output_dir, output_file, positive_int, temperature,
+                                 variant_count)
 from quarc.apps.bench_loop import bench_loop
 from quarc.apps.demo import run_demo
 from quarc.apps.models_commands import add_model_arguments, model_options
@@ -14,7 +15,8 @@ from quarc.apps.output import open_output
 from quarc.apps.web.commands import add_serve_arguments, serve_eval
 from quarc.errors import QuarcError
 from quarc.eval.results import read_results
-from quarc.eval.runconfig import check_config, read_run_record
+from quarc.eval.robustness import markdown as robustness_markdown
+from quarc.eval.runconfig import PAPER_IMAGE_SIZE, check_config, read_run_record
 from quarc.eval.runner import EvalConfig, run_episodes, run_eval
 from quarc.eval.summary import write_outputs
 from quarc.eval.table import markdown
@@ -39,7 +41,8 @@ def add_parsers(sub, bench_sub) -> None:
     e.add_argument("--retry-errors", action="store_true", help="with --resume: rerun episodes that ended in an error")
     e.add_argument("--sim", default="mujoco", choices=WORLDS.names())
     e.add_argument("--physics", default="fast", choices=["fast", "full"])
-    e.add_argument("--image-size", default=(960, 540), type=image_size, help="observation image WxH, or none")
+    e.add_argument("--image-size", default=PAPER_IMAGE_SIZE, type=image_size,
+                   help="observation image WxH, or none (default 1920x1080, the paper's camera)")
     e.add_argument("--video", action="store_true", help="record an mp4 of every episode (MuJoCo)")
     e.add_argument("--temperature", type=temperature, default=0.0)
     e.add_argument("--max-tokens", type=positive_int)
@@ -49,6 +52,11 @@ def add_parsers(sub, bench_sub) -> None:
     e.add_argument("--samples", type=positive_int, default=5, help="samples per step of sc-sample")
     e.add_argument("--stop-after-unreachable", type=non_negative_int, default=3, metavar="N",
                    help="stop scheduling episodes after N in a row could not reach the model (0: never; default 3)")
+    e.add_argument("--paraphrases", type=variant_count, default=0, metavar="K",
+                   help="K phrasings per task from the generator's templates (the task's own first; built-in suites)")
+    e.add_argument("--jitter", type=variant_count, default=0, metavar="N",
+                   help="N layouts per task, bowls moved within their constraint's region (the task's own first)")
+    e.add_argument("--variant-seed", type=non_negative_int, default=0, help="seed of the phrasings and layouts")
     e.add_argument("--quiet", action="store_true", help="no progress lines")
     add_serve_arguments(e, flag=True)
     e.set_defaults(func=cmd_eval)
@@ -61,7 +69,7 @@ def add_parsers(sub, bench_sub) -> None:
     b.add_argument("--json", default="-", type=output_file, help="output path or - (default)")
     b.add_argument("--sim", default="mujoco", choices=WORLDS.names())
     b.add_argument("--physics", default="fast", choices=["fast", "full"])
-    b.add_argument("--image-size", default=(960, 540), type=image_size)
+    b.add_argument("--image-size", default=PAPER_IMAGE_SIZE, type=image_size, help="default 1920x1080")
     b.add_argument("--planner", default="cot-sc-sa")
     b.add_argument("--tasks", default="quarc")
     b.add_argument("--episodes", type=positive_int, default=5, help="one task of each category, this many in all")
@@ -85,6 +93,7 @@ def config_from_args(args) -> EvalConfig:
         max_tokens=args.max_tokens, constrain={"auto": None, "on": True, "off": False}[args.constrain],
         cache=args.cache, cache_path=args.cache_path or str(default_cache_path()), max_replans=args.max_replans, samples=args.samples,
         progress=not args.quiet, stop_after_unreachable=args.stop_after_unreachable,
+        paraphrases=args.paraphrases, jitter=args.jitter, variant_seed=args.variant_seed,
     )
 
 
@@ -97,6 +106,8 @@ def cmd_eval(args) -> int:
         raise QuarcError("the planner 'human' needs a person at the web app: add --serve (or use quarc play)")
     summary = run_eval(cfg, log=lambda m: print(m, file=sys.stderr))
     print(markdown(summary["table"], summary.get("constraints")))
+    if summary.get("variants"):
+        print(robustness_markdown(summary["variants"]["planners"], summary["variants"]["k"]))
     print(f"\nresults: {cfg.out}/results.jsonl\nreport:  {summary['report']}")
     return _exit_code(summary, lambda m: print(m, file=sys.stderr))
 

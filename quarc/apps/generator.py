@@ -50,6 +50,46 @@ OPEN_AMOUNTS = ["some", "some", "some"]
 SUITE_VERSION = 2
 MIN_GAP = 0.20  # metres between bowl centres
 
+# --- the instruction templates of each category (drawn in this order: a draw is an index) -------
+SEMANTIC_FORMS = ["Put {amount} into {dest}.", "Could you add {amount} to {dest}?", "Please place {amount} in {dest}.",
+                  "I'd like {amount} in {dest}, please.", "Transfer {amount} into {dest}."]
+SEMANTIC_SEND = [". Then send that bowl off in the dumbwaiter.", ". Afterwards, put the bowl into the dumbwaiter and start it."]
+QUANTITY_FORMS = ["Take {scoops} from the fuller bowl and put {them} into {dest}.",
+                  "Move {scoops} from whichever bowl has more into {dest}.",
+                  "From the bowl holding the most, put {scoops} into {dest}."]
+QUANTITY_ONE_SCOOP_FORMS = ["Get as many {food} as you can into {dest} in one scoop.",
+                            "In a single scoop, bring the most {food} you can to {dest}."]
+REACH_FORMS = ["Put {amount} into {dest}.", "Please scoop {food} into {dest}{times}.",
+               "Could you bring {amount} over to {dest}?", "Add {amount} to {dest}, please."]
+WHERE_PHRASES = {
+    "holder": ["the bowl nearest the tool holder", "the bowl next to the tool holder"],
+    "dumbwaiter": ["the bowl closest to the dumbwaiter", "the bowl by the dumbwaiter"],
+    "robot": ["the bowl closest to you", "the bowl nearest the robot"],
+    "centre": ["the bowl in the middle of the table", "the bowl at the centre of the table"],
+    "left": ["the bowl furthest to your left", "the leftmost bowl (from the robot's side)"],
+    "right": ["the bowl furthest to your right", "the rightmost bowl (from the robot's side)"],
+    "beside": ["the bowl beside the {anchor} bowl", "the bowl next to the {anchor} bowl"],
+}
+RELATIVE_SOURCE_FORMS = ["Scoop {top} from {where} into {dest}.", "Take a scoop of {top} from {where} and put it in {dest}.",
+                         "Use {where}: one scoop of its {top} into {dest}."]
+RELATIVE_TARGET_FORMS = ["Put a scoop of {food} from the {src} bowl into {where}.", "Move one scoop of {food} over to {where}."]
+COLLISION_FORMS = ["Put {amount} into {dest}", "Please add {amount} to {dest}", "I'd like {amount} in {dest}"]
+COLLISION_SEND = [". Then send that bowl off in the dumbwaiter.", ", then put the bowl into the dumbwaiter.",
+                  ". When it is ready, load it into the dumbwaiter and start it."]
+COLLISION_END = [".", ", please.", "."]
+
+
+def where_phrases(rel: str, anchor: str | None = None) -> list[str]:
+    """The spatial phrases of relation ``rel`` (``beside`` names its ``anchor`` bowl)."""
+    return [w.format(anchor=anchor) for w in WHERE_PHRASES[rel]] if rel != "beside" or anchor else ["", ""]
+
+
+def _quantity_forms(scoops: str, food: str, dest: str, n: int) -> list[str]:
+    forms = [f.format(scoops=scoops, them="it" if n == 1 else "them", dest=dest) for f in QUANTITY_FORMS]
+    if n == 1:
+        forms += [f.format(food=food, dest=dest) for f in QUANTITY_ONE_SCOOP_FORMS]
+    return forms
+
 
 @dataclass
 class Draft:
@@ -169,13 +209,10 @@ def _semantic(rng, layout) -> Draft:
     dest = _dest_words(placed, dst, rng)
     amount = _amount_phrase(rng, n, food)
     send = rng.random() < 0.2
-    verbs = [f"Put {amount} into {dest}.", f"Could you add {amount} to {dest}?", f"Please place {amount} in {dest}.",
-             f"I'd like {amount} in {dest}, please.", f"Transfer {amount} into {dest}."]
-    instr = rng.choice(verbs)
+    instr = rng.choice([f.format(amount=amount, dest=dest) for f in SEMANTIC_FORMS])
     answer = [S.GRASP_SPOON] + _scoop_steps(src.color, dst.color, n or 1) + [S.PUT_SPOON_BACK]
     if send:
-        instr = instr.rstrip(".?") + rng.choice([". Then send that bowl off in the dumbwaiter.",
-                                                 ". Afterwards, put the bowl into the dumbwaiter and start it."])
+        instr = instr.rstrip(".?") + rng.choice(SEMANTIC_SEND)
         answer += _dumbwaiter_tail(dst.color)
     wrong = []
     others = [b for b in placed if b.toppings and b is not src]
@@ -208,15 +245,7 @@ def _quantity(rng, layout) -> Draft:
     food = top if same else ("toppings" if len(kinds) > 1 or None in kinds else rng.choice(["toppings", next(iter(kinds))]))
     n = rng.choice([1, 1, 1, 2])
     scoops = _amount_phrase(rng, n, food)
-    forms = [
-        f"Take {scoops} from the fuller bowl and put {'it' if n == 1 else 'them'} into {dest}.",
-        f"Move {scoops} from whichever bowl has more into {dest}.",
-        f"From the bowl holding the most, put {scoops} into {dest}.",
-    ]
-    if n == 1:
-        forms += [f"Get as many {food} as you can into {dest} in one scoop.",
-                  f"In a single scoop, bring the most {food} you can to {dest}."]
-    instr = rng.choice(forms)
+    instr = rng.choice(_quantity_forms(scoops, food, dest, n))
     answer = [S.GRASP_SPOON] + _scoop_steps(full.color, dst.color, n) + [S.PUT_SPOON_BACK, S.DONE]
     wrong = [[S.GRASP_SPOON] + _scoop_steps(lows[0].color, dst.color, n) + [S.PUT_SPOON_BACK]]
     return Draft(placed, instr, answer, wrong)
@@ -242,8 +271,7 @@ def _reachability(rng, layout) -> Draft:
     food = _food_words(placed, far, rng)
     dest = _dest_words(placed, dst, rng)
     amount = _amount_phrase(rng, n, food)
-    instr = rng.choice([f"Put {amount} into {dest}.", f"Please scoop {food} into {dest}{_times(n)}.",
-                        f"Could you bring {amount} over to {dest}?", f"Add {amount} to {dest}, please."])
+    instr = rng.choice([f.format(amount=amount, food=food, dest=dest, times=_times(n)) for f in REACH_FORMS])
     tail = _scoop_steps(far.color, dst.color, n or 1) + [S.PUT_SPOON_BACK, S.DONE]
     answer = [S.move_skill(far.color), S.PULL_BOWL_CLOSER, S.GRASP_SPOON] + tail
     wrong = [[S.GRASP_SPOON] + tail[:-1]]
@@ -285,16 +313,7 @@ def _relative(rng, layout) -> Draft:
     if metric(ranked[1]) - metric(ranked[0]) < 0.10:
         raise Reject("spatial phrase not clear enough")
     chosen, runner = ranked[0], ranked[1]
-    phrase = {
-        "holder": ["the bowl nearest the tool holder", "the bowl next to the tool holder"],
-        "dumbwaiter": ["the bowl closest to the dumbwaiter", "the bowl by the dumbwaiter"],
-        "robot": ["the bowl closest to you", "the bowl nearest the robot"],
-        "centre": ["the bowl in the middle of the table", "the bowl at the centre of the table"],
-        "left": ["the bowl furthest to your left", "the leftmost bowl (from the robot's side)"],
-        "right": ["the bowl furthest to your right", "the rightmost bowl (from the robot's side)"],
-        "beside": [f"the bowl beside the {anchor.color} bowl" if anchor else "", f"the bowl next to the {anchor.color} bowl" if anchor else ""],
-    }[rel]
-    where = rng.choice(phrase)
+    where = rng.choice(where_phrases(rel, anchor.color if anchor else None))
     if role == "source":
         dst = _bowl(rng, pal.color(), _spot(rng, placed, layout), tofu=True)
         placed.append(dst)
@@ -305,8 +324,7 @@ def _relative(rng, layout) -> Draft:
         if sum(b.tofu for b in placed) != 1:
             raise Reject("one tofu bowl expected")
         dest = _dest_words(placed, dst, rng)
-        instr = rng.choice([f"Scoop {top} from {where} into {dest}.", f"Take a scoop of {top} from {where} and put it in {dest}.",
-                            f"Use {where}: one scoop of its {top} into {dest}."])
+        instr = rng.choice([f.format(top=top, where=where, dest=dest) for f in RELATIVE_SOURCE_FORMS])
         answer = [S.GRASP_SPOON] + _scoop_steps(src.color, dst.color, 1) + [S.PUT_SPOON_BACK, S.DONE]
         wrong = [[S.GRASP_SPOON] + _scoop_steps(runner.color, dst.color, 1) + [S.PUT_SPOON_BACK]]
     else:
@@ -316,8 +334,7 @@ def _relative(rng, layout) -> Draft:
         if not layout.reachable(S.DROP_FOOD, dst.x, dst.y):
             raise Reject("the chosen target is too far")
         food = _food_words(placed, src, rng)
-        instr = rng.choice([f"Put a scoop of {food} from the {src.color} bowl into {where}.",
-                            f"Move one scoop of {food} over to {where}."])
+        instr = rng.choice([f.format(food=food, src=src.color, where=where) for f in RELATIVE_TARGET_FORMS])
         answer = [S.GRASP_SPOON] + _scoop_steps(src.color, dst.color, 1) + [S.PUT_SPOON_BACK, S.DONE]
         wrong = [[S.GRASP_SPOON] + _scoop_steps(src.color, runner.color, 1) + [S.PUT_SPOON_BACK]]
     rng.shuffle(placed)
@@ -366,12 +383,8 @@ def _collision(rng, layout) -> Draft:
     food = _food_words(placed, src, rng)
     dest = _dest_words(placed, dst, rng)
     amount = _amount_phrase(rng, n, food)
-    instr = rng.choice([f"Put {amount} into {dest}", f"Please add {amount} to {dest}", f"I'd like {amount} in {dest}"])
-    if send:
-        instr += rng.choice([". Then send that bowl off in the dumbwaiter.", ", then put the bowl into the dumbwaiter.",
-                             ". When it is ready, load it into the dumbwaiter and start it."])
-    else:
-        instr += rng.choice([".", ", please.", "."])
+    instr = rng.choice([f.format(amount=amount, dest=dest) for f in COLLISION_FORMS])
+    instr += rng.choice(COLLISION_SEND if send else COLLISION_END)
     body = [S.GRASP_SPOON] + _scoop_steps(src.color, dst.color, n or 1) + [S.PUT_SPOON_BACK]
     if send:
         body += _dumbwaiter_tail(dst.color)

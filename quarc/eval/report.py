@@ -13,6 +13,7 @@ from html import escape
 from pathlib import Path
 
 from quarc.eval.results import episode_id, file_id, invalid_tasks
+from quarc.eval.robustness import html as robustness_html
 from quarc.eval.table import constraint_order
 from quarc.tasks.model import TABLE_ORDER
 
@@ -101,7 +102,8 @@ def write_report(out: Path, rows, summary: dict, cfg) -> Path:
         f"{_invalid_html(out)}"
         f"<h2>Success rate (%)</h2>{table_html(summary['table'])}"
         + (f"<h2>By constraint</h2><p>A task counts in every constraint it carries.</p>"
-           f"{constraint_html(summary['constraints'])}" if summary.get("constraints") else "") +
+           f"{constraint_html(summary['constraints'])}" if summary.get("constraints") else "")
+        + (robustness_html(summary["variants"]["planners"], summary["variants"]["k"]) if summary.get("variants") else "") +
         "<h2>Planners</h2><table><tr><th>planner</th><th>success</th><th>model calls</th><th>calls/step</th>"
         f"<th>tokens</th><th>cost</th><th>discrepancies</th><th>replans</th><th>errors</th></tr>{per_rows}</table>"
         f"<div>{plots}</div>"

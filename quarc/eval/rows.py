@@ -74,6 +74,9 @@ class ResultRow(Strict):
     infeasible_executed: Count = 0
     notes: list[str] = []
     constraints: list[str] | None = None  # the task's constraint tags (quarc-plus); absent for untagged tasks
+    variant_of: str | None = None  # --paraphrases / --jitter: the task this episode's task varies
+    paraphrase: Count | None = None  # which phrasing (0: the task's own)
+    jitter: Count | None = None  # which layout (0: the task's own)
     effects: list[str] = []
     backend_config: dict[str, Any] | None = None  # trial rows: the model's settings (no secrets)
     steps_trace: list[dict[str, Any]] | None = None  # trial rows: every step with its trace
@@ -93,8 +96,13 @@ class ResultRow(Strict):
 
 def tags(task) -> dict:
     """``{"constraints": [...]}`` for a tagged task (quarc-plus), ``{}`` otherwise: rows of
-    untagged tasks stay exactly as they were."""
-    return {"constraints": list(task.constraints)} if task.constraints else {}
+    untagged tasks stay exactly as they were; a robustness variant adds ``variant_of`` and its
+    ``paraphrase`` and/or ``jitter`` index."""
+    out = {"constraints": list(task.constraints)} if task.constraints else {}
+    if getattr(task, "variant_of", None):
+        out["variant_of"] = task.variant_of
+        out.update({k: getattr(task, k) for k in ("paraphrase", "jitter") if getattr(task, k) is not None})
+    return out
 
 
 def _missing(d: dict, kind: str) -> list[str]:

@@ -27,8 +27,11 @@ from quarc.errors import QuarcError
 from quarc.models.registry import check_options
 from quarc.planners.registry import factory, names, needs_model
 from quarc.strict import Strict, did_you_mean, one_line
+from quarc.tasks.variants import MAX_VARIANTS
 
 RUN_FORMAT = "quarc-run/1"
+#: The paper's camera image (width, height): the default observation of `eval`, `bench loop` and `play`.
+PAPER_IMAGE_SIZE = (1920, 1080)
 Positive = Annotated[int, Field(ge=1)]
 NonNegative = Annotated[int, Field(ge=0)]
 Side = Annotated[int, Field(ge=16, le=7680)]
@@ -64,7 +67,7 @@ class RunConfig(Strict):
     retry_errors: bool = False
     sim: Literal["mujoco", "symbolic"] = "mujoco"
     physics: Literal["fast", "full"] = "fast"
-    image_size: tuple[Side, Side] | None = (960, 540)
+    image_size: tuple[Side, Side] | None = PAPER_IMAGE_SIZE
     video: bool = False
     temperature: Annotated[float, Field(ge=0.0, le=2.0)] = 0.0
     max_tokens: Positive | None = None
@@ -76,6 +79,9 @@ class RunConfig(Strict):
     extra_steps: NonNegative = 3
     progress: bool = True
     stop_after_unreachable: NonNegative = 3
+    paraphrases: Annotated[int, Field(ge=0, le=MAX_VARIANTS)] = 0
+    jitter: Annotated[int, Field(ge=0, le=MAX_VARIANTS)] = 0
+    variant_seed: NonNegative = 0
 
     @model_validator(mode="after")
     def _sensible(self):
@@ -107,6 +113,12 @@ def idle_options(c: RunConfig) -> list[str]:
         out.append(f"--physics {c.physics} is a MuJoCo setting; the symbolic world has no physics")
     if c.ray_address and c.backend != "ray":
         out.append("--ray-address only acts with --backend ray")
+    for flag, k in (("--paraphrases", c.paraphrases), ("--jitter", c.jitter)):
+        if k == 1:
+            out.append(f"{flag} 1 runs only the task's own {'phrasing' if flag == '--paraphrases' else 'layout'}; "
+                       "give 2 or more (the task's own is the first)")
+    if c.variant_seed and not (c.paraphrases or c.jitter):
+        out.append("--variant-seed only acts with --paraphrases or --jitter")
     planners = ", ".join(c.planners)
     if not _model_planners(c.planners):
         for name, value in (("--base-url", c.base_url), ("--model-option/--timeout/--max-retries", c.model_options or None)):

@@ -32,7 +32,7 @@ from quarc.eval.live import LiveEpisode, run_marker
 from quarc.eval.progress import Progress
 from quarc.eval.results import ResultsWriter, episode_id, file_id, read_results, write_json_atomic
 from quarc.eval.rows import error_kind, row_line, tags
-from quarc.eval.runconfig import RUN_FORMAT, check_config, prepare_folder, read_run_record
+from quarc.eval.runconfig import PAPER_IMAGE_SIZE, RUN_FORMAT, check_config, prepare_folder, read_run_record
 from quarc.eval.summary import write_outputs
 from quarc.models.local import THREADS_ENV, cpu_count
 from quarc.models.registry import create_cached
@@ -41,12 +41,13 @@ from quarc.planners.registry import create_for_run as create_planner
 from quarc.planners.registry import needs_model
 from quarc.tasks import load_tasks
 from quarc.tasks.model import Category
+from quarc.tasks.variants import SEP, base_id, expand, expand_all
 from quarc.world.worlds import create_for_run as create_world
 
 #: Fields that decide which episodes a run holds; a resumed run must match them.
 _IDENTITY = ("tasks", "planners", "model", "base_url", "categories", "task_ids", "limit", "seeds", "sim", "physics",
              "temperature", "max_tokens", "constrain", "max_replans", "samples", "extra_steps", "image_size",
-             "model_options")
+             "model_options", "paraphrases", "jitter", "variant_seed")
 
 #: Backend options that change how a request is made, not what it answers: not part of a run's identity.
 _TRANSPORT_OPTIONS = ("timeout", "max_retries", "key_env", "base_url")
@@ -71,7 +72,7 @@ class EvalConfig:
     retry_errors: bool = False  # with resume: run again the episodes that ended in an error
     sim: str = "mujoco"  # "mujoco" or "symbolic"
     physics: str = "fast"
-    image_size: tuple[int, int] | None = (960, 540)  # observation images; None: none
+    image_size: tuple[int, int] | None = PAPER_IMAGE_SIZE  # observation images (the paper's 1920x1080); None: none
     video: bool = False
     temperature: float = 0.0
     max_tokens: int | None = None
@@ -83,6 +84,9 @@ class EvalConfig:
     extra_steps: int = 3
     progress: bool = True
     stop_after_unreachable: int = 3  # stop scheduling after this many episodes in a row cannot reach the model (0: never)
+    paraphrases: int = 0  # K phrasings per task (the task's own first; 0: only its own), quarc.tasks.variants
+    jitter: int = 0  # N layouts per task (the task's own first; 0: only its own)
+    variant_seed: int = 0  # draws other phrasings and layouts
 
     def identity(self) -> dict:
         d = dataclasses.asdict(self)
@@ -103,6 +107,8 @@ def select_tasks(cfg: EvalConfig):
             if per[t.category] <= cfg.limit:
                 kept.append(t)
         tasks = kept
+    if tasks and (cfg.paraphrases or cfg.jitter):
+        tasks = expand_all(tasks, cfg.paraphrases, cfg.jitter, cfg.variant_seed)
     if not tasks:
         if not ts.tasks and ts.invalid:
             first = ts.invalid[0]
@@ -146,6 +152,21 @@ def _tasks_for(cfg: EvalConfig, seed: int):
     if key not in _WORKER:
         _WORKER[key] = load_tasks(cfg.tasks, seed=seed)
     return _WORKER[key]
+
+
+def _task_for(cfg: EvalConfig, seed: int, task_id: str):
+    """The task an episode runs: from the source, or a variant made again from it (the same for
+    the same run: variants are seeded)."""
+    if SEP not in task_id:
+        return _tasks_for(cfg, seed).get(task_id)
+    base = _tasks_for(cfg, seed).get(base_id(task_id))
+    key = ("variants", cfg.tasks, seed, base.id, cfg.paraphrases, cfg.jitter, cfg.variant_seed)
+    if key not in _WORKER:
+        _WORKER[key] = {t.id: t for t in expand(base, cfg.paraphrases, cfg.jitter, cfg.variant_seed)}
+    try:
+        return _WORKER[key][task_id]
+    except KeyError:
+        raise QuarcError(f"{task_id} is no variant of this run") from None
 
 
 def planner_settings(cfg: EvalConfig) -> dict:
@@ -195,7 +216,7 @@ def _run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
     planner_name, task_id, seed = key
     eid = episode_id(planner_name, task_id, seed)
     out = Path(cfg.out)
-    task = _tasks_for(cfg, seed).get(task_id)
+    task = _task_for(cfg, seed, task_id)
     t0 = time.perf_counter()
     world = planner = video = None
     live = LiveEpisode(out, eid, {"task": task.id, "category": task.category.title, "planner": planner_name,

@@ -8,6 +8,7 @@ from pathlib import Path
 from quarc.eval.plots import plot_all
 from quarc.eval.report import write_report
 from quarc.eval.results import invalid_tasks, write_json_atomic
+from quarc.eval import robustness as R
 from quarc.eval.table import constraint_table, markdown, success_table
 
 
@@ -38,9 +39,17 @@ def summarise(rows, planners) -> dict:
     return out
 
 
+def variant_count(cfg) -> int:
+    """The variants per task of run ``cfg``: phrasings times layouts."""
+    return max(1, getattr(cfg, "paraphrases", 0) or 1) * max(1, getattr(cfg, "jitter", 0) or 1)
+
+
 def write_outputs(cfg, rows, out: Path, log=print) -> dict:
     planners = [p for p in cfg.planners if any(r["planner"] == p for r in rows)]
     summary = summarise(rows, planners)
+    variants = R.robustness(rows, planners)
+    if variants:  # runs with --paraphrases / --jitter only; other summaries stay as they were
+        summary["variants"] = {"k": variant_count(cfg), "planners": variants}
     invalid = invalid_tasks(out)
     summary["invalid_tasks"] = len(invalid)
     if invalid:
@@ -49,6 +58,8 @@ def write_outputs(cfg, rows, out: Path, log=print) -> dict:
             f"the reasons are in {Path(out) / 'invalid_tasks.json'} (or: quarc tasks list --tasks {cfg.tasks})")
     write_json_atomic(out / "summary.json", summary)
     md = markdown(summary["table"], summary.get("constraints")) if planners else "(no episodes)"
+    if variants:
+        md += "\n" + R.markdown(variants, summary["variants"]["k"])
     (out / "table.md").write_text(md + "\n")
     try:
         summary["plots"] = plot_all(summary["table"], rows, out)

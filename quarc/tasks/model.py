@@ -131,6 +131,11 @@ class Task:
     source: str = ""
     notes: tuple[str, ...] = field(default=(), compare=False)  # normalisations applied on reading
     constraints: tuple[str, ...] = ()  # tags of :data:`CONSTRAINTS`; v1 and ``quarc`` tasks carry none
+    #: a robustness variant (``quarc eval --paraphrases K`` / ``--jitter N``, :mod:`quarc.tasks.variants`):
+    #: the id of the task it varies, and which phrasing and layout it is (0: the task's own)
+    variant_of: str | None = None
+    paraphrase: int | None = None
+    jitter: int | None = None
 
     @property
     def index(self) -> str:

@@ -16,6 +16,7 @@ from pathlib import Path
 from quarc.apps.argtypes import image_size
 from quarc.errors import QuarcError
 from quarc.eval.results import file_id
+from quarc.eval.runconfig import PAPER_IMAGE_SIZE
 from quarc.eval.runner import EvalConfig, run_eval
 from quarc.eval.table import markdown
 from quarc.planners.human import DESK
@@ -48,7 +49,8 @@ def add_parsers(sub, bench_sub) -> None:
     p.add_argument("--seeds", nargs="+", type=int, default=[0])
     p.add_argument("--sim", default="mujoco", choices=["mujoco", "symbolic"])
     p.add_argument("--physics", default="fast", choices=["fast", "full"])
-    p.add_argument("--image-size", default=(960, 540), type=image_size, help="camera image WxH (MuJoCo), or none")
+    p.add_argument("--image-size", default=PAPER_IMAGE_SIZE, type=image_size,
+                   help="camera image WxH (MuJoCo), or none (default 1920x1080)")
     p.add_argument("--out", help="run folder (default runs/play/<task>-<sim>)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
     p.add_argument("--open", action="store_true", help="open the page in this machine's web browser")
