@@ -105,11 +105,15 @@ def cmd_eval(args) -> int:
     if "human" in cfg.planners:
         raise QuarcError("the planner 'human' needs a person at the web app: add --serve (or use quarc play)")
     summary = run_eval(cfg, log=lambda m: print(m, file=sys.stderr))
-    print(markdown(summary["table"], summary.get("constraints")))
-    if summary.get("variants"):
-        print(robustness_markdown(summary["variants"]["planners"], summary["variants"]["k"]))
+    _print_tables(summary)
     print(f"\nresults: {cfg.out}/results.jsonl\nreport:  {summary['report']}")
     return _exit_code(summary, lambda m: print(m, file=sys.stderr))
+
+
+def _print_tables(summary: dict) -> None:
+    print(markdown(summary["table"], summary.get("constraints")))
+    if summary.get("variants"):  # --paraphrases / --jitter: mean and worst-of-K
+        print(robustness_markdown(summary["variants"]["planners"], summary["variants"]["k"]))
 
 
 def _exit_code(summary: dict, say) -> int:
@@ -136,7 +140,7 @@ def cmd_report(args) -> int:
         say(f"warning: {w}")
     summary = write_outputs(cfg, rows, out, log=say)
     summary["not_run"] = max(0, rec.episodes - len(rows))
-    print(markdown(summary["table"], summary.get("constraints")))
+    _print_tables(summary)
     print(f"\nreport:  {summary['report']}")
     rc = _exit_code(summary, say)
     return 1 if rows.warnings else rc
