@@ -109,6 +109,9 @@ def select_tasks(cfg: EvalConfig):
         tasks = kept
     if tasks and (cfg.paraphrases or cfg.jitter):
         tasks = expand_all(tasks, cfg.paraphrases, cfg.jitter, cfg.variant_seed)
+        for t in tasks:  # episodes run in this process (one local worker) take them from here
+            for s in cfg.seeds:  # (variants exist for the built-in suites only, which no seed changes)
+                _WORKER.setdefault(_variants_key(cfg, s, t.variant_of), {})[t.id] = t
     if not tasks:
         if not ts.tasks and ts.invalid:
             first = ts.invalid[0]
@@ -154,14 +157,18 @@ def _tasks_for(cfg: EvalConfig, seed: int):
     return _WORKER[key]
 
 
+def _variants_key(cfg: EvalConfig, seed: int, base: str) -> tuple:
+    return ("variants", cfg.tasks, seed, base, cfg.paraphrases, cfg.jitter, cfg.variant_seed)
+
+
 def _task_for(cfg: EvalConfig, seed: int, task_id: str):
     """The task an episode runs: from the source, or a variant made again from it (the same for
     the same run: variants are seeded)."""
     if SEP not in task_id:
         return _tasks_for(cfg, seed).get(task_id)
-    base = _tasks_for(cfg, seed).get(base_id(task_id))
-    key = ("variants", cfg.tasks, seed, base.id, cfg.paraphrases, cfg.jitter, cfg.variant_seed)
+    key = _variants_key(cfg, seed, base_id(task_id))
     if key not in _WORKER:
+        base = _tasks_for(cfg, seed).get(base_id(task_id))
         _WORKER[key] = {t.id: t for t in expand(base, cfg.paraphrases, cfg.jitter, cfg.variant_seed)}
     try:
         return _WORKER[key][task_id]
