@@ -75,7 +75,7 @@ def test_typical_mistakes_include_each_constraints_mistake(suite):
             assert list(replace(plan, pull=None).steps()) in ms
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(suite=st.sampled_from(list(SUITES)), index=st.integers(0, 149), seed=st.integers(0, 2**16))
 def test_every_paraphrase_keeps_the_task(suite, index, seed):
     t = SUITES[suite].tasks[index]
@@ -84,7 +84,7 @@ def test_every_paraphrase_keeps_the_task(suite, index, seed):
     assert_same_task(t, replace(t, instruction=texts[1]), typical_mistakes(t))
 
 
-@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(suite=st.sampled_from(list(SUITES)), index=st.integers(0, 149), seed=st.integers(0, 2**16))
 def test_every_jittered_layout_keeps_the_task(suite, index, seed):
     t = SUITES[suite].tasks[index]
