@@ -266,3 +266,15 @@ def test_a_worker_gives_its_embedded_model_a_share_of_the_cpus(monkeypatch):
     monkeypatch.setenv(THREADS_ENV, "3")  # the user's choice stands
     _init_worker(2)
     assert cpu_count() == 3
+
+
+def test_observations_default_to_the_papers_1920x1080():
+    from quarc.apps.cli import build_parser
+    from quarc.eval.runconfig import RunConfig
+
+    p = build_parser()
+    assert p.parse_args(["eval"]).image_size == (1920, 1080) == EvalConfig().image_size
+    assert p.parse_args(["bench", "loop"]).image_size == (1920, 1080)
+    assert p.parse_args(["eval", "--image-size", "960x540"]).image_size == (960, 540)
+    assert p.parse_args(["eval", "--image-size", "none"]).image_size is None
+    assert RunConfig.model_fields["image_size"].default == (1920, 1080)

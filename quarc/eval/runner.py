@@ -164,7 +164,7 @@ def _variants_key(cfg: EvalConfig, seed: int, base: str) -> tuple:
 def _task_for(cfg: EvalConfig, seed: int, task_id: str):
     """The task an episode runs: from the source, or a variant made again from it (the same for
     the same run: variants are seeded)."""
-    if SEP not in task_id:
+    if not (cfg.paraphrases or cfg.jitter) or SEP not in task_id:
         return _tasks_for(cfg, seed).get(task_id)
     key = _variants_key(cfg, seed, base_id(task_id))
     if key not in _WORKER:
