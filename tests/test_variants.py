@@ -193,3 +193,13 @@ def test_runs_without_variants_are_unchanged(tmp_path):
     row = json.loads((out / "results.jsonl").read_text())
     assert "variants" not in s and not {"variant_of", "paraphrase", "jitter"} & set(row)
     assert "Robustness" not in (out / "table.md").read_text()
+
+
+def test_bench_planners_carries_the_reference_and_fails_the_typical_mistake():
+    from quarc.apps.bench_planners import MODEL_PLANNERS, bench_planners
+
+    res = bench_planners("quarc-plus", limit=2)
+    assert set(res["reference"]) == set(res["mistake"]) == set(MODEL_PLANNERS)
+    assert all(c["success"] == c["episodes"] == 2 for c in res["reference"].values())
+    assert all(c["success"] == 0 for c in res["mistake"].values())
+    assert res["reference"]["sc-sample"]["calls_per_step"] == 5.0

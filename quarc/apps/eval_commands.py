@@ -75,6 +75,12 @@ def add_parsers(sub, bench_sub) -> None:
     b.add_argument("--episodes", type=positive_int, default=5, help="one task of each category, this many in all")
     b.set_defaults(func=cmd_bench_loop)
 
+    bp = bench_sub.add_parser("planners", help="every model planner with scripted models (reference / typical mistake)")
+    bp.add_argument("--json", default="-", type=output_file, help="output path or - (default)")
+    bp.add_argument("--tasks", default="quarc-plus")
+    bp.add_argument("--limit", type=positive_int, help="only the first N tasks")
+    bp.set_defaults(func=cmd_bench_planners)
+
     q = sub.add_parser("demo", help="run the offline demo")
     q.add_argument("--out", default="runs/demo", type=output_dir, help="folder for the demo's results")
     q.add_argument("--model", default="local", help="model for the closed-loop part (default: the embedded one)")
@@ -152,6 +158,18 @@ def _episodes_or_none(cfg, say):
     except QuarcError as e:  # the task source moved: the rows are read without that check
         say(f"warning: cannot read the run's tasks ({e}); rows are not checked against its episodes")
         return None
+
+
+def cmd_bench_planners(args) -> int:
+    from quarc.apps.bench_planners import bench_planners  # the generators' checks: only for this command
+
+    res = bench_planners(tasks=args.tasks, limit=args.limit)
+    text = json.dumps(res, indent=1)
+    if args.json != "-":
+        with open_output(args.json) as f:
+            f.write(text + "\n")
+    print(text)
+    return 0
 
 
 def cmd_bench_loop(args) -> int:
