@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from quarc.apps.argtypes import (image_size, non_negative_int, output_dir, output_file, positive_float, positive_int,
-                                 temperature)
+                                 temperature, variant_count)
 from quarc.apps.bench_loop import bench_loop
 from quarc.apps.demo import run_demo
 from quarc.apps.models_commands import add_model_arguments, model_options
@@ -15,10 +15,11 @@ from quarc.apps.output import open_output
 from quarc.apps.web.commands import add_serve_arguments, serve_eval
 from quarc.errors import QuarcError
 from quarc.eval.results import read_results
-from quarc.eval.runconfig import check_config, read_run_record
+from quarc.eval.variant_scores import markdown as variants_markdown
+from quarc.eval.runconfig import PAPER_IMAGE_SIZE, check_config, read_run_record
 from quarc.eval.runner import EvalConfig, run_episodes, run_eval
 from quarc.eval.summary import write_outputs
-from quarc.eval.table import markdown
+from quarc.eval.table import markdown, robustness_markdown
 from quarc.models.cache import default_cache_path
 from quarc.world.faults import parse_faults
 from quarc.world.perception import parse_perturbations
@@ -48,7 +49,8 @@ def add_parsers(sub, bench_sub) -> None:
     e.add_argument("--retry-errors", action="store_true", help="with --resume: rerun episodes that ended in an error")
     e.add_argument("--sim", default="mujoco", choices=WORLDS.names())
     e.add_argument("--physics", default="fast", choices=["fast", "full"])
-    e.add_argument("--image-size", default=(960, 540), type=image_size, help="observation image WxH, or none")
+    e.add_argument("--image-size", default=PAPER_IMAGE_SIZE, type=image_size,
+                   help="observation image WxH, or none (default 1920x1080, the paper's camera)")
     e.add_argument("--video", action="store_true", help="record an mp4 of every episode (MuJoCo)")
     e.add_argument("--temperature", type=temperature, default=0.0)
     e.add_argument("--max-tokens", type=positive_int)
@@ -58,6 +60,11 @@ def add_parsers(sub, bench_sub) -> None:
     e.add_argument("--samples", type=positive_int, default=5, help="samples per step of sc-sample")
     e.add_argument("--stop-after-unreachable", type=non_negative_int, default=3, metavar="N",
                    help="stop scheduling episodes after N in a row could not reach the model (0: never; default 3)")
+    e.add_argument("--paraphrases", type=variant_count, default=0, metavar="K",
+                   help="K phrasings per task from the generator's templates (the task's own first; built-in suites)")
+    e.add_argument("--jitter", type=variant_count, default=0, metavar="N",
+                   help="N layouts per task, bowls moved within their constraint's region (the task's own first)")
+    e.add_argument("--variant-seed", type=non_negative_int, default=0, help="seed of the phrasings and layouts")
     e.add_argument("--quiet", action="store_true", help="no progress lines")
     e.add_argument("--faults", nargs="+", default=[], metavar="NAME[=P]",
                    help="inject execution faults, each striking with probability P (see quarc faults; default: none)")
@@ -74,7 +81,7 @@ def add_parsers(sub, bench_sub) -> None:
     b.add_argument("--json", default="-", type=output_file, help="output path or - (default)")
     b.add_argument("--sim", default="mujoco", choices=WORLDS.names())
     b.add_argument("--physics", default="fast", choices=["fast", "full"])
-    b.add_argument("--image-size", default=(960, 540), type=image_size)
+    b.add_argument("--image-size", default=PAPER_IMAGE_SIZE, type=image_size, help="default 1920x1080")
     b.add_argument("--planner", default="cot-sc-sa")
     b.add_argument("--tasks", default="quarc")
     b.add_argument("--episodes", type=positive_int, default=5, help="one task of each category, this many in all")
@@ -93,6 +100,11 @@ def add_parsers(sub, bench_sub) -> None:
     w.add_argument("--physics", default="fast", choices=["fast", "full"])
     w.add_argument("--image-size", default=(960, 540), type=image_size, help="observation image WxH, or none")
     w.set_defaults(func=cmd_bench_sweep)
+    bp = bench_sub.add_parser("planners", help="every model planner with scripted models (reference / typical mistake)")
+    bp.add_argument("--json", default="-", type=output_file, help="output path or - (default)")
+    bp.add_argument("--tasks", default="quarc-plus")
+    bp.add_argument("--limit", type=positive_int, help="only the first N tasks")
+    bp.set_defaults(func=cmd_bench_planners)
 
     q = sub.add_parser("demo", help="run the offline demo")
     q.add_argument("--out", default="runs/demo", type=output_dir, help="folder for the demo's results")
@@ -114,6 +126,7 @@ def config_from_args(args) -> EvalConfig:
         cache=args.cache, cache_path=args.cache_path or str(default_cache_path()), max_replans=args.max_replans, samples=args.samples,
         progress=not args.quiet, stop_after_unreachable=args.stop_after_unreachable,
         faults=parse_faults(args.faults), perturb=parse_perturbations(args.perturb),
+        paraphrases=args.paraphrases, jitter=args.jitter, variant_seed=args.variant_seed,
     )
 
 
@@ -133,9 +146,16 @@ def cmd_eval(args) -> int:
     if "human" in cfg.planners:
         raise QuarcError("the planner 'human' needs a person at the web app: add --serve (or use quarc play)")
     summary = run_eval(cfg, log=lambda m: print(m, file=sys.stderr))
-    print(markdown(summary["table"], summary.get("constraints")))
+    _print_tables(summary)
     print(f"\nresults: {cfg.out}/results.jsonl\nreport:  {summary['report']}")
     return _exit_code(summary, lambda m: print(m, file=sys.stderr))
+
+
+def _print_tables(summary: dict) -> None:
+    print(markdown(summary["table"], summary.get("constraints")) + robustness_markdown(summary.get("recovery"),
+                                                                                      summary.get("perturbation")))
+    if summary.get("variants"):  # --paraphrases / --jitter: mean and worst-of-K
+        print(variants_markdown(summary["variants"]["planners"], summary["variants"]["k"]))
 
 
 def _exit_code(summary: dict, say) -> int:
@@ -162,7 +182,7 @@ def cmd_report(args) -> int:
         say(f"warning: {w}")
     summary = write_outputs(cfg, rows, out, log=say)
     summary["not_run"] = max(0, rec.episodes - len(rows))
-    print(markdown(summary["table"], summary.get("constraints")))
+    _print_tables(summary)
     print(f"\nreport:  {summary['report']}")
     rc = _exit_code(summary, say)
     return 1 if rows.warnings else rc
@@ -174,6 +194,18 @@ def _episodes_or_none(cfg, say):
     except QuarcError as e:  # the task source moved: the rows are read without that check
         say(f"warning: cannot read the run's tasks ({e}); rows are not checked against its episodes")
         return None
+
+
+def cmd_bench_planners(args) -> int:
+    from quarc.apps.bench_planners import bench_planners  # the generators' checks: only for this command
+
+    res = bench_planners(tasks=args.tasks, limit=args.limit)
+    text = json.dumps(res, indent=1)
+    if args.json != "-":
+        with open_output(args.json) as f:
+            f.write(text + "\n")
+    print(text)
+    return 0
 
 
 def cmd_bench_loop(args) -> int:
