@@ -128,6 +128,25 @@ def test_cli_lists_faults_and_perturbations_and_refuses_bad_ones(capsys, tmp_pat
     assert main(["eval", "--planner", "oracle", "--sim", "symbolic", "--perturb", "miss-bowl=-1", "--out", str(tmp_path / "r")]) == 2
 
 
+def test_a_world_that_takes_no_faults_is_refused_before_the_run(tmp_path, capsys):
+    from quarc.world import worlds
+
+    class PlainWorld(SymbolicWorld):  # a plugin world that does not execute fault courses
+        name = "plain"
+        takes_faults = False
+
+    worlds.WORLDS.register("plain", PlainWorld)
+    try:
+        argv = ["eval", "--planner", "oracle", "--sim", "plain", "--faults", "scoop-empty", "--image-size", "none",
+                "--out", str(tmp_path / "r")]
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert "the plain world does not support --faults" in err and len(err.strip().splitlines()) == 1
+        assert not (tmp_path / "r" / "results.jsonl").exists()
+    finally:
+        worlds.WORLDS.unregister("plain")
+
+
 def test_perturbations_change_the_object_list_only():
     t = task([SRC, DST, bowl("red", 0.5, 0.3, "mung beans")], SCOOP_ANSWER)
     for name, word in (("miss-bowl", "not listed"), ("swap-colors", "each other's colour"), ("wrong-topping", "listed as")):

@@ -13,7 +13,7 @@ from quarc.models.base import Capabilities, Completion, GenerationParams, Messag
 from quarc.models.cache import CachedModel, CacheStore, cache_key, request_record, with_cache
 from quarc.models.pricing import PriceTable, cost
 from quarc.models.replay import ReplayModel
-from quarc.models.retry import Retryable, RetryPolicy, parse_retry_after, retry_call
+from quarc.models.retry import Retryable, RetryPolicy, parse_retry_after, retry_call_async
 from quarc.models.scripted import ScriptedModel
 from quarc.models.secrets import Secret, public_url, redact
 
@@ -293,6 +293,16 @@ def test_backoff_is_exponential_with_jitter_and_honours_retry_after():
     assert p.delay(0, retry_after=7.0, rng=lambda: 1.0) == 7.0  # the server's wait is a lower bound
     assert p.delay(3, retry_after=1.0, rng=lambda: 1.0) == 8.0
     assert RetryPolicy(max_retry_after=30).delay(0, retry_after=600, rng=lambda: 1.0) == 30
+
+
+def retry_call(attempt, policy, sleep):
+    """The retry loop on a plain function, as the backends drive it from their event loop."""
+    import asyncio
+
+    async def attempt_async():
+        return attempt()
+
+    return asyncio.run(retry_call_async(attempt_async, policy, sleep=sleep))
 
 
 def test_retry_call_with_a_fake_clock():

@@ -196,26 +196,27 @@ def _episodes_or_none(cfg, say):
         return None
 
 
+def _print_json(res: dict, path: str) -> None:
+    """A bench's result as JSON on stdout, and also in ``path`` unless it is ``-``."""
+    text = json.dumps(res, indent=1)
+    if path != "-":
+        with open_output(path) as f:
+            f.write(text + "\n")
+    print(text)
+
+
 def cmd_bench_planners(args) -> int:
     from quarc.apps.bench_planners import bench_planners  # the generators' checks: only for this command
 
     res = bench_planners(tasks=args.tasks, limit=args.limit)
-    text = json.dumps(res, indent=1)
-    if args.json != "-":
-        with open_output(args.json) as f:
-            f.write(text + "\n")
-    print(text)
+    _print_json(res, args.json)
     return 0
 
 
 def cmd_bench_loop(args) -> int:
     res = bench_loop(sim=args.sim, physics=args.physics, image_size=args.image_size, planner=args.planner,
                      tasks=args.tasks, episodes=args.episodes)
-    text = json.dumps(res, indent=1)
-    if args.json != "-":
-        with open_output(args.json) as f:
-            f.write(text + "\n")
-    print(text)
+    _print_json(res, args.json)
     return 0
 
 
@@ -227,11 +228,7 @@ def cmd_bench_sweep(args) -> int:
     res = bench_sweep(latency_s=args.latency, concurrency=args.concurrency, workers=args.workers, planner=args.planner,
                       tasks=args.tasks, limit=args.limit, sim=args.sim, physics=args.physics,
                       image_size=args.image_size)
-    text = json.dumps(res, indent=1)
-    if args.json != "-":
-        with open_output(args.json) as f:
-            f.write(text + "\n")
-    print(text)
+    _print_json(res, args.json)
     print(f"{res['episodes_per_minute']} episodes/min against {res['model_bound_episodes_per_minute']} model-bound "
           f"({res['ratio']:.0%}) with {res['in_flight']} in flight at {res['latency_s']:g} s", file=sys.stderr)
     return 0

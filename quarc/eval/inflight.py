@@ -20,6 +20,31 @@ from quarc.errors import QuarcError
 _POLL_S = 0.5
 
 
+def _feed(todo: Iterable, capacity: int, stop, feed, done, idle=lambda: None) -> Iterator:
+    """Keep up to ``capacity`` keys of ``todo`` in ``feed`` and yield the rows that come back on
+    ``done``, until every key fed has come back; no new key once ``stop()`` is true. ``idle()``
+    runs while no row comes (it may raise: a worker that died)."""
+    keys = iter(todo)
+    pending = 0
+    while True:
+        while pending < capacity and not stop():
+            key = next(keys, None)
+            if key is None:
+                break
+            feed.put(key)
+            pending += 1
+        if not pending:
+            return
+        while True:
+            try:
+                row = done.get(timeout=_POLL_S)  # a timeout, so that Ctrl-C is taken at once
+                break
+            except queue.Empty:
+                idle()
+        pending -= 1
+        yield row
+
+
 def in_threads(run: Callable, todo: Iterable, k: int, stop=lambda: False) -> Iterator:
     """``run(key)`` for every key of ``todo``, at most ``k`` at once in daemon threads; yields the
     results as they finish. ``run`` must not raise (a runner's ``run_one`` records errors as rows).
@@ -36,26 +61,8 @@ def in_threads(run: Callable, todo: Iterable, k: int, stop=lambda: False) -> Ite
     threads = [threading.Thread(target=worker, name=f"quarc-episode-{i}", daemon=True) for i in range(k)]
     for t in threads:
         t.start()
-    keys = iter(todo)
-    pending = 0
     try:
-        while True:
-            while pending < k and not stop():
-                key = next(keys, None)
-                if key is None:
-                    break
-                feed.put(key)
-                pending += 1
-            if not pending:
-                return
-            while True:
-                try:
-                    row = done.get(timeout=_POLL_S)  # a timeout, so that Ctrl-C is taken at once
-                    break
-                except queue.Empty:
-                    continue
-            pending -= 1
-            yield row
+        yield from _feed(todo, k, stop, feed, done)
     finally:
         for _ in threads:
             feed.put(None)
@@ -87,30 +94,15 @@ def in_processes(run: Callable, todo: Iterable, workers: int, k: int, stop=lambd
              for _ in range(workers)]
     for p in procs:
         p.start()
-    keys = iter(todo)
-    pending = 0
+    def check_alive() -> None:
+        dead = [p for p in procs if not p.is_alive()]
+        if dead:
+            raise QuarcError(f"a worker process ended (exit code {dead[0].exitcode}) with episodes in "
+                             "flight; they are not recorded: --resume runs them")
+
     ok = False
     try:
-        while True:
-            while pending < workers * k and not stop():
-                key = next(keys, None)
-                if key is None:
-                    break
-                feed.put(key)
-                pending += 1
-            if not pending:
-                break
-            while True:
-                try:
-                    row = done.get(timeout=_POLL_S)
-                    break
-                except queue.Empty:
-                    dead = [p for p in procs if not p.is_alive()]
-                    if dead:
-                        raise QuarcError(f"a worker process ended (exit code {dead[0].exitcode}) with episodes in "
-                                         "flight; they are not recorded: --resume runs them") from None
-            pending -= 1
-            yield row
+        yield from _feed(todo, workers * k, stop, feed, done, check_alive)
         ok = True
     finally:
         if ok:

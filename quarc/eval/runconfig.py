@@ -27,9 +27,10 @@ from quarc.errors import QuarcError
 from quarc.models.registry import backend_name, check_options
 from quarc.planners.registry import factory, names, needs_model
 from quarc.strict import Strict, did_you_mean, one_line
+from quarc.tasks.variants import MAX_VARIANTS
 from quarc.world.faults import FAULTS
 from quarc.world.perception import PERTURBATIONS
-from quarc.tasks.variants import MAX_VARIANTS
+from quarc.world.worlds import WORLDS
 
 RUN_FORMAT = "quarc-run/1"
 #: The paper's camera image (width, height): the default observation of `eval`, `bench loop` and `play`.
@@ -68,7 +69,7 @@ class RunConfig(Strict):
     out: Annotated[str, Field(min_length=1)]
     resume: bool = False
     retry_errors: bool = False
-    sim: Literal["mujoco", "symbolic"] = "mujoco"
+    sim: str = "mujoco"  # a registered world (quarc.world.worlds.WORLDS: built-in or a plugin's)
     physics: Literal["fast", "full"] = "fast"
     image_size: tuple[Side, Side] | None = PAPER_IMAGE_SIZE
     video: bool = False
@@ -90,6 +91,10 @@ class RunConfig(Strict):
 
     @model_validator(mode="after")
     def _sensible(self):
+        known_worlds = WORLDS.names()
+        if self.sim not in known_worlds:
+            raise ValueError(f"sim: unknown world {self.sim!r}{did_you_mean(self.sim, known_worlds)} "
+                             f"(known: {', '.join(known_worlds)})")
         for field_name, known in (("faults", FAULTS), ("perturb", PERTURBATIONS)):
             for k in getattr(self, field_name):
                 if k not in known:
@@ -209,6 +214,8 @@ def check_config(cfg) -> RunConfig:
     idle = idle_options(c)
     if idle:
         raise QuarcError("; ".join(idle))
+    if c.faults and not getattr(WORLDS.load(c.sim), "takes_faults", False):  # before any episode, not in each
+        raise QuarcError(f"the {c.sim} world does not support --faults (its class does not declare takes_faults)")
     if _model_planners(c.planners):  # the model's options, before the first episode (not in each one)
         opts = {k: v for k, v in c.model_options.items() if v is not None}
         if c.base_url:

@@ -68,35 +68,15 @@ class Retryable(Exception):
         self.kind = kind
 
 
-def retry_call(attempt: Callable[[], object], policy: RetryPolicy, *, sleep: Callable[[float], None] = time.sleep,
-               rng: Callable[[], float] = random.random,
-               on_retry: Callable[[int, Retryable, float], None] | None = None):
-    """Run ``attempt`` until it returns; retry on :class:`Retryable` per ``policy``.
-
-    Returns ``(result, retries)``. After the last retry the last :class:`Retryable` is raised with
-    ``.retries`` set; any other exception propagates at once.
-    """
-    retries = 0
-    while True:
-        try:
-            return attempt(), retries
-        except Retryable as e:
-            if retries >= policy.max_retries:
-                e.retries = retries  # type: ignore[attr-defined]
-                raise
-            wait = policy.delay(retries, e.retry_after, rng)
-            if on_retry is not None:
-                on_retry(retries + 1, e, wait)
-            sleep(wait)
-            retries += 1
-
-
 async def retry_call_async(attempt, policy: RetryPolicy, *, sleep, rng: Callable[[], float] = random.random,
                            on_retry: Callable[[int, Retryable, float], None] | None = None,
                            on_retryable: Callable[[Retryable, float], None] | None = None):
-    """:func:`retry_call` for a coroutine function ``attempt``; ``sleep(seconds)`` may return an
-    awaitable. ``on_retryable(error, wait)`` is told of every retryable failure before its wait
-    (the shared rate limiter pauses everybody on a ``Retry-After``)."""
+    """Await ``attempt()`` (a coroutine function) until it returns; retry on :class:`Retryable`
+    per ``policy``. Returns ``(result, retries)``; after the last retry the last
+    :class:`Retryable` is raised with ``.retries`` set; any other exception propagates at once.
+    ``sleep(seconds)`` may return an awaitable. ``on_retryable(error, wait)`` is told of every
+    retryable failure before its wait (the shared rate limiter pauses everybody on a
+    ``Retry-After``)."""
     retries = 0
     while True:
         try:

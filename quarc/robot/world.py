@@ -57,6 +57,7 @@ class MujocoWorld:
     """
 
     name = "mujoco"
+    takes_faults = True  # executes the fault courses of --faults (quarc.world.faults.install)
     run_settings = ("physics",)  # what it takes of a run's settings (quarc.world.worlds.create_for_run)
 
     def __init__(self, task: Task, physics: str = "fast", width: int | None = None, height: int | None = None,

@@ -192,6 +192,6 @@ def install(world, plan: FaultPlan | None) -> None:
     """Give ``world`` the episode's faults; a world that cannot take them is a clear error."""
     if plan is None:
         return
-    if not hasattr(world, "faults"):
+    if not getattr(world, "takes_faults", False):
         raise QuarcError(f"the {getattr(world, 'name', type(world).__name__)} world does not support --faults")
     world.faults = plan

@@ -13,6 +13,7 @@ class SymbolicWorld:
     """Implements :class:`quarc.world.interface.World` with :func:`quarc.world.dynamics.apply`."""
 
     name = "symbolic"
+    takes_faults = True  # executes the fault courses of --faults (quarc.world.faults.install)
 
     def __init__(self, task: Task, layout: Layout = DEFAULT_LAYOUT):
         self.task = task
