@@ -69,6 +69,10 @@ BAD = [
     ("per-category negative", ["tasks", "generate", "--per-category", "-3", "--out", "-"], "--per-category"),
     ("seed not a number", ["tasks", "list", "--seed", "x"], "--seed"),
     ("render width zero", ["render", "--task", "general_easy/1", "--out", "x.png", "--width", "0"], "--width"),
+    # a choice argparse knows: the closest is named too
+    ("world misspelt", ["eval", "--planner", "oracle", "--sim", "symbolc"], "did you mean 'symbolic'"),
+    ("command misspelt", ["evl", "--planner", "oracle"], "did you mean 'eval'"),
+    ("physics misspelt", [*EVAL, "--physics", "fats"], "did you mean 'fast'"),
 ]
 
 

@@ -10,11 +10,13 @@ that cannot be imported is an error.
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 
 from quarc import __version__
 from quarc.errors import Interrupted, QuarcError
 from quarc.registry import Registry
+from quarc.strict import did_you_mean
 
 COMMANDS = Registry("command module", group="quarc.commands")
 for _name in ("tasks", "sim", "models", "eval"):
@@ -23,10 +25,16 @@ COMMANDS.register("web", "quarc.apps.web.commands:add_parsers")
 COMMANDS.register("robustness", "quarc.apps.robustness_commands:add_parsers")
 
 
+_INVALID_CHOICE = re.compile(r"invalid choice: '(?P<word>[^']*)' \(choose from (?P<choices>.*?)\)$")
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse, with a usage error on one line (and where to look for the usage)."""
 
     def error(self, message):
+        m = _INVALID_CHOICE.search(message)  # argparse names the choices; say which one was meant
+        if m:
+            message += did_you_mean(m["word"], re.findall(r"'([^']*)'", m["choices"]) or m["choices"].split(", "))
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
