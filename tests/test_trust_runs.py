@@ -274,13 +274,17 @@ def test_an_interrupt_keeps_every_finished_episode_and_resume_completes(tmp_path
     assert "| Average | 100.0 (150/150) | 100.0 (150/150) |" in r.stdout
 
 
-def test_a_dead_backend_trips_the_breaker(tmp_path, capsys):
+def _free_port() -> int:
+    """A loopback port nothing listens on (a dead model server)."""
     import socket
 
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_a_dead_backend_trips_the_breaker(tmp_path, capsys):
+    port = _free_port()
     out = tmp_path / "run"
     argv = ["eval", "--planner", "naive-llm", "--model", "served-model", "--base-url", f"http://127.0.0.1:{port}/v1",
             "--max-retries", "0", "--timeout", "2", "--cache", "off", "--categories", "distance", "--limit", "5",
@@ -300,12 +304,7 @@ def test_a_dead_backend_trips_the_breaker(tmp_path, capsys):
 def test_a_dead_backend_with_episodes_in_flight(tmp_path, capsys):
     """By default a model behind a server has several episodes in flight: those already started
     end as errors once the breaker trips, each recorded once, and no new one starts."""
-    import socket
-
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
+    port = _free_port()
     out = tmp_path / "run"
     argv = ["eval", "--planner", "naive-llm", "--model", "served-model", "--base-url", f"http://127.0.0.1:{port}/v1",
             "--max-retries", "0", "--timeout", "2", "--cache", "off", "--limit", "4",
@@ -359,12 +358,7 @@ def test_invalid_tasks_of_the_source_are_reported_not_dropped_silently(tmp_path,
 
 
 def test_models_try_on_a_dead_backend_is_an_error_not_a_failure(tmp_path, capsys):
-    import socket
-
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
+    port = _free_port()
     out = tmp_path / "try.jsonl"
     rc, stdout, err = _cli(["models", "try", "--model", "served-model", "--base-url", f"http://127.0.0.1:{port}/v1",
                             "--max-retries", "0", "--planner", "naive-llm", "--task", "distance/1", "--json", str(out)],
