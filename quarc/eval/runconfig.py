@@ -118,7 +118,8 @@ def _takers(planners, setting: str) -> list[str]:
 _WAITING_BACKENDS = ("openai",)  # backends whose calls wait on a server (asynchronous client)
 
 
-def _waits_on_server(c) -> bool:
+def waits_on_server(c) -> bool:
+    """Whether the run has model planners whose model answers from behind a server."""
     if not _model_planners(c.planners):
         return False
     opts = {"base_url": c.base_url} if c.base_url else {}
@@ -143,7 +144,7 @@ def concurrency(c) -> int:
     ``stop_after_unreachable`` episodes, and the ones already in flight end as errors."""
     if c.concurrency is not None:
         return c.concurrency
-    if getattr(c, "backend", "local") == "local" and _waits_on_server(c):
+    if getattr(c, "backend", "local") == "local" and waits_on_server(c):
         return DEFAULT_SERVER_CONCURRENCY
     return 1
 
@@ -161,10 +162,10 @@ def idle_options(c: RunConfig) -> list[str]:
     if c.ray_address and c.backend != "ray":
         out.append("--ray-address only acts with --backend ray")
     for k in ("rpm", "tpm"):
-        if (c.model_options or {}).get(k) is not None and _model_planners(c.planners) and not _waits_on_server(c):
+        if (c.model_options or {}).get(k) is not None and _model_planners(c.planners) and not waits_on_server(c):
             out.append(f"--{k} limits the requests to a model server; {c.model!r} computes in the process")
     if c.concurrency is not None and c.concurrency > 1:
-        if not _waits_on_server(c):
+        if not waits_on_server(c):
             out.append(f"--concurrency {c.concurrency} only acts on a model behind a server (an OpenAI-compatible "
                        f"--model or --base-url); {c.model!r} with {', '.join(c.planners)} computes in the process")
         elif c.backend == "ray":

@@ -36,7 +36,8 @@ from quarc.eval.live import LiveEpisode, run_marker
 from quarc.eval.progress import Progress
 from quarc.eval.results import ResultsWriter, episode_id, file_id, read_results, write_json_atomic
 from quarc.eval.rows import error_kind, row_line, tags
-from quarc.eval.runconfig import PAPER_IMAGE_SIZE, RUN_FORMAT, check_config, concurrency, prepare_folder, read_run_record
+from quarc.eval.runconfig import (PAPER_IMAGE_SIZE, RUN_FORMAT, check_config, concurrency, prepare_folder,
+                                  read_run_record, waits_on_server)
 from quarc.eval.summary import write_outputs
 from quarc.models.local import THREADS_ENV, cpu_count
 from quarc.models.registry import BACKENDS, backend_name, create_cached
@@ -152,25 +153,26 @@ _WORKER: dict = {}
 _WORKER_LOCK = threading.Lock()  # the episodes of a process's threads share its model and tasks
 
 
+def _memo(key: tuple, make):
+    """``_WORKER[key]``, made by ``make()`` the first time (once, whichever thread asks first)."""
+    with _WORKER_LOCK:
+        if key not in _WORKER:
+            _WORKER[key] = make()
+        return _WORKER[key]
+
+
 def _model_for(cfg: EvalConfig):
     opts = {k: v for k, v in (cfg.model_options or {}).items() if v is not None}
     for k in ("rpm", "tpm"):  # the run's budget, shared out between its processes (each has one limiter)
         if opts.get(k) and cfg.workers > 1:
             opts[k] = max(1, opts[k] // cfg.workers)
     key = ("model", cfg.model, cfg.base_url, json.dumps(opts, sort_keys=True, default=str), cfg.cache, cfg.cache_path)
-    with _WORKER_LOCK:
-        if key not in _WORKER:
-            _WORKER[key] = create_cached(cfg.model, cache=cfg.cache, cache_path=cfg.cache_path,
-                                         base_url=cfg.base_url, **opts)
-        return _WORKER[key]
+    return _memo(key, lambda: create_cached(cfg.model, cache=cfg.cache, cache_path=cfg.cache_path,
+                                            base_url=cfg.base_url, **opts))
 
 
 def _tasks_for(cfg: EvalConfig, seed: int):
-    key = ("tasks", cfg.tasks, seed)
-    with _WORKER_LOCK:
-        if key not in _WORKER:
-            _WORKER[key] = load_tasks(cfg.tasks, seed=seed)
-        return _WORKER[key]
+    return _memo(("tasks", cfg.tasks, seed), lambda: load_tasks(cfg.tasks, seed=seed))
 
 
 def _variants_key(cfg: EvalConfig, seed: int, base: str) -> tuple:
@@ -182,12 +184,11 @@ def _task_for(cfg: EvalConfig, seed: int, task_id: str):
     the same run: variants are seeded)."""
     if not (cfg.paraphrases or cfg.jitter) or SEP not in task_id:
         return _tasks_for(cfg, seed).get(task_id)
-    key = _variants_key(cfg, seed, base_id(task_id))
-    if key not in _WORKER:
-        base = _tasks_for(cfg, seed).get(base_id(task_id))
-        _WORKER[key] = {t.id: t for t in expand(base, cfg.paraphrases, cfg.jitter, cfg.variant_seed)}
+    base = _tasks_for(cfg, seed).get(base_id(task_id))
+    variants = _memo(_variants_key(cfg, seed, base_id(task_id)),
+                     lambda: {t.id: t for t in expand(base, cfg.paraphrases, cfg.jitter, cfg.variant_seed)})
     try:
-        return _WORKER[key][task_id]
+        return variants[task_id]
     except KeyError:
         raise QuarcError(f"{task_id} is no variant of this run") from None
 
@@ -428,11 +429,7 @@ def run_eval(cfg: EvalConfig, log=print) -> dict:
 def _shared_pauses(cfg: EvalConfig, cfg_dict: dict):
     """With several local worker processes and a model behind a server, a 429 in one pauses the
     requests of all of them: their limiters share a pause file (a temp file, removed after)."""
-    if cfg.backend != "local" or cfg.workers <= 1 or not any(needs_model(p) for p in cfg.planners):
-        yield
-        return
-    opts = {"base_url": cfg.base_url} if cfg.base_url else {}
-    if backend_name(cfg.model, **opts) != "openai":
+    if cfg.backend != "local" or cfg.workers <= 1 or not waits_on_server(cfg):
         yield
         return
     fd, path = tempfile.mkstemp(prefix="quarc-pause-")
