@@ -138,3 +138,32 @@ def test_skill_paths_are_plain_data():
     assert "pour" in drop_food.path(cfg, 0.5, 0.1).events()
     assert grasp_spoon.path(cfg).events() == ("attach_spoon",)
     assert open_dumbwaiter.path(cfg).events() == ("attach_door", "release_door")
+
+
+def test_one_engine_per_geometry_whatever_the_image_size():
+    # worlds built for another observation size must not each compile their own IK model (and
+    # start with empty caches); another geometry gets an engine of its own, and a thread keeps
+    # a bounded number of them
+    import threading
+    from dataclasses import replace
+
+    from quarc.robot import reach
+    from quarc.sim.config import DEFAULT_CONFIG
+
+    got = {}
+
+    def run():
+        a = reach.engine(replace(DEFAULT_CONFIG, width=960, height=540))
+        b = reach.engine(replace(DEFAULT_CONFIG, width=640, height=480))
+        c = reach.engine(replace(DEFAULT_CONFIG, holder_slide=DEFAULT_CONFIG.holder_slide + 0.01))
+        others = [reach.engine(replace(DEFAULT_CONFIG, ball_radius=0.004 + 0.0001 * i))
+                  for i in range(reach._ENGINES_PER_THREAD)]
+        got.update(a=a, b=b, c=c, kept=len(reach._ENGINES.engines), others=others)
+
+    t = threading.Thread(target=run)  # a thread of its own: the test leaves no engines behind
+    t.start()
+    t.join()
+    assert got["a"] is got["b"]
+    assert got["c"] is not got["a"]
+    assert got["kept"] == reach._ENGINES_PER_THREAD
+    assert len({id(e) for e in got["others"]}) == reach._ENGINES_PER_THREAD

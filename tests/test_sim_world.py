@@ -214,3 +214,91 @@ def test_fast_mode_tracks_the_path_with_25_hz_commands():
         w.execute(s)
     w.close()
     assert len(errors) > 200 and max(errors) < 0.008 and np.mean(errors) < 0.002, (max(errors), np.mean(errors))
+
+
+def test_a_closed_renderers_context_serves_the_next_world_with_the_same_pixels(monkeypatch):
+    # the GL context (meshes uploaded, offscreen buffers) of a closed world is kept for the next
+    # world that draws the same things; its images are those of a context made for it
+    from quarc.robot.world import MujocoWorld
+    from quarc.sim import render
+
+    a = two_bowls()
+    b = task([bowl("red", 0.40, 0.05, "mung beans", 800), bowl("blue", 0.52, -0.15)], ["DONE"])
+    three = task([bowl("red", 0.40, 0.05), bowl("blue", 0.52, -0.15), bowl("green", 0.6, 0.2)], ["DONE"])
+
+    def image(t, pool_size):
+        monkeypatch.setattr(render, "POOL_SIZE", pool_size)
+        w = MujocoWorld(t, "fast")
+        img = w.render(320, 180)
+        w.close()
+        return img, w
+
+    render._free_pool()
+    fresh_b, _ = image(b, 0)
+    assert render._POOL == []  # nothing kept without a pool
+    image(a, 4)
+    assert len(render._POOL) == 1
+    kept = render._POOL[0][2]
+    pooled_b, wb = image(b, 4)
+    assert render._POOL[0][2] is kept  # b drew with a's context, and gave it back
+    assert np.array_equal(pooled_b, fresh_b)
+    assert render._render_signature(wb.sim.m) == render._POOL[0][0]
+    # a scene with another set of meshes does not draw with it
+    w3 = MujocoWorld(three, "fast")
+    assert render._render_signature(w3.sim.m) != render._POOL[0][0]
+    w3.render(320, 180)
+    assert render._POOL[0][2] is kept and w3._renderer._con is not kept
+    w3.close()
+    # the pool is bounded
+    monkeypatch.setattr(render, "POOL_SIZE", 1)
+    image(three, 1)
+    assert len(render._POOL) == 1
+    render._free_pool()
+    assert render._POOL == []
+
+
+def test_a_pooled_context_moves_to_another_thread():
+    # a GL context is current in one thread at a time: closing a world releases it, so that an
+    # episode in another thread can draw with it
+    import threading
+
+    from quarc.robot.world import MujocoWorld
+    from quarc.sim import render
+
+    render._free_pool()
+    images, errors = [], []
+
+    def episode(t):
+        try:
+            w = MujocoWorld(t, "fast")
+            images.append(w.render(320, 180))
+            w.close()
+        except Exception as e:  # reported below
+            errors.append(e)
+
+    for t in (two_bowls(), two_bowls(400), two_bowls()):
+        th = threading.Thread(target=episode, args=(t,))
+        th.start()
+        th.join()
+    assert not errors and len(images) == 3 and len(render._POOL) == 1
+    assert np.array_equal(images[0], images[2]) and not np.array_equal(images[0], images[1])
+    render._free_pool()
+
+
+def test_the_observation_png_holds_exactly_the_rendered_pixels():
+    import io
+
+    from PIL import Image
+
+    from quarc.eval.episode import encode_png
+    from quarc.robot.world import MujocoWorld
+
+    w = MujocoWorld(two_bowls(400), "fast")
+    rendered = [w.render(961, 541), w.render(64, 36)]
+    w.close()
+    noise = np.random.default_rng(0).integers(0, 256, (37, 53, 3), dtype=np.uint8)
+    for rgb in rendered + [noise, noise[::-1]]:  # odd sizes, noise, a view with negative strides
+        png = encode_png(rgb)
+        assert png[:8] == b"\x89PNG\r\n\x1a\n"
+        back = Image.open(io.BytesIO(png))
+        assert back.mode == "RGB" and np.array_equal(np.asarray(back), rgb)

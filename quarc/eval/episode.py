@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -39,12 +38,15 @@ class StepRecord:
 
 
 def encode_png(rgb) -> bytes:
-    """PNG bytes of an H x W x 3 uint8 array."""
-    from PIL import Image  # Pillow (an extra): only when a world renders
+    """PNG bytes of an H x W x 3 uint8 array (lossless: they decode to exactly these pixels).
 
-    buf = io.BytesIO()
-    Image.fromarray(rgb).save(buf, format="PNG", compress_level=1)
-    return buf.getvalue()
+    fpng writes a standard PNG (one deflate stream, any decoder reads it) about 15x faster than
+    libpng or Pillow at their fastest level, for files about 10 % larger: at 1920x1080 4 ms
+    instead of 63-85 ms per frame on this project's test machine (docs/PERFORMANCE.md)."""
+    import fpng  # the fast PNG writer (sim extra): only when a world renders
+    import numpy as np  # the sim extra: only when a world renders
+
+    return fpng.from_ndarray(np.ascontiguousarray(rgb, dtype=np.uint8))
 
 
 @dataclass

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 import threading
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -182,13 +182,28 @@ class _Probe:
 _ENGINES = threading.local()  # an engine poses its own MjData: one per thread (episodes may run in threads)
 
 
+_ENGINES_PER_THREAD = 8  # distinct scene geometries a thread keeps engines for (the oldest goes first)
+
+
+def _same_geometry(a: SceneConfig, b: SceneConfig) -> bool:
+    """Whether two configurations describe the same scene; the image size is not geometry."""
+    return a is b or replace(a, width=b.width, height=b.height) == b
+
+
 def engine(cfg: SceneConfig = DEFAULT_CONFIG) -> ReachEngine:
-    """The thread's engine of ``cfg`` (built on first use)."""
-    engines: dict[int, tuple[SceneConfig, ReachEngine]] = _ENGINES.__dict__.setdefault("by_cfg", {})
-    hit = engines.get(id(cfg))
-    if hit is None or hit[0] is not cfg:
-        hit = engines[id(cfg)] = (cfg, ReachEngine(cfg))
-    return hit[1]
+    """The thread's engine for the geometry of ``cfg`` (built on first use). Worlds made for
+    another image size share it, so its model and its caches of reach and probe results serve
+    every episode the thread runs."""
+    engines: list[tuple[SceneConfig, ReachEngine]] = _ENGINES.__dict__.setdefault("engines", [])
+    for i, (c, e) in enumerate(engines):
+        if _same_geometry(c, cfg):
+            if i:
+                engines.insert(0, engines.pop(i))
+            return e
+    e = ReachEngine(cfg)
+    engines.insert(0, (cfg, e))
+    del engines[_ENGINES_PER_THREAD:]
+    return e
 
 
 @dataclass(frozen=True)

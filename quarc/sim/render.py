@@ -8,8 +8,11 @@ antialiasing cost 3-5x per frame (``docs/PERFORMANCE.md``).
 
 from __future__ import annotations
 
+import atexit
+import hashlib
 import math
 import os
+import sys
 
 import numpy as np
 
@@ -44,6 +47,62 @@ def _gl_context_class():
     raise RenderError("no headless OpenGL backend could be loaded (" + "; ".join(errors) + "). " + note)
 
 
+#: GL contexts of closed renderers kept for the next renderer of a model that draws the same
+#: (at most this many, the oldest freed first): making one uploads every mesh and allocates the
+#: offscreen buffers, 50-150 ms per episode on a CPU renderer, while scenes of different tasks
+#: differ only in poses, which the context does not hold.
+POOL_SIZE = 4
+_POOL: list[tuple[bytes, object, object]] = []  # (signature, GL context, MjrContext); under MJ_LOCK
+
+
+def _render_signature(model) -> bytes | None:
+    """A digest of everything of ``model`` that a MuJoCo GL context holds or was sized by: its
+    meshes and materials, the visual settings and the statistics (extent) that fog and clipping
+    derive from. None for models with textures, height fields, skins or flexes, whose contexts
+    are never shared."""
+    if model.ntex or model.nhfield or model.nskin or model.nflex:
+        return None
+    h = hashlib.blake2b(digest_size=20)
+    for name in sorted(dir(model)):
+        if name.startswith(("mesh_", "mat_")):
+            h.update(name.encode())
+            h.update(np.ascontiguousarray(getattr(model, name)).tobytes())
+    for group in (model.vis.global_, model.vis.quality, model.vis.headlight, model.vis.map, model.vis.scale,
+                  model.vis.rgba):
+        for name in sorted(n for n in dir(group) if not n.startswith("_")):
+            value = getattr(group, name)
+            if not callable(value):
+                h.update(f"{name}={np.asarray(value).tolist()!r};".encode())
+    h.update(f"extent={model.stat.extent!r}".encode())  # the context's fog and shadow clipping scale with it
+    return h.digest()
+
+
+def _released(ctx) -> bool:
+    """Make no context current in this thread, so that another thread may take ``ctx`` (a GL
+    context is current in one thread at a time). Only EGL contexts are released, and pooled."""
+    mod = sys.modules.get(type(ctx).__module__)
+    egl, display = getattr(mod, "EGL", None), getattr(mod, "EGL_DISPLAY", None)
+    if egl is None or display is None or not hasattr(egl, "eglMakeCurrent"):
+        return False
+    return bool(egl.eglMakeCurrent(display, egl.EGL_NO_SURFACE, egl.EGL_NO_SURFACE, egl.EGL_NO_CONTEXT))
+
+
+def _free(ctx, con) -> None:
+    try:
+        ctx.make_current()
+        con.free()
+    except Exception:  # the context may already be gone at interpreter exit
+        pass
+    ctx.free()
+
+
+@atexit.register  # registered after mujoco's GL backends, so it runs before they shut down
+def _free_pool() -> None:
+    with MJ_LOCK:
+        while _POOL:
+            _free(*_POOL.pop()[1:])
+
+
 class Renderer:
     """Renders one model's fixed camera at any size up to the model's offscreen buffer, with one
     GL context (MuJoCo's offscreen framebuffer is sized by ``<visual><global offwidth/offheight>``).
@@ -57,17 +116,19 @@ class Renderer:
         self.drawn = drawn if drawn is not None and drawn[0] is not None else None
         self._ctx = None
         self._con = None
+        self._signature: bytes | None = None
 
     def _setup(self) -> None:
         g = self.model.vis.global_
-        cls, name = _gl_context_class()
-        try:
-            self._ctx = cls(g.offwidth, g.offheight)
-            self._ctx.make_current()
-            self._con = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_100.value)
-        except Exception as e:  # the GL context could not be made
-            note = backend_note() or ""
-            raise RenderError(f"cannot render headless with {name} ({type(e).__name__}: {e}). {note}".strip()) from e
+        self._signature = _render_signature(self.model)
+        for i, (sig, ctx, con) in enumerate(_POOL):
+            if sig == self._signature:
+                del _POOL[i]
+                self._ctx, self._con = ctx, con
+                self._ctx.make_current()
+                break
+        else:
+            self._new_context(g)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._con)
         ngeom = self.model.ngeom + (self.drawn[0].ngeom if self.drawn else 0)
         self._scene = mujoco.MjvScene(self.model, maxgeom=max(1000, 2 * ngeom))
@@ -76,6 +137,16 @@ class Renderer:
         self._cam = mujoco.MjvCamera()
         self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
         self._cam.fixedcamid = self.camera
+
+    def _new_context(self, g) -> None:
+        cls, name = _gl_context_class()
+        try:
+            self._ctx = cls(g.offwidth, g.offheight)
+            self._ctx.make_current()
+            self._con = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_100.value)
+        except Exception as e:  # the GL context could not be made
+            note = backend_note() or ""
+            raise RenderError(f"cannot render headless with {name} ({type(e).__name__}: {e}). {note}".strip()) from e
 
     def render(self, data, width: int, height: int) -> np.ndarray:
         """An (height, width, 3) uint8 RGB image."""
@@ -108,14 +179,15 @@ class Renderer:
             self._close()
 
     def _close(self) -> None:
-        if self._ctx is not None:
-            try:
-                self._ctx.make_current()
-                self._con.free()
-            except Exception:  # the context may already be gone at interpreter exit
-                pass
-            self._ctx.free()
-            self._ctx = self._con = None
+        if self._ctx is None:
+            return
+        if self._signature is not None and _released(self._ctx):
+            _POOL.insert(0, (self._signature, self._ctx, self._con))
+            while len(_POOL) > POOL_SIZE:
+                _free(*_POOL.pop()[1:])
+        else:
+            _free(self._ctx, self._con)
+        self._ctx = self._con = None
 
 
 class VideoWriter:
