@@ -114,7 +114,7 @@ class _Probe:
         self.spoon_q = m.jnt_qposadr[m.joint("spoon_free").id]
         self.bowl_q = m.jnt_qposadr[m.joint("bowl_probe_free").id]
         self.door_q = m.jnt_qposadr[m.joint("door_hinge").id]
-        geoms = lambda b: [g for g in range(m.ngeom) if m.geom_bodyid[g] == b and m.geom_contype[g]]  # noqa: E731
+        geoms = lambda b: np.array([g for g in range(m.ngeom) if m.geom_bodyid[g] == b and m.geom_contype[g]])  # noqa: E731
         self.spoon_geoms = geoms(body("spoon"))
         self.bowl_geoms = geoms(body("bowl_probe"))
         self.door_geoms = geoms(body("door"))
@@ -144,13 +144,15 @@ class _Probe:
         self.d.qpos[self.bowl_q:self.bowl_q + 7] = (x, y, self.cfg.table_top, 1, 0, 0, 0)
 
     def _touch(self, geoms_a, geoms_b) -> bool:
+        """Whether a geom of ``geoms_a`` is within ``MARGIN`` of one of ``geoms_b``: the exact
+        distance only for pairs whose bounding spheres come that close (all pairs at once)."""
         m, d = self.m, self.d
-        for ga in geoms_a:
-            for gb in geoms_b:
-                if np.linalg.norm(d.geom_xpos[ga] - d.geom_xpos[gb]) > m.geom_rbound[ga] + m.geom_rbound[gb] + MARGIN:
-                    continue
-                if mujoco.mj_geomDistance(m, d, ga, gb, 0.05, self._fromto) < MARGIN:
-                    return True
+        diff = d.geom_xpos[geoms_a][:, None, :] - d.geom_xpos[geoms_b][None, :, :]
+        centres = np.sqrt(np.einsum("ijk,ijk->ij", diff, diff))
+        near = centres <= m.geom_rbound[geoms_a][:, None] + m.geom_rbound[geoms_b][None, :] + MARGIN
+        for i, j in zip(*np.nonzero(near)):
+            if mujoco.mj_geomDistance(m, d, int(geoms_a[i]), int(geoms_b[j]), 0.05, self._fromto) < MARGIN:
+                return True
         return False
 
     def spoon_hits(self, x: float, y: float) -> bool:
