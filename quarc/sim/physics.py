@@ -89,6 +89,7 @@ class Sim:
         self.control_dt = CONTROL_DT[scene.physics]
         self.substeps = max(1, round(self.control_dt / self.m.opt.timestep))  # physics steps per control tick
         self._seen: list[np.ndarray] = []  # fast mode: contacts of the last tick's physics steps
+        self._ramp: dict[int, np.ndarray] = {}  # fast mode: the fractions of a tick's physics steps, by their number
         self._ball_blocks = _runs(self.h.ball_dadr, 6)  # full mode: (first dof, balls) of consecutive free joints
         self._setup_initial()
         self._initial = self._snapshot()
@@ -261,7 +262,10 @@ class Sim:
                 act, a, b = ramp
                 act = _as_slice(act)
                 a = np.asarray(a, dtype=float)
-                targets = a + np.outer(np.arange(1, n + 1) / n, np.asarray(b, dtype=float) - a)
+                fr = self._ramp.get(n)
+                if fr is None:
+                    fr = self._ramp[n] = (np.arange(1, n + 1) / n)[:, None]
+                targets = a + fr * (np.asarray(b, dtype=float) - a)  # np.outer's products, without its overhead
             for j in range(n):
                 if ramp is not None:
                     ctrl[act] = targets[j]
