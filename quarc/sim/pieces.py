@@ -74,10 +74,13 @@ def _visual(geom) -> None:
     geom.density = 0.0
 
 
-#: Physics step per mode (s). ``full`` needs 2 ms for the balls' stiff contacts (``solref``
-#: 4 ms); what ``fast`` simulates (the arm's servos, the welds of 10 ms, bowls on the table and
-#: the door) is stable and tracks as well at 5 ms.
-TIMESTEP = {"fast": 0.005, "full": 0.002}
+#: Physics step per mode (s). What ``fast`` simulates (the arm's servos, the welds of 10 ms,
+#: bowls on the table and the door) is stable and tracks as well at 5 ms as at 2 ms. ``full``
+#: steps its balls at 2.5 ms (2 ms until 2026-12-18; docs/PERFORMANCE.md, "Simulation"): MuJoCo
+#: raises a contact's time constant to twice the step (after mixing the two geoms' ``solref``),
+#: so the balls' 4 ms contacts with each other are 5 ms; at 5 ms steps (10 ms contacts) a ball
+#: fell off the spoon in one reference in about 150.
+TIMESTEP = {"fast": 0.005, "full": 0.0025}
 
 
 def new_spec(cfg: SceneConfig, physics: str) -> "mujoco.MjSpec":
@@ -91,6 +94,9 @@ def new_spec(cfg: SceneConfig, physics: str) -> "mujoco.MjSpec":
     o.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     if physics == "full":
         o.solver = mujoco.mjtSolver.mjSOL_CG
+        # elliptic friction cones: a ball contact (rolling friction, condim 6) is 6 constraint
+        # rows instead of a pyramid's 10
+        o.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
         o.iterations = 30
         o.ls_iterations = 10
         o.tolerance = 1e-6
