@@ -36,8 +36,8 @@ import random
 from dataclasses import replace
 
 from quarc.apps.generator import MIN_GAP
-from quarc.apps.paraphrase import _tier
-from quarc.apps.plus_phrases import BETWEEN_FAR, BETWEEN_NEAR, ORDINAL_GAP, _segment
+from quarc.apps.paraphrase import generator_tier
+from quarc.apps.plus_phrases import BETWEEN_FAR, BETWEEN_NEAR, ORDINAL_GAP, distance_to_segment
 from quarc.apps.variant_checks import check_variant, plan_of, typical_mistakes
 from quarc.apps.verify import MIN_HANDLED_RADIUS
 from quarc.errors import QuarcError
@@ -112,7 +112,7 @@ def _between_kept(cands, others, pos: dict, ref: dict) -> bool:
     """Whether every look-alike that lay between two other bowls still does, with every other
     look-alike still far from the line between them (:mod:`quarc.apps.plus_phrases`)."""
     def near(p, a, c):
-        d, t = _segment(p, a, c)
+        d, t = distance_to_segment(p, a, c)
         return d <= BETWEEN_NEAR and 0.25 <= t <= 0.75
 
     for i, a in enumerate(others):
@@ -123,8 +123,8 @@ def _between_kept(cands, others, pos: dict, ref: dict) -> bool:
                 if not near(pos[m], pos[a], pos[c]):
                     return False
                 for o in cands:
-                    if o != m and (_segment(ref[o], ref[a], ref[c])[0] >= BETWEEN_FAR) != \
-                            (_segment(pos[o], pos[a], pos[c])[0] >= BETWEEN_FAR):
+                    if o != m and (distance_to_segment(ref[o], ref[a], ref[c])[0] >= BETWEEN_FAR) != \
+                            (distance_to_segment(pos[o], pos[a], pos[c])[0] >= BETWEEN_FAR):
                         return False
     return True
 
@@ -181,7 +181,7 @@ def layouts(task: Task, n: int, seed: int = 0, layout: Layout = DEFAULT_LAYOUT) 
     docstring); a :class:`~quarc.errors.QuarcError` with one line when no jittered layout passes."""
     if not 1 <= n <= MAX_VARIANTS:
         raise QuarcError(f"--jitter must be 1..{MAX_VARIANTS}, not {n}")
-    _tier(task, "--jitter")  # the built-in suites only: their layouts were drawn in regions with margins
+    generator_tier(task, "--jitter")  # the built-in suites only: their layouts were drawn in regions with margins
     mistakes = typical_mistakes(task)
     plan = plan_of(task)
     handled = {x.color for x in (plan.door_pull, plan.pull, plan.removal, plan.send) if x is not None}

@@ -38,7 +38,7 @@ from quarc.world.layout import DEFAULT_LAYOUT
 _TRIES = 60
 
 
-def _tier(task: Task, flag: str = "--paraphrases") -> str:
+def generator_tier(task: Task, flag: str = "--paraphrases") -> str:
     """``plus`` or ``quarc``: the generator that made ``task`` (a built-in suite, or fresh from it)."""
     if task.source == "suite:quarc-plus" or task.source.startswith("generator:tier=plus:"):
         return "plus"
@@ -149,7 +149,7 @@ def phrasings(task: Task, k: int, seed: int = 0) -> list[str]:
     the same goal; a :class:`~quarc.errors.QuarcError` with one line when that cannot be done."""
     if not 1 <= k <= MAX_VARIANTS:
         raise QuarcError(f"--paraphrases must be 1..{MAX_VARIANTS}, not {k}")
-    draw, key = _TIERS[_tier(task)]
+    draw, key = _TIERS[generator_tier(task)]
     want = key(task)
     mistakes = typical_mistakes(task)
     out = [task.instruction]

@@ -51,7 +51,7 @@ _ORDINALS = {  # "the second <noun> from ..." -> measure ranked ascending
 }
 
 
-def _segment(p, a, c) -> tuple[float, float]:
+def distance_to_segment(p, a, c) -> tuple[float, float]:
     """(distance of p from the segment a-c, position along it 0..1)."""
     ax, ay = a
     dx, dy = c[0] - ax, c[1] - ay
@@ -104,11 +104,11 @@ def _betweens(noun, cands, anchors, layouts) -> list[Phrase]:
                 good = True
                 runner = None
                 for pos in layouts:
-                    d, t = _segment(pos[chosen], pos[a], pos[c])
+                    d, t = distance_to_segment(pos[chosen], pos[a], pos[c])
                     if d > BETWEEN_NEAR or not 0.25 <= t <= 0.75:
                         good = False
                         break
-                    others = [(_segment(pos[o], pos[a], pos[c])[0], o) for o in cands if o != chosen]
+                    others = [(distance_to_segment(pos[o], pos[a], pos[c])[0], o) for o in cands if o != chosen]
                     if min(others)[0] < BETWEEN_FAR:
                         good = False
                         break
