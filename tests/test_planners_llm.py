@@ -76,6 +76,18 @@ def test_images_go_only_to_image_planners(easy):
         d = p.act(obs)
         assert len(model.calls[0][0][1].images) == expect, name
         assert d.trace["calls"][0]["images"] == expect
+    # an array (a caller's own renderer) is sent as the PNG the episode loop would have made
+    pytest.importorskip("fpng")
+    import numpy as np
+
+    from quarc.planners.base import encode_png
+
+    rgb = np.random.default_rng(1).integers(0, 256, (18, 32, 3), dtype=np.uint8)
+    model = ScriptedModel([seq(easy, 1, list(easy.answer))])
+    p = create("naive-mllm", model=model)
+    p.reset(easy)
+    p.act(replace(obs, image=rgb))
+    assert model.calls[0][0][1].images == (encode_png(rgb),)
     text_only = ScriptedModel([one(easy, "grasp_spoon")], vision=False)
     p = create("naive-mllm", model=text_only)
     p.reset(easy)

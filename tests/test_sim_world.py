@@ -290,7 +290,7 @@ def test_the_observation_png_holds_exactly_the_rendered_pixels():
 
     from PIL import Image
 
-    from quarc.eval.episode import encode_png
+    from quarc.planners.base import encode_png
     from quarc.robot.world import MujocoWorld
 
     w = MujocoWorld(two_bowls(400), "fast")

@@ -7,7 +7,7 @@ import traceback
 from dataclasses import dataclass, field
 
 from quarc.eval.rows import error_kind
-from quarc.planners.base import Observation, Planner
+from quarc.planners.base import Observation, Planner, encode_png
 from quarc.tasks.model import Task
 from quarc.world.dynamics import Outcome
 from quarc.world.faults import FaultPlan, install
@@ -35,18 +35,6 @@ class StepRecord:
                 "exec_s": round(self.exec_s, 6), "render_s": round(self.render_s, 6), "image": self.image,
                 "outcome": self.outcome.to_dict() if self.outcome else None, "trace": self.trace,
                 **({"verified": list(self.verified)} if self.verified else {})}
-
-
-def encode_png(rgb) -> bytes:
-    """PNG bytes of an H x W x 3 uint8 array (lossless: they decode to exactly these pixels).
-
-    fpng writes a standard PNG (one deflate stream, any decoder reads it) about 15x faster than
-    libpng or Pillow at their fastest level, for files about 10 % larger: at 1920x1080 4 ms
-    instead of 63-85 ms per frame on this project's test machine (docs/PERFORMANCE.md)."""
-    import fpng  # the fast PNG writer (sim extra): only when a world renders
-    import numpy as np  # the sim extra: only when a world renders
-
-    return fpng.from_ndarray(np.ascontiguousarray(rgb, dtype=np.uint8))
 
 
 @dataclass

@@ -12,6 +12,18 @@ from quarc.world.preconditions import Affordance
 from quarc.world.state import WorldState
 
 
+def encode_png(rgb) -> bytes:
+    """PNG bytes of an H x W x 3 uint8 array (lossless: they decode to exactly these pixels).
+
+    fpng writes a standard PNG (one deflate stream, any decoder reads it) about 15x faster than
+    libpng or Pillow at their fastest level, for files about 10 % larger: at 1920x1080 4 ms
+    instead of 63-85 ms per frame on this project's test machine (docs/PERFORMANCE.md)."""
+    import fpng  # the fast PNG writer (sim extra): only when a world renders
+    import numpy as np  # the sim extra: only when a world renders
+
+    return fpng.from_ndarray(np.ascontiguousarray(rgb, dtype=np.uint8))
+
+
 @dataclass(frozen=True)
 class Observation:
     """What a planner sees before choosing step ``step`` (1-based).
@@ -31,7 +43,7 @@ class Observation:
     outcomes: tuple[Outcome, ...]  # what each of them did
     state: WorldState
     check: Callable[[str], Affordance]
-    image: Any = None  # H x W x 3 uint8 array, when the world renders
+    image: Any = None  # PNG bytes (or an H x W x 3 uint8 array, see encode_png), when the world renders
     image_path: str | None = None
     verification: tuple[tuple[str, ...], ...] = ()  # per executed skill: what its verification found wrong (quarc.world.verify)
 

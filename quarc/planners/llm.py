@@ -23,13 +23,12 @@ votes, discrepancy resolution, affordance verdicts and feedback, tokens and late
 
 from __future__ import annotations
 
-import io
 import time
 from collections import Counter
 
 from quarc.errors import QuarcError
 from quarc.models.base import Completion, GenerationParams, Message
-from quarc.planners.base import Decision, Observation, Planner
+from quarc.planners.base import Decision, Observation, Planner, encode_png
 from quarc.planners.grammar import answer_grammar
 from quarc.planners.options import CoTSCSAOptions, ModelPlannerOptions, SCSampleOptions
 from quarc.planners.parsing import ParsedAnswer, display, lettered, parse_answer, sequence_from
@@ -77,11 +76,7 @@ class ModelPlanner(Planner):
         img = obs.image
         if isinstance(img, (bytes, bytearray)):
             return (bytes(img),)
-        from PIL import Image  # an array from the renderer
-
-        buf = io.BytesIO()
-        Image.fromarray(img).save(buf, format="PNG")
-        return (buf.getvalue(),)
+        return (encode_png(img),)  # an array from the renderer
 
     def constraint(self, obs: Observation, kind: str) -> dict | None:
         """The grammar constraint of an answer of ``kind`` at this step, when the planner constrains."""
