@@ -16,7 +16,7 @@ import numpy as np
 from quarc.sim import food as F
 from quarc.sim._mj import mujoco as _mujoco
 from quarc.sim.food import TofuPiece
-from quarc.sim.handles import DOOR_OWNER, SPOON_OWNER
+from quarc.sim.handles import BALL_OWNER, DOOR_OWNER, SPOON_OWNER
 from quarc.sim.physics import Sim
 from quarc.sim.pieces import BALL
 from quarc.skills.context import Policy, Strike
@@ -39,16 +39,19 @@ class Collisions:
 
     def reset(self) -> None:
         self.strike: Strike | None = None  # while a path runs
+        self.sim.watch = False
         self.exempt: set[int] = set()
         self.struck: list[int] = []  # bowls the path ran into, in order
         self.toppling: dict[int, tuple] = {}  # bowl -> (t0, pivot, axis, p0, q0)
 
     def arm(self, strike: Strike | None, exempt: int | None) -> None:
         self.strike, self.struck = strike, []
+        self.sim.watch = strike is not None  # the contacts of every physics step, for check()
         self.exempt = {exempt} if exempt is not None else set()
 
     def disarm(self) -> None:
         self.strike = None
+        self.sim.watch = False
 
     def struck_colors(self) -> tuple[str, ...]:
         return tuple(dict.fromkeys(self.h.bowls[k].color for k in self.struck))
@@ -115,6 +118,11 @@ class Collisions:
         if not len(con):
             return None
         o = owner[con]
+        # only a bowl touched by something that is neither a ball nor unowned can be struck (the
+        # loop below skips every other pair): drop the rest first, most of them balls
+        keep = ((o >= 0) & (o < 100)).any(axis=1) & ((o >= 0) & (o != BALL_OWNER)).all(axis=1)
+        if not keep.all():
+            con, o = con[keep], o[keep]
         spoon_in_hand = self.sim.welded(h.weld_spoon_hand)
         for (a, b), (ga, gb) in zip(o, con):
             for hit, by, g in ((a, b, ga), (b, a, gb)):

@@ -6,7 +6,7 @@ in ``full`` mode, 25 Hz in ``fast``); each sample is solved by damped-least-squa
 (:class:`quarc.sim.ik.ArmIK`, warm-started from the previous sample) and sent to the arm's
 position servos, and the torques of the arm's inverse dynamics along the sampled trajectory are
 applied on top (computed-torque feed-forward), so the hand follows the path within millimetres
-rather than lagging centimetres behind. ``full`` mode runs five 2 ms physics steps per sample;
+rather than lagging centimetres behind. ``full`` mode runs three 3.33 ms physics steps per sample;
 ``fast`` mode eight 5 ms steps with the servo targets ramped from one sample to the next, and
 every path at twice the speed (``FAST_TEMPO``). Before the path, a transit brings the hand from
 where it is to the first waypoint through the safe height. Events fire when their waypoint is

@@ -28,6 +28,7 @@ SPOON_ANCHOR = -2
 #: (:meth:`Sim.step`), which tracks the path as closely as 100 Hz steps of the target did.
 CONTROL_DT = {"fast": 0.04, "full": 0.01}
 BALL_SPEED_CAP = 0.45  # m/s, full mode (see Sim._cap_ball_speed)
+_CAP2 = BALL_SPEED_CAP ** 2
 
 
 def _as_slice(idx):
@@ -47,6 +48,14 @@ def _runs(adr, stride: int) -> list[tuple[int, int]]:
         else:
             out.append((a, 1))
     return out
+
+
+def unique_pairs(pairs: np.ndarray, n: int) -> np.ndarray:
+    """The distinct rows of ``pairs`` ((k, 2) integers in ``[0, n)``) in ascending
+    lexicographic order: ``np.unique(pairs, axis=0)``, without its sort of structured rows
+    (20 times slower on a tick's contacts)."""
+    key = pairs[:, 0].astype(np.int64) * n + pairs[:, 1]
+    return pairs[np.unique(key, return_index=True)[1]]
 
 
 def _quat_mul(a, b) -> np.ndarray:
@@ -88,11 +97,29 @@ class Sim:
         self._home_q = np.asarray(home_q, float)
         self.control_dt = CONTROL_DT[scene.physics]
         self.substeps = max(1, round(self.control_dt / self.m.opt.timestep))  # physics steps per control tick
-        self._seen: list[np.ndarray] = []  # fast mode: contacts of the last tick's physics steps
-        self._ramp: dict[int, np.ndarray] = {}  # fast mode: the fractions of a tick's physics steps, by their number
-        self._ball_blocks = _runs(self.h.ball_dadr, 6)  # full mode: (first dof, balls) of consecutive free joints
+        #: keep the contacts of every physics step of a tick (for :meth:`contacts`): set while a
+        #: strike is armed (:class:`quarc.robot.collisions.Collisions`)
+        self.watch = False
+        self._seen: list[np.ndarray] = []  # contacts of the last tick's physics steps, while watched
+        self._ramp: dict[int, np.ndarray] = {}  # the fractions of a tick's physics steps, by their number
+        self._ball_blocks = self._block_views()
         self._setup_initial()
         self._initial = self._snapshot()
+
+    def _block_views(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """Full mode: per run of consecutive ball free joints, views into ``d.qpos`` and
+        ``d.qvel`` made once (the arrays stay where MuJoCo allocated them): the balls'
+        positions (n, 3), their linear velocities (n, 3), and a buffer of n values."""
+        h, d = self.h, self.d
+        runs = _runs(h.ball_dadr, 6)
+        if not runs:
+            return []
+        if [n for _, n in _runs(h.ball_qadr, 7)] != [n for _, n in runs]:
+            raise AssertionError("ball joints: qpos and dof runs differ")
+        out = []
+        for (a, n), (qa, _) in zip(runs, _runs(h.ball_qadr, 7)):
+            out.append((d.qpos[qa:qa + 7 * n].reshape(n, 7)[:, :3], d.qvel[a:a + 6 * n].reshape(n, 6)[:, :3], np.empty(n)))
+        return out
 
     # -- setup, reset -------------------------------------------------------------------------
     def _setup_initial(self) -> None:
@@ -218,8 +245,13 @@ class Sim:
         pauses; when the spoon then moves down it would stay in the air."""
         if self.fast or not self.n_balls:
             return
-        d = self.ball_positions() - p
-        self.wake_balls(np.flatnonzero(np.einsum("ij,ij->i", d, d) < radius * radius))
+        p = np.asarray(p, dtype=float)
+        r2 = radius * radius
+        for pos, lin, s in self._ball_blocks:
+            d = pos - p
+            np.einsum("ij,ij->i", d, d, out=s)
+            v = lin[:, 0]
+            v[(s < r2) & (v == 0.0)] = -0.0
 
     def release(self, eq: int) -> None:
         self.d.eq_active[eq] = 0
@@ -248,36 +280,34 @@ class Sim:
     def step(self, n: int | None = None, ramp=None) -> None:
         """One control tick: ``n`` physics steps (default: the mode's ``substeps``).
 
-        ``ramp`` (``fast`` mode): ``(actuators, start, end)``, the actuators' controls moved
-        linearly from ``start`` to ``end`` over the tick's physics steps, as a servo fed at the
-        physics rate would see them. In ``fast`` mode the contacts of every physics step of the
-        tick are kept for :meth:`contacts`, so that a tick of several steps misses none."""
+        ``ramp``: ``(actuators, start, end)``, the actuators' controls moved linearly from
+        ``start`` to ``end`` over the tick's physics steps, as a servo fed at the physics rate
+        would see them. While :attr:`watch` is set, the contacts of every physics step of the
+        tick are kept for :meth:`contacts`, so that a tick of several steps misses none. In
+        ``full`` mode every ball's speed is capped after every physics step."""
         n = self.substeps if n is None else n
         m, d = self.m, self.d
-        if self.fast:
-            seen = self._seen
-            seen.clear()
-            ctrl = d.ctrl
+        seen = self._seen
+        seen.clear()
+        watch = self.watch
+        cap = not self.fast and self.n_balls
+        ctrl = d.ctrl
+        if ramp is not None:
+            act, a, b = ramp
+            act = _as_slice(act)
+            a = np.asarray(a, dtype=float)
+            fr = self._ramp.get(n)
+            if fr is None:
+                fr = self._ramp[n] = (np.arange(1, n + 1) / n)[:, None]
+            targets = a + fr * (np.asarray(b, dtype=float) - a)  # np.outer's products, without its overhead
+        for j in range(n):
             if ramp is not None:
-                act, a, b = ramp
-                act = _as_slice(act)
-                a = np.asarray(a, dtype=float)
-                fr = self._ramp.get(n)
-                if fr is None:
-                    fr = self._ramp[n] = (np.arange(1, n + 1) / n)[:, None]
-                targets = a + fr * (np.asarray(b, dtype=float) - a)  # np.outer's products, without its overhead
-            for j in range(n):
-                if ramp is not None:
-                    ctrl[act] = targets[j]
-                mujoco.mj_step(m, d)
-                if d.ncon:
-                    seen.append(np.array(d.contact.geom[:d.ncon], dtype=np.int32))
-        elif not self.n_balls:
-            mujoco.mj_step(m, d, nstep=n)
-        else:
-            for _ in range(n):
-                mujoco.mj_step(m, d)
+                ctrl[act] = targets[j]
+            mujoco.mj_step(m, d)
+            if cap:
                 self._cap_ball_speed()
+            if watch and d.ncon:
+                seen.append(np.array(d.contact.geom[:d.ncon], dtype=np.int32))
         self.sim_time += n * m.opt.timestep
         if self.fast:
             self.update_balls()
@@ -287,12 +317,10 @@ class Sim:
         spoon and a bowl is pushed out by MuJoCo's soft contacts at the speed its penetration
         implies (metres per second, enough to leave the bowl); real food gives way instead. The
         cap is the same device as a physics engine's maximum depenetration velocity."""
-        qvel = self.d.qvel
-        for a, n in self._ball_blocks:  # views into qvel: no gathering
-            v = qvel[a:a + 6 * n].reshape(n, 6)[:, :3]
-            s = np.einsum("ij,ij->i", v, v)
-            fast = s > BALL_SPEED_CAP ** 2
-            if fast.any():
+        for _, v, s in self._ball_blocks:  # views into d.qvel: no gathering, no new arrays
+            np.einsum("ij,ij->i", v, v, out=s)
+            if s.max() > _CAP2:
+                fast = s > _CAP2
                 v[fast] *= (BALL_SPEED_CAP / np.sqrt(s[fast]))[:, None]
 
     def _anchor_groups(self):
@@ -344,7 +372,8 @@ class Sim:
             return np.zeros((0, 3))
         if self.fast:
             return self._ball_pos()[self.h.ball_mocap]
-        return self.d.qpos[self.h.ball_qadr[:, None] + np.arange(3)].copy()
+        blocks = self._ball_blocks
+        return blocks[0][0].copy() if len(blocks) == 1 else np.concatenate([b[0] for b in blocks])
 
     def place_ball(self, i: int, world_pos, anchor: int, vel=None) -> None:
         """Move ball ``i`` to ``world_pos`` and anchor it (fast mode) or teleport it (full mode)."""
@@ -372,18 +401,15 @@ class Sim:
 
     # -- contacts ---------------------------------------------------------------------------------
     def contacts(self) -> np.ndarray:
-        """(ncon, 2) geom ids of the current contacts (``fast`` mode: of the last tick's physics
-        steps, each pair once)."""
-        if self.fast:
-            if not self._seen:
-                return np.zeros((0, 2), dtype=np.int32)
-            if len(self._seen) == 1:
-                return self._seen[0]
-            return np.unique(np.concatenate(self._seen), axis=0)
-        n = self.d.ncon
-        if n == 0:
+        """(k, 2) geom ids of the contacts of the last tick's physics steps, each pair once (in
+        ascending order when there were several steps), while :attr:`watch` is set; otherwise
+        none."""
+        seen = self._seen
+        if not seen:
             return np.zeros((0, 2), dtype=np.int32)
-        return np.asarray(self.d.contact.geom[:n], dtype=np.int32)
+        if len(seen) == 1:
+            return seen[0]
+        return unique_pairs(np.concatenate(seen), self.m.ngeom)
 
     # -- bowls ------------------------------------------------------------------------------------
     def bowl_tilt(self, k: int) -> float:

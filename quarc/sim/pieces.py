@@ -76,11 +76,12 @@ def _visual(geom) -> None:
 
 #: Physics step per mode (s). What ``fast`` simulates (the arm's servos, the welds of 10 ms,
 #: bowls on the table and the door) is stable and tracks as well at 5 ms as at 2 ms. ``full``
-#: steps its balls at 2.5 ms (2 ms until 2026-12-18; docs/PERFORMANCE.md, "Simulation"): MuJoCo
-#: raises a contact's time constant to twice the step (after mixing the two geoms' ``solref``),
-#: so the balls' 4 ms contacts with each other are 5 ms; at 5 ms steps (10 ms contacts) a ball
-#: fell off the spoon in one reference in about 150.
-TIMESTEP = {"fast": 0.005, "full": 0.0025}
+#: steps its balls at 1/300 s, three steps per 100 Hz control tick (2 ms until 2026-12-18, then
+#: 2.5 ms; docs/PERFORMANCE.md, "Cheaper `full` physics"): MuJoCo raises a contact's time
+#: constant to twice the step (after mixing the two geoms' ``solref``), so the balls' 4 ms
+#: contacts with each other are 6.7 ms; at 5 ms steps (10 ms contacts) a ball fell off the spoon
+#: in one reference in about 150.
+TIMESTEP = {"fast": 0.005, "full": 1 / 300}
 
 
 def new_spec(cfg: SceneConfig, physics: str) -> "mujoco.MjSpec":
