@@ -415,32 +415,47 @@ def raw_task(bowls, instruction, answer) -> dict:
     }
 
 
-def generate(seed: int = 0, per_category: int = 30, layout: Layout = DEFAULT_LAYOUT,
-             categories=tuple(Category), max_tries: int = 2000) -> list[Task]:
-    """``per_category`` verified tasks for each category, the same for the same seed."""
+def draw_tasks(tier: str, seed: int, per_category: int, categories, max_tries: int, make) -> list[Task]:
+    """``per_category`` tasks for each category, drawn with a generator seeded by ``tier``,
+    ``seed`` and the category: ``make(rng, category, made)`` returns a candidate ``(task,
+    signature, check)`` or raises :class:`Reject`; a candidate whose signature (its instruction
+    and bowls) was drawn before is skipped, and ``check()`` (which may raise :class:`Reject`)
+    decides the rest. At most ``max_tries`` candidates per category."""
+    noun = "tasks" if tier == "quarc" else f"{tier} tasks"
     tasks: list[Task] = []
     for cat in categories:
-        rng = random.Random(f"quarc:{seed}:{cat.key}")
+        rng = random.Random(f"{tier}:{seed}:{cat.key}")
         seen: set[str] = set()
         made = tries = 0
         while made < per_category:
             tries += 1
             if tries > max_tries:
-                raise RuntimeError(f"could not generate {per_category} tasks for {cat.title} (made {made})")
+                raise RuntimeError(f"could not generate {per_category} {noun} for {cat.title} (made {made})")
             try:
-                d = _MAKERS[cat](rng, layout)
-            except Reject:
-                continue
-            task = parse_task(f"{cat.key}/{made + 1}", cat, raw_task(d.bowls, d.instruction, d.answer),
-                              source=f"generator:seed={seed}")
-            sig = d.instruction + repr(sorted((b.color, b.x, b.y) for b in d.bowls))
-            if sig in seen:
-                continue
-            try:
-                verify(task, d.wrong, layout)
+                task, sig, check = make(rng, cat, made)
+                if sig in seen:
+                    continue
+                check()
             except Reject:
                 continue
             seen.add(sig)
             tasks.append(task)
             made += 1
     return tasks
+
+
+def signature(instruction: str, bowls) -> str:
+    """What makes two generated tasks the same: the instruction and where which bowl stands."""
+    return instruction + repr(sorted((b.color, b.x, b.y) for b in bowls))
+
+
+def generate(seed: int = 0, per_category: int = 30, layout: Layout = DEFAULT_LAYOUT,
+             categories=tuple(Category), max_tries: int = 2000) -> list[Task]:
+    """``per_category`` verified tasks for each category, the same for the same seed."""
+    def make(rng, cat, made):
+        d = _MAKERS[cat](rng, layout)
+        task = parse_task(f"{cat.key}/{made + 1}", cat, raw_task(d.bowls, d.instruction, d.answer),
+                          source=f"generator:seed={seed}")
+        return task, signature(d.instruction, d.bowls), lambda: verify(task, d.wrong, layout)
+
+    return draw_tasks("quarc", seed, per_category, categories, max_tries, make)

@@ -28,7 +28,8 @@ import math
 import random
 from dataclasses import dataclass, field, replace
 
-from quarc.apps.generator import MIN_GAP, _bowl, _dumbwaiter_tail, _Palette, _scoop_steps, _spot, _spot_where, raw_task
+from quarc.apps.generator import (MIN_GAP, _bowl, _dumbwaiter_tail, _Palette, _scoop_steps, _spot, _spot_where, draw_tasks,
+                                  raw_task, signature)
 from quarc.apps.plus_phrases import Phrase, phrases
 from quarc.apps.verify import MIN_HANDLED_RADIUS, Reject, verify
 from quarc.tasks import skills as S
@@ -455,35 +456,20 @@ def generate_plus(seed: int = 0, per_category: int = 30, layout: Layout = DEFAUL
                   categories=tuple(Category), max_tries: int = 4000) -> list[Task]:
     """``per_category`` verified compositional tasks per category, the same for the same seed;
     the constraint sets of a category are drawn in turn, so that each appears equally often."""
-    tasks: list[Task] = []
-    for cat in categories:
-        rng = random.Random(f"quarc-plus:{seed}:{cat.key}")
+    def make(rng, cat, made):
         combos = COMBOS[cat]
-        seen: set[str] = set()
-        made = tries = 0
-        while made < per_category:
-            tries += 1
-            if tries > max_tries:
-                raise RuntimeError(f"could not generate {per_category} quarc-plus tasks for {cat.title} (made {made})")
-            combo = combos[made % len(combos)]
-            try:
-                bowls, instruction, answer, wrong, orders, tags = compose(rng, layout, combo)
-            except Reject:
-                continue
-            task = parse_task(f"{cat.key}/{made + 1}", cat, raw_task(bowls, instruction, answer),
-                              source=f"generator:tier=plus:seed={seed}")
-            task = replace(task, constraints=tags)
-            sig = instruction + repr(sorted((b.color, b.x, b.y) for b in bowls))
-            if sig in seen:
-                continue
-            try:
-                verify(task, wrong, layout, orders=orders)
-                got = posed(task, layout, goal_for(task, layout))
-                if got != set(tags):
-                    raise Reject(f"tagged {sorted(tags)} but the scene poses {sorted(got)}")
-            except Reject:
-                continue
-            seen.add(sig)
-            tasks.append(task)
-            made += 1
-    return tasks
+        combo = combos[made % len(combos)]
+        bowls, instruction, answer, wrong, orders, tags = compose(rng, layout, combo)
+        task = parse_task(f"{cat.key}/{made + 1}", cat, raw_task(bowls, instruction, answer),
+                          source=f"generator:tier=plus:seed={seed}")
+        task = replace(task, constraints=tags)
+
+        def check():
+            verify(task, wrong, layout, orders=orders)
+            got = posed(task, layout, goal_for(task, layout))
+            if got != set(tags):
+                raise Reject(f"tagged {sorted(tags)} but the scene poses {sorted(got)}")
+
+        return task, signature(instruction, bowls), check
+
+    return draw_tasks("quarc-plus", seed, per_category, categories, max_tries, make)
