@@ -111,15 +111,11 @@ class Sim:
         ``d.qvel`` made once (the arrays stay where MuJoCo allocated them): the balls'
         positions (n, 3), their linear velocities (n, 3), and a buffer of n values."""
         h, d = self.h, self.d
-        runs = _runs(h.ball_dadr, 6)
-        if not runs:
-            return []
-        if [n for _, n in _runs(h.ball_qadr, 7)] != [n for _, n in runs]:
+        runs, qruns = _runs(h.ball_dadr, 6), _runs(h.ball_qadr, 7)
+        if [n for _, n in qruns] != [n for _, n in runs]:
             raise AssertionError("ball joints: qpos and dof runs differ")
-        out = []
-        for (a, n), (qa, _) in zip(runs, _runs(h.ball_qadr, 7)):
-            out.append((d.qpos[qa:qa + 7 * n].reshape(n, 7)[:, :3], d.qvel[a:a + 6 * n].reshape(n, 6)[:, :3], np.empty(n)))
-        return out
+        return [(d.qpos[qa:qa + 7 * n].reshape(n, 7)[:, :3], d.qvel[a:a + 6 * n].reshape(n, 6)[:, :3], np.empty(n))
+                for (a, n), (qa, _) in zip(runs, qruns)]
 
     # -- setup, reset -------------------------------------------------------------------------
     def _setup_initial(self) -> None:
