@@ -10,6 +10,12 @@
   ended (terminated or truncated) raises :class:`gymnasium.error.ResetNeeded`.
 - reset options: ``{"task": id or Task}``; any other key raises :class:`gymnasium.error.Error`.
   So do constructor arguments out of range or misspelt (``sim="symbolc"``, ``extra_steps=-1``).
+- ``faults`` and ``perturb`` (``["scoop-empty=0.5", "grasp-slip"]`` or ``{"scoop-empty": 0.5}``,
+  the names and rates of ``quarc eval --faults`` / ``--perturb``): execution faults and a
+  perturbed object list, drawn per episode from the seed passed to ``reset`` (then the same as
+  ``quarc eval --seeds`` that seed gives), otherwise from the environment's random generator. A
+  fault that strikes adds its recovery steps to the step limit; ``info["injected"]`` and
+  ``info["perturbed"]`` say what struck.
 - observation: ``{"text": the prompt-style scenario and the iterations so far}``, plus ``"image"``
   (H x W x 3 uint8) when the world renders (MuJoCo).
 - reward: 1.0 when the episode ends and the judge says success, else 0.0. ``terminated`` when
@@ -35,11 +41,14 @@ from quarc.eval.episode import EpisodeLoop
 from quarc.planners.parsing import display, lettered
 from quarc.tasks import load_tasks
 from quarc.tasks.model import Task
+from quarc.errors import QuarcError
+from quarc.world.faults import FaultPlan, parse_faults
 from quarc.world.judge import EXTRA_STEPS
+from quarc.world.perception import parse_perturbations, perceive
 from quarc.world.predicates import evaluate
 from quarc.strict import Lenient, one_line, unknown_key_message
 from quarc.tasks.skills import DONE
-from quarc.world.worlds import create_for_run
+from quarc.world.worlds import WORLDS, create_for_run
 
 MAX_BOWLS = 6
 MAX_SKILLS = 11 + MAX_BOWLS
@@ -61,6 +70,27 @@ class _EnvArguments(Lenient):
     extra_steps: Annotated[int, Field(ge=0, le=1000)]
 
 
+def _rates(value, parse, what: str) -> dict[str, float]:
+    """``faults`` / ``perturb`` as given (names with optional ``=P``, or name -> P) -> name -> P,
+    checked as ``quarc eval`` checks its options."""
+    if value is None:
+        return {}
+    if isinstance(value, str):
+        raise error.Error(f"{ENV_ID}: {what} must be a list of NAME[=P] or a dict of name -> P, not a string")
+    if isinstance(value, dict):
+        items = []
+        for k, v in value.items():
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise error.Error(f"{ENV_ID}: {what} {k!r}: P must be a number from 0 to 1, not {v!r}")
+            items.append(f"{k}={v}")
+    else:
+        items = list(value)
+    try:
+        return parse(items)
+    except QuarcError as e:
+        raise error.Error(f"{ENV_ID}: {e}") from None
+
+
 def _check_arguments(**kw) -> None:
     """The constructor's arguments, checked as every input of quarc is (a misspelt world or a
     negative step allowance would otherwise surface at ``reset``, or never)."""
@@ -75,11 +105,15 @@ class QuarcEnv(gym.Env):
 
     def __init__(self, task: str | Task | None = None, tasks: str = "quarc", sim: str = "symbolic",
                  physics: str = "fast", image_size: tuple[int, int] = (320, 180), render_mode: str | None = None,
-                 extra_steps: int = EXTRA_STEPS):
+                 extra_steps: int = EXTRA_STEPS, faults=None, perturb=None):
         _check_arguments(tasks=tasks, sim=sim, physics=physics, image_size=tuple(image_size) if isinstance(
             image_size, (list, tuple)) else image_size, render_mode=render_mode, extra_steps=extra_steps)
         if task is not None and not isinstance(task, (str, Task)):
             raise error.Error(f"{ENV_ID}: task must be a task id or a Task, not {type(task).__name__}")
+        self.faults = _rates(faults, parse_faults, "faults")
+        self.perturb = _rates(perturb, parse_perturbations, "perturb")
+        if self.faults and not getattr(WORLDS.load(sim), "takes_faults", False):
+            raise error.Error(f"{ENV_ID}: the {sim} world does not support faults")
         self._tasks_source = tasks
         self._suite = None if isinstance(task, Task) else load_tasks(tasks)
         self._fixed = task if isinstance(task, Task) else (self._suite.get(task) if task else None)
@@ -109,7 +143,7 @@ class QuarcEnv(gym.Env):
     def _text(self) -> str:
         skills = self.loop.skills
         letters = dict(zip(skills, lettered(skills)))
-        lines = [f"Skill set: {lettered(skills)}", f"Initial object list: {self.task.object_list()}",
+        lines = [f"Skill set: {lettered(skills)}", f"Initial object list: {list(self.loop.objects)}",
                  f"Instruction: {self.task.instruction}"]
         for i, s in enumerate(self.history, 1):
             lines.append(f"Iteration {i}: Output: {letters.get(s, display(s))}")
@@ -124,8 +158,13 @@ class QuarcEnv(gym.Env):
         return o
 
     def _info(self) -> dict:
-        return {"task": self.task.id, "skills": list(self.loop.skills),
+        info = {"task": self.task.id, "skills": list(self.loop.skills),
                 "predicates": evaluate(self.world.state, self.world.layout), "step": len(self.history)}
+        if self.faults:
+            info["injected"] = [i.to_dict() for i in self.loop.faults.injected]
+        if self.perturb:
+            info["perturbed"] = list(self.loop.perturbed or [])
+        return info
 
     # --- gym API ---------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -151,7 +190,17 @@ class QuarcEnv(gym.Env):
         if self.world is not None:
             self.world.close()
         self.world = create_for_run(self.sim, self.task, {"physics": self.physics})
-        self.loop = EpisodeLoop(self.task, self.world, extra_steps=self.extra_steps)
+        extra: dict = {}
+        if self.faults or self.perturb:  # the episode's draws: the seed given, else the env's generator
+            s = seed if seed is not None else int(self.np_random.integers(2 ** 31 - 1))
+            if self.faults:
+                extra["faults"] = FaultPlan(dict(self.faults), s, self.task.id)
+            if self.perturb:
+                extra["objects"], extra["perturbed"] = perceive(self.task, dict(self.perturb), s)
+        try:
+            self.loop = EpisodeLoop(self.task, self.world, extra_steps=self.extra_steps, **extra)
+        except QuarcError as e:  # a world that cannot take faults
+            raise error.Error(f"{ENV_ID}: {e}") from None
         self._ended = False
         return self._obs(), self._info()
 

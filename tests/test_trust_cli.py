@@ -179,3 +179,19 @@ def test_plan_file(tmp_path, capsys, name, lines, verdict, fragment):
 def test_replay_task_filter_names_real_tasks(capsys):
     rc, err = _run(["replay", "--sim", "symbolic", "--task", "general_easy/1", "--task", "general_eazy/2"], capsys)
     assert rc == 2 and "did you mean 'general_easy/2'" in _one_line(err)
+
+
+def test_play_takes_faults_and_perturbations_as_eval_does(capsys, monkeypatch, tmp_path):
+    from quarc.apps.web import commands
+
+    for opt, fragment in ((["--faults", "scoop-emty"], "did you mean 'scoop-empty'"),
+                          (["--perturb", "miss-bowl=2"], "P must be from 0 to 1")):
+        rc, err = _run(["play", "--task", "general_easy/1", "--sim", "symbolic", *opt], capsys)
+        assert rc == 2 and fragment in _one_line(err), (opt, err)
+    got = {}
+    monkeypatch.setattr(commands, "serve_eval", lambda cfg, *a, **k: got.setdefault("cfg", cfg) and 0)
+    assert main(["play", "--task", "general_easy/1", "--sim", "symbolic", "--out", str(tmp_path / "p"),
+                 "--faults", "scoop-empty=0.5", "grasp-slip", "--perturb", "miss-bowl"]) == 0
+    cfg = got["cfg"]
+    assert cfg.faults["scoop-empty"] == 0.5 and set(cfg.faults) == {"scoop-empty", "grasp-slip"}
+    assert set(cfg.perturb) == {"miss-bowl"} and cfg.planners == ["human"]

@@ -120,3 +120,12 @@ def output_dir(text: str) -> str:
                 raise argparse.ArgumentTypeError(f"{text!r} cannot be created: {str(parent)!r} is a file, not a folder")
             break
     return text
+
+
+def add_robustness_arguments(p: argparse.ArgumentParser) -> None:
+    """``--faults`` and ``--perturb`` (``quarc eval``, ``quarc play``); parsed and checked by
+    :func:`quarc.world.faults.parse_faults` and :func:`quarc.world.perception.parse_perturbations`."""
+    p.add_argument("--faults", nargs="+", default=[], metavar="NAME[=P]",
+                   help="inject execution faults, each striking with probability P (see quarc faults; default: none)")
+    p.add_argument("--perturb", nargs="+", default=[], metavar="NAME[=P]",
+                   help="perturb the planner's object list, per episode with probability P (see quarc perturbations)")

@@ -6,8 +6,8 @@ import json
 import sys
 from pathlib import Path
 
-from quarc.apps.argtypes import (image_size, non_negative_int, output_dir, output_file, positive_float, positive_int,
-                                 temperature, variant_count)
+from quarc.apps.argtypes import (add_robustness_arguments, image_size, non_negative_int, output_dir, output_file,
+                                 positive_float, positive_int, temperature, variant_count)
 from quarc.apps.bench_loop import bench_loop
 from quarc.apps.demo import run_demo
 from quarc.apps.models_commands import add_model_arguments, model_options
@@ -66,10 +66,7 @@ def add_parsers(sub, bench_sub) -> None:
                    help="N layouts per task, bowls moved within their constraint's region (the task's own first)")
     e.add_argument("--variant-seed", type=non_negative_int, default=0, help="seed of the phrasings and layouts")
     e.add_argument("--quiet", action="store_true", help="no progress lines")
-    e.add_argument("--faults", nargs="+", default=[], metavar="NAME[=P]",
-                   help="inject execution faults, each striking with probability P (see quarc faults; default: none)")
-    e.add_argument("--perturb", nargs="+", default=[], metavar="NAME[=P]",
-                   help="perturb the planner's object list, per episode with probability P (see quarc perturbations)")
+    add_robustness_arguments(e)
     add_serve_arguments(e, flag=True)
     e.set_defaults(func=cmd_eval)
 

@@ -13,7 +13,7 @@ import webbrowser
 from importlib.util import find_spec
 from pathlib import Path
 
-from quarc.apps.argtypes import image_size
+from quarc.apps.argtypes import add_robustness_arguments, image_size
 from quarc.errors import QuarcError
 from quarc.eval.results import file_id
 from quarc.eval.runconfig import PAPER_IMAGE_SIZE
@@ -21,6 +21,8 @@ from quarc.eval.runner import EvalConfig, run_eval
 from quarc.eval.table import markdown
 from quarc.planners.human import DESK
 from quarc.tasks import load_tasks
+from quarc.world.faults import parse_faults
+from quarc.world.perception import parse_perturbations
 
 DEFAULT_PORT = 8765
 
@@ -54,6 +56,7 @@ def add_parsers(sub, bench_sub) -> None:
     p.add_argument("--out", help="run folder (default runs/play/<task>-<sim>)")
     p.add_argument("--resume", action="store_true", help="continue the run in --out")
     p.add_argument("--open", action="store_true", help="open the page in this machine's web browser")
+    add_robustness_arguments(p)
     add_serve_arguments(p)
     p.set_defaults(func=cmd_play)
 
@@ -92,7 +95,8 @@ def cmd_play(args) -> int:
         ts.get(tid)  # an unknown id is an error with "did you mean"
     out = args.out or str(Path("runs") / "play" / f"{file_id(args.task_ids[0])}{'+' if len(args.task_ids) > 1 else ''}-{args.sim}")
     cfg = EvalConfig(tasks=args.tasks, planners=["human"], task_ids=list(args.task_ids), seeds=args.seeds, sim=args.sim,
-                     physics=args.physics, image_size=args.image_size, out=out, resume=args.resume, cache="off")
+                     physics=args.physics, image_size=args.image_size, out=out, resume=args.resume, cache="off",
+                     faults=parse_faults(args.faults), perturb=parse_perturbations(args.perturb))
     return serve_eval(cfg, args.host, args.port, args.allow_remote, open_browser=args.open)
 
 
