@@ -134,7 +134,7 @@ def test_skill_paths_are_plain_data():
     assert p.target == "red" and "capture" in p.events() and p.labels()[:3] == ("above", "dip", "sweep")
     assert all(w.tool == TRAY for w in p.waypoints) and p.duration > 2
     dip = p.waypoints[1].pose.pos
-    assert dip[2] < cfg.table_top + 0.02 and math.hypot(dip[0] - 0.5, dip[1] - 0.1) < 0.02
+    assert dip[2] < cfg.table_top + 0.025 and math.hypot(dip[0] - 0.5, dip[1] - 0.1) < 0.02
     assert "pour" in drop_food.path(cfg, 0.5, 0.1).events()
     assert grasp_spoon.path(cfg).events() == ("attach_spoon",)
     assert open_dumbwaiter.path(cfg).events() == ("attach_door", "release_door")

@@ -16,7 +16,7 @@ from quarc.world.state import HAND, HOLDER  # noqa: E402
 def table():
     return task([
         bowl("red", 0.42, -0.12, "mung beans", 1600),
-        bowl("blue", 0.45, 0.10, tofu=True),
+        bowl("blue", 0.44, 0.13, tofu=True),  # clear of the pulled white bowl after stirring has moved it (up to 2 cm)
         bowl("white", 0.74, -0.12, "red beans", 200),
     ], ["DONE"])
 
@@ -69,6 +69,9 @@ def test_drop_transfers_into_the_bowl_below(scenario):
 def test_stir_and_put_back(scenario):
     o, s = scenario["stir"]
     assert o.feasible and "stirred" in o.effect and len(s.transfers) == 1 and s.load is None
+    # the tray's circles meet the tofu piece and drag its bowl (16 mm here, 3 mm in a bowl of beans)
+    before, after = scenario["drop_food"][1].bowl("blue"), s.bowl("blue")
+    assert math.hypot(after.x - before.x, after.y - before.y) < 0.025 and not after.knocked
     o, s = scenario["put_spoon_back"]
     assert o.feasible and s.spoon == HOLDER and not s.spills
 

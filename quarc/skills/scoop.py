@@ -1,14 +1,18 @@
 """``scoop``: take a spoonful from the bowl the hand is at.
 
-The tray points at the robot, enters the pile on the far side of the bowl centre, sweeps
-towards the robot just above the floor, tilts tip up about the bottom of its back wall (so
-nothing is pressed into the floor), waits for the load to settle and lifts slowly: what the
-tray cannot hold falls back into the bowl while the tray is still inside it. The reach of this path (the
-hand is ``tray_x`` farther out than the tray, close to the table) is what makes far bowls
-unreachable for scooping.
+The tray points at the robot, its tip a little down (a wedge: a level tray's tip is a vertical
+face that only pushes the balls ahead of it, a lowered one slides under them), enters the pile
+on the far side of the bowl centre, sweeps towards the robot just above the floor, tilts tip up
+about the bottom of its back wall (so nothing is pressed into the floor), waits for the load to
+settle and lifts slowly: what the tray cannot hold falls back into the bowl while the tray is
+still inside it; it pauses there (the carrying tilt, about the same back edge) and rises to the
+moving height. The reach of this path (the hand is ``tray_x`` farther out than the tray, close
+to the table) is what makes far bowls unreachable for scooping.
 """
 
 from __future__ import annotations
+
+import math
 
 from quarc.sim.config import SceneConfig
 from quarc.sim.frames import add, level_spoon, rotate, tilt_spoon
@@ -25,7 +29,8 @@ SKILL = S.SCOOP
 
 ENTRY = 0.005  # tray centre this far beyond the bowl centre when it dips in
 EXIT = -0.020  # ... and this far when the sweep ends (towards the robot: the tip's corners meet the near wall)
-CLEARANCE = 0.004  # tray floor top above the bowl's floor top while sweeping
+CLEARANCE = 0.004  # tray floor top above the bowl's floor top at the tip while sweeping
+SWEEP_PITCH = math.radians(6.0)  # tip down while dipping and sweeping, about the tip's bottom edge
 TILT_TIME = 0.6
 SWEEP_TIME = 0.7
 
@@ -33,8 +38,17 @@ SWEEP_TIME = 0.7
 def tipped_about_back(cfg: SceneConfig, p, level, angle: float):
     """The tray at ``p`` (level, orientation ``level``) turned ``angle`` about the bottom edge
     of its back wall, which stays where it is (nothing is pushed into the floor)."""
+    return _turned(cfg, p, level, angle, -1.0)
+
+
+def tipped_about_tip(cfg: SceneConfig, p, level, angle: float):
+    """The same about the bottom edge of the open tip (a positive ``angle`` raises the back)."""
+    return _turned(cfg, p, level, angle, 1.0)
+
+
+def _turned(cfg: SceneConfig, p, level, angle: float, end: float):
     sp = cfg.spoon
-    edge = (-sp.tray_length / 2, 0.0, -sp.thickness)
+    edge = (end * sp.tray_length / 2, 0.0, -sp.thickness)
     pivot = add(p, rotate(level, edge))
     q = tilt_spoon(level, angle)
     return add(pivot, rotate(q, tuple(-c for c in edge))), q
@@ -50,15 +64,18 @@ def path(cfg: SceneConfig, x: float, y: float, color: str | None = None) -> Skil
     s = (x + u[0] * EXIT, y + u[1] * EXIT)
     lift = cfg.table_top + SAFE_HEIGHT - cfg.grip_depth - cfg.spoon.tray_z
     pt, qt = tipped_about_back(cfg, (*s, floor), level, SCOOP_TILT)
-    pc, qc = tipped_about_back(cfg, (pt[0], pt[1], above), level, CARRY_TILT)
+    # the lifted tray (``pt`` raised to ``above``) turned on about the same back edge to the carrying tilt
+    pc, qc = tipped_about_back(cfg, (*s, above - (pt[2] - floor)), level, CARRY_TILT)
+    pd, qd = tipped_about_tip(cfg, (*e, floor), level, SWEEP_PITCH)
+    ps, qs = tipped_about_tip(cfg, (*s, floor), level, SWEEP_PITCH)
     wps = (
-        tray_wp((*e, above), level, 0.5, label="above"),
-        tray_wp((*e, floor), level, 0.6, label="dip"),
-        tray_wp((*s, floor), level, SWEEP_TIME, event=Event.CAPTURE, label="sweep"),
+        tray_wp((pd[0], pd[1], above), qd, 0.5, label="above"),
+        tray_wp(pd, qd, 0.6, label="dip"),
+        tray_wp(ps, qs, SWEEP_TIME, event=Event.CAPTURE, label="sweep"),
         tray_wp(pt, qt, TILT_TIME, label="tilt"),
         tray_wp(pt, qt, 0.4, label="settle"),
         tray_wp((pt[0], pt[1], above), qt, 1.0, label="lift"),  # slowly: what the tray cannot hold falls back in
-        tray_wp((pc[0], pc[1], above + (pc[2] - pt[2])), qc, 0.6, label="carry", check=False),
+        tray_wp(pc, qc, 0.6, label="carry", check=False),
         tray_wp((pc[0], pc[1], lift), qc, 0.5, label="retreat", check=False),
     )
     return SkillPath(SKILL, wps, target=color)
