@@ -111,6 +111,37 @@ def test_every_task_of_the_built_in_suites_has_three_phrasings_and_three_layouts
             assert_same_task(t, replace(t, bowls=bowls), ms)
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("suite", list(SUITES))
+def test_every_combination_of_a_phrasing_and_a_layout_keeps_the_task(suite):
+    """``--paraphrases 3 --jitter 3`` runs each phrasing with each layout; each was checked with
+    the task's own layout or phrasing only, so the four new combinations are checked here."""
+    for t in SUITES[suite]:
+        ms = typical_mistakes(t)
+        for v in expand(t, 3, 3):
+            if v.paraphrase and v.jitter:
+                assert_same_task(t, v, ms)
+
+
+def test_a_pairing_that_does_not_keep_the_task_refuses_the_run(monkeypatch):
+    """Each pairing of another phrasing with another layout is checked when the variants are
+    made; one that fails is a one-line error naming it (here the check is made to fail)."""
+    from quarc.apps import variant_checks
+
+    t = SUITES["quarc"].get("distance/4")
+    assert [v.id for v in expand(t, 2, 2)] == [f"distance/4~{x}" for x in ("p0j0", "p0j1", "p1j0", "p1j1")]
+    seen = []
+
+    def fails(task, variant, mistakes, layout=L):
+        seen.append(variant.id)
+        return "the goal differs"
+
+    monkeypatch.setattr(variant_checks, "check_variant", fails)
+    with pytest.raises(QuarcError, match=r"distance/4~p1j1: phrasing 1 with layout 1 does not keep the task") as e:
+        expand(t, 2, 2)
+    assert seen == ["distance/4~p1j1"] and "\n" not in str(e.value)
+
+
 def test_variants_are_deterministic_and_seeded():
     t = SUITES["quarc-plus"].get("distance/3")
     assert phrasings(t, 3, 0) == phrasings(t, 3, 0) and layouts(t, 3, 0) == layouts(t, 3, 0)

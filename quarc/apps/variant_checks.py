@@ -163,3 +163,18 @@ def check_variant(task: Task, variant: Task, mistakes: list[list[str]], layout: 
             if named is not None and named[0] != n:
                 return f"the words ask for {named[0]} scoop(s) of {top}, the goal {n}"
     return None
+
+
+def check_combinations(task: Task, variants: list[Task]) -> None:
+    """The variants that pair another phrasing with another layout (``~pXjY``, X and Y >= 1):
+    each part was checked with the task's own other part, so each pairing is checked again here;
+    a :class:`~quarc.errors.QuarcError` with one line for the first that fails."""
+    both = [v for v in variants if v.paraphrase and v.jitter]
+    if not both:
+        return
+    mistakes = typical_mistakes(task)
+    for v in both:
+        why = check_variant(task, v, mistakes)
+        if why is not None:
+            raise QuarcError(f"{v.id}: phrasing {v.paraphrase} with layout {v.jitter} does not keep the task "
+                             f"({why}); another --variant-seed draws other variants")

@@ -15,7 +15,8 @@ templates and re-verify with the judge, layers above this one); they are found b
 seed) -> [bowls, ...]``, each of length ``k`` / ``n`` with the task's own first, each checked to
 keep the task's goal, its constraints and its typical mistakes failing, or a
 :class:`~quarc.errors.QuarcError` with one line (a source whose instructions were not made from
-templates, a task no layout can be jittered for).
+templates, a task no layout can be jittered for); and ``combination(task, variants)``, which
+checks each pairing of another phrasing with another layout again the same way.
 """
 
 from __future__ import annotations
@@ -32,6 +33,8 @@ VARIANTS.register("paraphrase", "quarc.apps.paraphrase:phrasings",
                   description="other phrasings of the instruction, from the generator's templates")
 VARIANTS.register("jitter", "quarc.apps.jitter:layouts",
                   description="the bowls moved within their constraint's region, re-verified")
+VARIANTS.register("combination", "quarc.apps.variant_checks:check_combinations",
+                  description="each pairing of another phrasing with another layout, verified again")
 #: At most this many phrasings or layouts per task.
 MAX_VARIANTS = 10
 
@@ -58,6 +61,8 @@ def expand(task: Task, paraphrases: int = 0, jitter: int = 0, seed: int = 0) -> 
             pi, ji = (p if paraphrases else None), (j if jitter else None)
             out.append(replace(task, id=variant_id(task.id, pi, ji), instruction=text, bowls=tuple(bowls),
                                variant_of=task.id, paraphrase=pi, jitter=ji))
+    if paraphrases > 1 and jitter > 1:
+        VARIANTS.load("combination")(task, out)
     return out
 
 
