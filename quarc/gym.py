@@ -197,10 +197,7 @@ class QuarcEnv(gym.Env):
                 extra["faults"] = FaultPlan(dict(self.faults), s, self.task.id)
             if self.perturb:
                 extra["objects"], extra["perturbed"] = perceive(self.task, dict(self.perturb), s)
-        try:
-            self.loop = EpisodeLoop(self.task, self.world, extra_steps=self.extra_steps, **extra)
-        except QuarcError as e:  # a world that cannot take faults
-            raise error.Error(f"{ENV_ID}: {e}") from None
+        self.loop = EpisodeLoop(self.task, self.world, extra_steps=self.extra_steps, **extra)
         self._ended = False
         return self._obs(), self._info()
 

@@ -5,9 +5,9 @@ import math
 import pytest
 
 from quarc.sim.config import DEFAULT_CONFIG as cfg
-from quarc.sim.frames import add, qmul, rotate, slerp
+from quarc.sim.frames import add, rotate, slerp
 from quarc.skills import scoop
-from quarc.skills.path import SPOON_IN_HAND, hand_pose
+from quarc.skills.path import hand_pose, spoon_of_hand
 
 AFTER_SETTLE = ("lift", "carry", "retreat")
 BOWLS = [(0.45, 0.0), (0.55, -0.2), (0.62, 0.25), (0.66, -0.05)]
@@ -32,8 +32,7 @@ TRAY_OFFSET = (cfg.spoon.tray_x, 0.0, -cfg.spoon.tray_z)
 
 def _tray_of_hand(p, q):
     """The inverse of :func:`hand_pose`: where the tray is when the hand is at (p, q)."""
-    p_spoon = add(p, rotate(q, (0.0, 0.0, cfg.grip_depth)))
-    q_spoon = qmul(q, SPOON_IN_HAND)
+    p_spoon, q_spoon = spoon_of_hand(p, q, cfg.grip_depth)
     return add(p_spoon, rotate(q_spoon, TRAY_OFFSET)), q_spoon
 
 

@@ -27,12 +27,12 @@ import numpy as np
 from quarc.sim._mj import MJ_LOCK
 from quarc.sim._mj import mujoco as _mujoco
 from quarc.sim.config import DEFAULT_CONFIG, SceneConfig
-from quarc.sim.frames import SPOON_IN_HAND, add, qmul, rotate, slerp
+from quarc.sim.frames import slerp
 from quarc.sim.holder import stored_spoon_pose
 from quarc.sim.ik import ArmIK
 from quarc.sim import pieces as P
 from quarc.skills import grasp_spoon
-from quarc.skills.path import SkillPath, hand_pose
+from quarc.skills.path import SkillPath, hand_pose, spoon_of_hand
 from quarc.skills.registry import implementations
 from quarc.tasks.skills import kind
 from quarc.world.layout import Layout
@@ -133,8 +133,7 @@ class _Probe:
                 t = i / n
                 p = tuple(u + (v - u) * t for u, v in zip(a.pos, b.pos))
                 q = slerp(a.quat, b.quat, t)
-                sq = qmul(q, SPOON_IN_HAND)
-                sp = add(p, rotate(q, (0.0, 0.0, cfg.grip_depth)))
+                sp, sq = spoon_of_hand(p, q, cfg.grip_depth)
                 if sp[2] - cfg.spoon.tray_z > cfg.table_top + cfg.bowl.height + 0.01:
                     break  # the tray is above every rim from here on
                 out.append((sp, sq))

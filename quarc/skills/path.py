@@ -71,6 +71,12 @@ class SkillPath:
         return tuple(w.label for w in self.waypoints)
 
 
+def spoon_of_hand(p: Vec, q: Quat, grip_depth: float) -> tuple[Vec, Quat]:
+    """Where the spoon frame is when the hand is at ``(p, q)`` (the spoon held as designed): the
+    inverse of :func:`hand_pose` up to the spoon frame."""
+    return add(p, rotate(q, (0.0, 0.0, grip_depth))), qmul(q, SPOON_IN_HAND)
+
+
 def hand_pose(wp: Waypoint, grip_depth: float, tray_offset: Vec) -> Pose:
     """The hand pose that puts ``wp.tool`` at ``wp.pose`` (the spoon held as designed)."""
     if wp.tool == HAND:
