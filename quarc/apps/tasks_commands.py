@@ -1,4 +1,4 @@
-"""``quarc tasks list|show|generate``, ``quarc replay`` and ``quarc planners``."""
+"""``quarc tasks list|show|generate|fetch``, ``quarc replay`` and ``quarc planners``."""
 
 from __future__ import annotations
 
@@ -6,7 +6,8 @@ import json
 import sys
 
 from quarc import __version__
-from quarc.apps.argtypes import non_negative_int, output_dir, output_file, positive_int
+from quarc.apps.argtypes import non_negative_int, output_dir, output_file, positive_float, positive_int
+from quarc.apps.fetch_tasks import BASE_URL_ENV, fetch
 from quarc.apps.generator import SUITE_VERSION, generate
 from quarc.apps.plus_generator import PLUS_VERSION, generate_plus
 from quarc.apps.output import open_output
@@ -115,6 +116,12 @@ def cmd_tasks_generate(args) -> int:
     return 0
 
 
+def cmd_tasks_fetch(args) -> int:
+    fetch(args.name, base_url=args.base_url, source=args.source, timeout=args.timeout,
+          log=lambda m: print(m, file=sys.stderr))
+    return 0
+
+
 # --- replay ---------------------------------------------------------------------------------
 def cmd_replay(args) -> int:
     ts = _load(args)
@@ -159,10 +166,11 @@ def cmd_planners(args) -> int:
 
 def add_parsers(sub, bench_sub) -> None:
     def tasks_arg(q):
-        q.add_argument("--tasks", default="quarc", help="suite name (quarc, quarc-plus), task file or folder (default: quarc)")
+        q.add_argument("--tasks", default="quarc",
+                       help="suite name (quarc, quarc-plus, quarc-v1 once fetched), task file or folder (default: quarc)")
         q.add_argument("--seed", type=non_negative_int, default=0, help="seed for positions given as [min, max] ranges")
 
-    t = sub.add_parser("tasks", help="list, show or generate tasks")
+    t = sub.add_parser("tasks", help="list, show, generate or fetch tasks")
     tsub = t.add_subparsers(dest="tasks_command", required=True)
     q = tsub.add_parser("list", help="one line per task")
     tasks_arg(q)
@@ -182,6 +190,15 @@ def add_parsers(sub, bench_sub) -> None:
     q.add_argument("--name", default="generated")
     q.add_argument("--out", required=True, type=output_file, help="output file (.json), or - for stdout")
     q.set_defaults(func=cmd_tasks_generate)
+    q = tsub.add_parser("fetch", help="fetch task files the project does not ship (quarc-v1: the original QuARC files, "
+                                      "GPL-3.0) into $QUARC_DATA_DIR or ~/.cache/quarc, each checked by its SHA-256")
+    q.add_argument("name", help="quarc-v1")
+    q.add_argument("--from", dest="source", metavar="DIR",
+                   help="copy them from a clone you have (its root or the files' folder) instead of downloading")
+    q.add_argument("--base-url", default=None,
+                   help=f"download from BASE/<file> instead of GitHub's raw files at the pinned commit (or ${BASE_URL_ENV})")
+    q.add_argument("--timeout", type=positive_float, default=30.0, help="seconds per request (default 30)")
+    q.set_defaults(func=cmd_tasks_fetch)
 
     r = sub.add_parser("replay", help="execute plans on tasks and judge them")
     tasks_arg(r)

@@ -175,7 +175,8 @@ class TaskSet:
     tasks: list[Task]
     invalid: list[InvalidTask]
     source: str
-    version: int | None = None  # the suite's version, when the file names one (the built-in suite does)
+    version: int | str | None = None  # the suite's version when the file names one (the built-in suites do), or
+    # the commit of fetched files (quarc-v1)
 
     def __iter__(self):
         return iter(self.tasks)

@@ -28,7 +28,7 @@ from pydantic import ValidationError
 from quarc.errors import TaskFormatError, TaskSourceError, UnknownNameError
 from quarc.registry import Registry
 from quarc.strict import one_line
-from quarc.tasks import v1
+from quarc.tasks import fetched, v1
 from quarc.tasks.colors import DEFAULT_COLORCODES, normalise_container_color
 from quarc.tasks.model import Bowl, Category, InvalidTask, Task, TaskSet, Topping
 from quarc.tasks.schema import SuiteDoc, SuiteTask
@@ -64,6 +64,17 @@ SUITES.register("quarc", builtin_suite, description="the built-in suite: 150 gen
 SUITES.register("quarc-plus", plus_suite,
                 description="the compositional tier: 150 generated tasks, 30 per category, each combining "
                             "two or more constraints")
+
+
+def fetched_v1(seed: int = 0) -> TaskSet:
+    """The original QuARC v1 files, as ``quarc tasks fetch quarc-v1`` left them (each checked
+    against its digest on every read: :mod:`quarc.tasks.fetched`)."""
+    ts = load_tasks(fetched.verified_folder(fetched.QUARC_V1), seed)
+    return TaskSet(ts.tasks, ts.invalid, f"suite:{fetched.QUARC_V1.name}", fetched.QUARC_V1.commit)
+
+
+SUITES.register(fetched.QUARC_V1.name, fetched_v1,
+                description="the original QuARC v1 files (150 tasks, GPL-3.0, not shipped): quarc tasks fetch quarc-v1")
 
 
 def load_tasks(src: str | Path, seed: int = 0) -> TaskSet:
