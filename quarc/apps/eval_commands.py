@@ -14,6 +14,8 @@ from quarc.apps.models_commands import add_model_arguments, model_options
 from quarc.apps.output import open_output
 from quarc.apps.web.commands import add_serve_arguments, serve_eval
 from quarc.errors import QuarcError
+from quarc.eval import paper
+from quarc.eval.paper import PRESETS, is_v1_source
 from quarc.eval.results import read_results
 from quarc.eval.variant_scores import markdown as variants_markdown
 from quarc.eval.runconfig import PAPER_IMAGE_SIZE, check_config, read_run_record
@@ -28,9 +30,13 @@ from quarc.world.worlds import WORLDS
 
 def add_parsers(sub, bench_sub) -> None:
     e = sub.add_parser("eval", help="evaluate planners and models on a suite (results, table, report)")
-    e.add_argument("--tasks", default="quarc", help="suite name (quarc), task file or folder")
+    e.add_argument("--tasks", default=None, help="suite name (quarc, quarc-plus, quarc-v1 once fetched), task file or "
+                                                  "folder (default: quarc; with --preset paper: quarc-v1)")
     e.add_argument("--planner", action="append", dest="planners", help="planner name (repeatable; default cot-sc-sa)")
-    add_model_arguments(e, default="local", cache_default="readwrite")
+    e.add_argument("--preset", choices=sorted(PRESETS), default=None,
+                   help="paper: the paper's five planners on quarc-v1 with its settings (gpt-4o unless --model, "
+                        "temperature 0, 5 replans, 1920x1080), and the table beside the paper's figures")
+    add_model_arguments(e, default=None, cache_default="readwrite")
     e.add_argument("--categories", nargs="+", default=[], help="category keys or names (default: all)")
     e.add_argument("--task", action="append", dest="task_ids", default=[], help="only this task id (repeatable)")
     e.add_argument("--limit", type=positive_int, help="at most N tasks per category")
@@ -72,6 +78,8 @@ def add_parsers(sub, bench_sub) -> None:
 
     r = sub.add_parser("report", help="rebuild summary, table, plots and report.html of a run folder")
     r.add_argument("out")
+    r.add_argument("--compare-paper", action="store_true",
+                   help="add the table beside the paper's figures (a run on QuARC v1 with the paper's planners)")
     r.set_defaults(func=cmd_report)
 
     b = bench_sub.add_parser("loop", help="the harness's own cost per planning step, with a zero-latency replayed model")
@@ -111,7 +119,37 @@ def add_parsers(sub, bench_sub) -> None:
     q.set_defaults(func=cmd_demo)
 
 
+def apply_preset(args) -> None:
+    """``--preset NAME`` fills in its settings: the task source and the model when not given
+    (``--model`` may name another model: the table says which), the planners when not given (a
+    subset of its planners may be given). A setting given with another value than the preset's,
+    a planner or a source outside it, is refused: the run would not be the preset's."""
+    name = getattr(args, "preset", None)
+    if args.tasks is None:
+        args.tasks = PRESETS[name]["tasks"] if name else "quarc"
+    if args.model is None:
+        args.model = PRESETS[name]["model"] if name else "local"
+    if not name:
+        return
+    p = PRESETS[name]
+    if args.tasks != p["tasks"] and not is_v1_source(args.tasks):
+        raise QuarcError(f"--preset {name} runs on {p['tasks']} (or a folder of its original files), not --tasks "
+                         f"{args.tasks}")
+    other = [x for x in args.planners or [] if x not in p["planners"]]
+    if other:
+        raise QuarcError(f"--preset {name} runs the planners {', '.join(p['planners'])} (or some of them), not "
+                         f"{', '.join(other)}")
+    args.planners = args.planners or list(p["planners"])
+    for flag, key, shown in (("--temperature", "temperature", lambda v: f"{v:g}"),
+                             ("--max-replans", "max_replans", str),
+                             ("--image-size", "image_size", lambda v: "none" if v is None else f"{v[0]}x{v[1]}")):
+        if getattr(args, key) != p[key]:
+            raise QuarcError(f"--preset {name} uses {flag} {shown(p[key])} (the paper's); {flag} "
+                             f"{shown(getattr(args, key))} is another setting: leave it out, or run without --preset")
+
+
 def config_from_args(args) -> EvalConfig:
+    apply_preset(args)
     return EvalConfig(
         tasks=args.tasks, planners=args.planners or ["cot-sc-sa"], model=args.model, base_url=args.base_url,
         model_options=_with_limits(model_options(args), args),
@@ -124,6 +162,7 @@ def config_from_args(args) -> EvalConfig:
         progress=not args.quiet, stop_after_unreachable=args.stop_after_unreachable,
         faults=parse_faults(args.faults), perturb=parse_perturbations(args.perturb),
         paraphrases=args.paraphrases, jitter=args.jitter, variant_seed=args.variant_seed,
+        preset=getattr(args, "preset", None),
     )
 
 
@@ -143,16 +182,18 @@ def cmd_eval(args) -> int:
     if "human" in cfg.planners:
         raise QuarcError("the planner 'human' needs a person at the web app: add --serve (or use quarc play)")
     summary = run_eval(cfg, log=lambda m: print(m, file=sys.stderr))
-    _print_tables(summary)
+    _print_tables(summary, cfg)
     print(f"\nresults: {cfg.out}/results.jsonl\nreport:  {summary['report']}")
     return _exit_code(summary, lambda m: print(m, file=sys.stderr))
 
 
-def _print_tables(summary: dict) -> None:
+def _print_tables(summary: dict, cfg) -> None:
     print(markdown(summary["table"], summary.get("constraints")) + robustness_markdown(summary.get("recovery"),
                                                                                       summary.get("perturbation")))
     if summary.get("variants"):  # --paraphrases / --jitter: mean and worst-of-K
         print(variants_markdown(summary["variants"]["planners"], summary["variants"]["k"]))
+    if summary.get("paper"):  # --preset paper, report --compare-paper
+        print(paper.markdown(summary["paper"], paper.where(cfg.tasks, cfg.sim, cfg.physics)))
 
 
 def _exit_code(summary: dict, say) -> int:
@@ -177,9 +218,9 @@ def cmd_report(args) -> int:
     rows = read_results(out / "results.jsonl", expected=_episodes_or_none(cfg, say))
     for w in rows.warnings:  # the same lines --resume reports (and sets aside)
         say(f"warning: {w}")
-    summary = write_outputs(cfg, rows, out, log=say)
+    summary = write_outputs(cfg, rows, out, log=say, compare_paper=args.compare_paper)
     summary["not_run"] = max(0, rec.episodes - len(rows))
-    _print_tables(summary)
+    _print_tables(summary, cfg)
     print(f"\nreport:  {summary['report']}")
     rc = _exit_code(summary, say)
     return 1 if rows.warnings else rc

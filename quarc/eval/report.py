@@ -12,6 +12,7 @@ import json
 from html import escape
 from pathlib import Path
 
+from quarc.eval import paper
 from quarc.eval.results import episode_id, file_id, invalid_tasks
 from quarc.eval.variant_scores import html as variants_html
 from quarc.eval.table import constraint_order
@@ -118,6 +119,7 @@ def write_report(out: Path, rows, summary: dict, cfg) -> Path:
         f"{summary['episodes']} episodes</p>"
         f"{_invalid_html(out)}"
         f"<h2>Success rate (%)</h2>{table_html(summary['table'])}"
+        + (paper.html(summary["paper"], paper.where(cfg.tasks, cfg.sim, cfg.physics)) if summary.get("paper") else "")
         + (f"<h2>By constraint</h2><p>A task counts in every constraint it carries.</p>"
            f"{constraint_html(summary['constraints'])}" if summary.get("constraints") else "")
         + robustness_html(summary)

@@ -24,6 +24,7 @@ from typing import Annotated, Any, Literal
 from pydantic import Field, ValidationError, model_validator
 
 from quarc.errors import QuarcError
+from quarc.eval.paper import PRESETS
 from quarc.models.registry import backend_name, check_options
 from quarc.planners.registry import factory, names, needs_model
 from quarc.strict import Strict, did_you_mean, one_line
@@ -88,6 +89,7 @@ class RunConfig(Strict):
     paraphrases: Annotated[int, Field(ge=0, le=MAX_VARIANTS)] = 0
     jitter: Annotated[int, Field(ge=0, le=MAX_VARIANTS)] = 0
     variant_seed: NonNegative = 0
+    preset: str | None = None
 
     @model_validator(mode="after")
     def _sensible(self):
@@ -99,6 +101,9 @@ class RunConfig(Strict):
             for k in getattr(self, field_name):
                 if k not in known:
                     raise ValueError(f"{field_name}: unknown name {k!r}{did_you_mean(k, known)}")
+        if self.preset is not None and self.preset not in PRESETS:
+            raise ValueError(f"preset: unknown preset {self.preset!r}{did_you_mean(self.preset, PRESETS)} "
+                             f"(known: {', '.join(PRESETS)})")
         _unique("planners", self.planners)
         _unique("seeds", self.seeds)
         _unique("task ids", self.task_ids)

@@ -53,7 +53,7 @@ from quarc.world.worlds import create_for_run as create_world
 #: Fields that decide which episodes a run holds; a resumed run must match them.
 _IDENTITY = ("tasks", "planners", "model", "base_url", "categories", "task_ids", "limit", "seeds", "sim", "physics",
              "temperature", "max_tokens", "constrain", "max_replans", "samples", "extra_steps", "image_size",
-             "model_options", "faults", "perturb", "paraphrases", "jitter", "variant_seed")
+             "model_options", "faults", "perturb", "paraphrases", "jitter", "variant_seed", "preset")
 
 #: Backend options that change how a request is made, not what it answers: not part of a run's identity.
 _TRANSPORT_OPTIONS = ("timeout", "max_retries", "key_env", "base_url", "rpm", "tpm", "pause_file")
@@ -96,6 +96,7 @@ class EvalConfig:
     paraphrases: int = 0  # K phrasings per task (the task's own first; 0: only its own), quarc.tasks.variants
     jitter: int = 0  # N layouts per task (the task's own first; 0: only its own)
     variant_seed: int = 0  # draws other phrasings and layouts
+    preset: str | None = None  # the named settings the run was made with (quarc.eval.paper.PRESETS: "paper")
 
     def identity(self) -> dict:
         d = dataclasses.asdict(self)

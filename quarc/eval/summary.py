@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from quarc.errors import QuarcError
+from quarc.eval import paper
 from quarc.eval.plots import plot_all
 from quarc.eval.report import write_report
 from quarc.eval.results import invalid_tasks, write_json_atomic
@@ -51,9 +53,21 @@ def variant_count(cfg) -> int:
     return max(1, getattr(cfg, "paraphrases", 0) or 1) * max(1, getattr(cfg, "jitter", 0) or 1)
 
 
-def write_outputs(cfg, rows, out: Path, log=print) -> dict:
+def write_outputs(cfg, rows, out: Path, log=print, compare_paper: bool = False) -> dict:
+    """Write summary.json, table.md, the plots and report.html of run ``cfg``. With
+    ``compare_paper`` (or a run of ``--preset paper``) the table beside the paper's figures is
+    added (``"paper"`` in the summary); ``compare_paper`` on a run that cannot be compared raises
+    :class:`QuarcError` before anything is written."""
     planners = [p for p in cfg.planners if any(r["planner"] == p for r in rows)]
     summary = summarise(rows, planners)
+    if compare_paper or getattr(cfg, "preset", None) == "paper":
+        why = paper.v1_problem(cfg.tasks, planners)
+        if why and compare_paper:
+            raise QuarcError(f"--compare-paper: {why}")
+        if why:
+            log(f"warning: no table beside the paper: {why}")
+        else:
+            summary["paper"] = paper.comparison(summary["table"], rows)
     variants = R.variant_scores(rows, planners)
     if variants:  # runs with --paraphrases / --jitter only; other summaries stay as they were
         summary["variants"] = {"k": variant_count(cfg), "planners": variants}
@@ -68,6 +82,8 @@ def write_outputs(cfg, rows, out: Path, log=print) -> dict:
     md += robustness_markdown(summary.get("recovery"), summary.get("perturbation")) if planners else ""
     if variants:
         md += "\n" + R.markdown(variants, summary["variants"]["k"])
+    if summary.get("paper"):
+        md += "\n" + paper.markdown(summary["paper"], paper.where(cfg.tasks, cfg.sim, cfg.physics))
     (out / "table.md").write_text(md + "\n")
     try:
         summary["plots"] = plot_all(summary["table"], rows, out)

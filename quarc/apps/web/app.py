@@ -26,6 +26,7 @@ from quarc.apps.web import compare as cmp
 from quarc.apps.web.play import play_choose, play_page
 from quarc.apps.web.guard import inside, media_type
 from quarc.apps.web.runs import Run, discover, fmt_seconds, resolve, run_url
+from quarc.eval import paper
 from quarc.eval.report import episode_body, table_html
 from quarc.eval.results import episode_id, file_id
 from quarc.eval.table import success_table
@@ -95,16 +96,33 @@ def runs_page(app: WebApp, request: Request) -> Response:
 def _finished_part(app: WebApp, run: Run) -> str:
     """The success table, plots and episode list: rendered again only when results.jsonl changed."""
     plots = [p for p in ("success_by_category.png", "calls_per_step.png") if (run.path / p).is_file()]
-    key = (run.version, tuple(run.planners), tuple(plots))
+    key = (run.version, tuple(run.planners), tuple(plots), run.compared_to_paper)
     hit = app._finished_html.get(run.id)
     if hit is not None and hit[0] == key:
         return hit[1]
     rows = [dict(r, fid=file_id(episode_id(r["planner"], r["task"], r["seed"]))) for r in run.sorted_rows()]
     rows_ok = [r for r in rows if isinstance(r.get("category"), str)]
     table = table_html(success_table(rows_ok, run.planners)) if rows_ok else "<p>No episode has finished yet.</p>"
-    html = app.env.get_template("run_rows.html").render(rows=rows, table=table, plots=plots, base=run_url(run.id))
+    beside = _beside_paper(run, rows_ok)
+    html = app.env.get_template("run_rows.html").render(rows=rows, table=table, beside=beside, plots=plots,
+                                                        base=run_url(run.id))
     app._finished_html[run.id] = (key, html)
     return html
+
+
+def _beside_paper(run: Run, rows: list[dict]) -> str:
+    """The table beside the paper's figures, for a run of ``--preset paper`` or one that
+    ``quarc report --compare-paper`` compared (its summary.json holds ``"paper"``); ``""`` otherwise."""
+    c = run.config
+    if not rows or not isinstance(c.get("tasks"), str):
+        return ""
+    if c.get("preset") != "paper" and not run.compared_to_paper:
+        return ""
+    planners = [p for p in run.planners if any(r["planner"] == p for r in rows)]
+    if paper.v1_problem(c["tasks"], planners):
+        return ""
+    entries = paper.comparison(success_table(rows, planners), rows)
+    return paper.html(entries, paper.where(c["tasks"], str(c.get("sim", "?")), str(c.get("physics", "?"))))
 
 
 def _run_context(app: WebApp, run: Run) -> dict:

@@ -129,6 +129,15 @@ class Run:
         return public_config(self.record)
 
     @property
+    def compared_to_paper(self) -> bool:
+        """Whether ``quarc report --compare-paper`` (or ``--preset paper``) put the run beside the paper."""
+        try:
+            summary = json.loads((self.path / "summary.json").read_text("utf-8"))
+        except (OSError, json.JSONDecodeError, UnicodeDecodeError):
+            return False
+        return isinstance(summary, dict) and bool(summary.get("paper"))
+
+    @property
     def total(self) -> int | None:
         n = self.record.get("episodes")
         return n if isinstance(n, int) else None
