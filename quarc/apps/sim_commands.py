@@ -52,7 +52,8 @@ def cmd_bench_sim(args) -> int:
 
 def add_parsers(sub, bench_sub) -> None:
     r = sub.add_parser("render", help="render a task's scene (initial, or after a plan) to a PNG, optionally a video")
-    r.add_argument("--tasks", default="quarc", help="suite name (quarc), task file or folder (default: quarc)")
+    r.add_argument("--tasks", default="quarc",
+                   help="suite name (quarc, quarc-plus, quarc-v1 once fetched), task file or folder (default: quarc)")
     r.add_argument("--seed", type=non_negative_int, default=0, help="seed for positions given as [min, max] ranges")
     r.add_argument("--task", required=True, help="task id, e.g. obstacles/19")
     r.add_argument("--out", required=True, type=output_file, help="output PNG")

@@ -46,7 +46,8 @@ def add_parsers(sub, bench_sub) -> None:
     s.set_defaults(func=cmd_serve)
 
     p = sub.add_parser("play", help="be the planner: play tasks in the web app (a human baseline run)")
-    p.add_argument("--tasks", default="quarc", help="suite name (quarc), task file or folder")
+    p.add_argument("--tasks", default="quarc",
+                   help="suite name (quarc, quarc-plus, quarc-v1 once fetched), task file or folder")
     p.add_argument("--task", action="append", dest="task_ids", required=True, help="task id to play (repeatable)")
     p.add_argument("--seeds", nargs="+", type=int, default=[0])
     p.add_argument("--sim", default="mujoco", choices=["mujoco", "symbolic"])
