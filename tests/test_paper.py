@@ -133,6 +133,7 @@ def test_preset_run_and_compare_paper_on_a_tiny_v1_run(fetched, tmp_path, capsys
     client = TestClient(create_app(tmp_path), base_url="http://127.0.0.1")
     page = client.get("/runs/run/?part=finished").text
     assert 'id="paper-table"' in page and "+13.3" in page and "-26.7" in page
+    assert "preset <b>paper</b>" in client.get("/runs/run/").text
 
 
 def test_report_compare_paper_for_any_v1_run_and_only_those(fetched, tmp_path, capsys, v1_path):
