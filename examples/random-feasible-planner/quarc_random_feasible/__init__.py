@@ -1,0 +1,44 @@
+"""A planner plugin for quarc: at each step, a uniformly random skill among those that the
+affordance check accepts in the current state, DONE at the last step of the budget.
+
+It reads only what every planner is given (the task's skill set and the affordance check of the
+observation), never the task's answer or the world state, so it is a fair lower bound: what a
+planner gets from the affordance check alone, without understanding the instruction. The draws
+depend only on ``seed``, the task id and the step, so a run is reproducible.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import random
+
+from quarc.planners.base import Decision, Observation, Planner
+from quarc.tasks.skills import DONE
+
+__all__ = ["RandomFeasiblePlanner"]
+
+
+class RandomFeasiblePlanner(Planner):
+    """A random feasible skill per step (``quarc eval --planner random-feasible``)."""
+
+    name = "random-feasible"
+    needs_model = False  # no model: quarc refuses model settings for it
+    uses_image = False
+    run_settings = ()  # it takes none of --temperature, --max-tokens, ...
+
+    def __init__(self, seed: int = 0):
+        # A plugin without an option schema is checked against this signature: an unknown or
+        # ill-typed option is refused by quarc before the run.
+        if not isinstance(seed, int) or isinstance(seed, bool):
+            raise TypeError(f"seed must be an integer, not {seed!r}")
+        self.seed = seed
+
+    def act(self, obs: Observation) -> Decision:
+        if obs.step >= obs.step_limit:
+            return Decision(DONE, {"source": "random-feasible", "note": "last step of the budget"})
+        feasible = [s for s in obs.skills if s != DONE and obs.check(s).feasible]
+        if not feasible:
+            return Decision(DONE, {"source": "random-feasible", "note": "no feasible skill"})
+        digest = hashlib.sha256(f"{self.seed}:{obs.task_id}:{obs.step}".encode()).digest()
+        skill = random.Random(digest).choice(feasible)
+        return Decision(skill, {"source": "random-feasible", "feasible": feasible})
