@@ -65,6 +65,9 @@ markdown_extensions:
   - pymdownx.superfences
   - pymdownx.details
   - def_list
+  - pymdownx.snippets:   # the worked plugin's files, included whole in extending.md
+      base_path: [.]
+      check_paths: true
   - pymdownx.tabbed:
       alternate_style: true
 

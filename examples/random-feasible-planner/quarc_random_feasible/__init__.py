@@ -11,11 +11,22 @@ from __future__ import annotations
 
 import hashlib
 import random
+from typing import Annotated
+
+from pydantic import Field
 
 from quarc.planners.base import Decision, Observation, Planner
+from quarc.planners.options import NoOptions
 from quarc.tasks.skills import DONE
 
-__all__ = ["RandomFeasiblePlanner"]
+__all__ = ["RandomFeasibleOptions", "RandomFeasiblePlanner"]
+
+
+class RandomFeasibleOptions(NoOptions):
+    """The options the planner takes, as a strict schema: quarc checks them before the run (an
+    unknown one is refused with "did you mean", ``seed="3"`` or ``seed=-1`` with one line)."""
+
+    seed: Annotated[int, Field(ge=0)] = 0
 
 
 class RandomFeasiblePlanner(Planner):
@@ -25,12 +36,9 @@ class RandomFeasiblePlanner(Planner):
     needs_model = False  # no model: quarc refuses model settings for it
     uses_image = False
     run_settings = ()  # it takes none of --temperature, --max-tokens, ...
+    option_schema = RandomFeasibleOptions
 
     def __init__(self, seed: int = 0):
-        # A plugin without an option schema is checked against this signature: an unknown or
-        # ill-typed option is refused by quarc before the run.
-        if not isinstance(seed, int) or isinstance(seed, bool):
-            raise TypeError(f"seed must be an integer, not {seed!r}")
         self.seed = seed
 
     def act(self, obs: Observation) -> Decision:

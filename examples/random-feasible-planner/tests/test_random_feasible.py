@@ -26,8 +26,11 @@ def test_options_are_checked_by_quarc():
     from quarc.errors import QuarcError
 
     assert registry.create("random-feasible", seed=3).seed == 3
-    with pytest.raises(QuarcError):
+    with pytest.raises(QuarcError, match="did you mean 'seed'"):
         registry.create("random-feasible", sed=3)
+    for bad in ("3", -1, 1.5, True):
+        with pytest.raises(QuarcError, match="seed"):
+            registry.create("random-feasible", seed=bad)
 
 
 def test_quarc_eval_runs_it_and_records_a_verdict_per_task(tmp_path):
