@@ -13,8 +13,8 @@ from importlib import resources
 
 import pytest
 
-from quarc.apps.plus_generator import CLOSE_RATIO, generate_plus
-from quarc.apps.verify import handled_too_close
+from quarc.suites.plus_generator import CLOSE_RATIO, generate_plus
+from quarc.suites.verify import handled_too_close
 from quarc.eval.replay import replay
 from quarc.planners.oracle import search
 from quarc.tasks import load_tasks, skills as S

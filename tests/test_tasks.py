@@ -5,7 +5,7 @@ import pytest
 from quarc.errors import TaskSourceError, UnknownNameError
 from quarc.tasks import Category, load_tasks
 from quarc.tasks.colors import edit_distance
-from quarc.apps.generator import generate
+from quarc.suites.generator import generate
 from quarc.tasks.sources import dump_suite, parse_text, task_to_dict
 
 pytestmark = []

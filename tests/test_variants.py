@@ -16,9 +16,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from quarc.apps.jitter import layouts
-from quarc.apps.paraphrase import phrasings
-from quarc.apps.variant_checks import NotTemplated, plan_of, typical_mistakes
+from quarc.suites.jitter import layouts
+from quarc.suites.paraphrase import phrasings
+from quarc.suites.variant_checks import NotTemplated, plan_of, typical_mistakes
 from quarc.errors import QuarcError
 from quarc.eval.replay import replay
 from quarc.eval.variant_scores import variant_scores
@@ -126,7 +126,7 @@ def test_every_combination_of_a_phrasing_and_a_layout_keeps_the_task(suite):
 def test_a_pairing_that_does_not_keep_the_task_refuses_the_run(monkeypatch):
     """Each pairing of another phrasing with another layout is checked when the variants are
     made; one that fails is a one-line error naming it (here the check is made to fail)."""
-    from quarc.apps import variant_checks
+    from quarc.suites import variant_checks
 
     t = SUITES["quarc"].get("distance/4")
     assert [v.id for v in expand(t, 2, 2)] == [f"distance/4~{x}" for x in ("p0j0", "p0j1", "p1j0", "p1j1")]

@@ -13,7 +13,7 @@ import time
 from dataclasses import replace
 
 from quarc.apps.bench_loop import reference_answers
-from quarc.apps.variant_checks import typical_mistakes
+from quarc.suites.variant_checks import typical_mistakes
 from quarc.eval.episode import run_episode
 from quarc.models.scripted import ScriptedModel
 from quarc.planners import create, factory

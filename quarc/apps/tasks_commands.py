@@ -7,8 +7,8 @@ import sys
 
 from quarc import __version__
 from quarc.apps.argtypes import non_negative_int, output_dir, output_file, positive_int
-from quarc.apps.generator import SUITE_VERSION, generate
-from quarc.apps.plus_generator import PLUS_VERSION, generate_plus
+from quarc.suites.generator import SUITE_VERSION, generate
+from quarc.suites.plus_generator import PLUS_VERSION, generate_plus
 from quarc.apps.output import open_output
 from quarc.errors import UnknownNameError
 from quarc.eval.replay import read_plans, replay, result_row

@@ -29,11 +29,11 @@ from quarc.tasks.model import Task
 SEP = "~"
 #: Where the two kinds of variant are made (registered by name: they live in the apps layer).
 VARIANTS = Registry("task variant", group="quarc.task_variants")
-VARIANTS.register("paraphrase", "quarc.apps.paraphrase:phrasings",
+VARIANTS.register("paraphrase", "quarc.suites.paraphrase:phrasings",
                   description="other phrasings of the instruction, from the generator's templates")
-VARIANTS.register("jitter", "quarc.apps.jitter:layouts",
+VARIANTS.register("jitter", "quarc.suites.jitter:layouts",
                   description="the bowls moved within their constraint's region, re-verified")
-VARIANTS.register("combination", "quarc.apps.variant_checks:check_combinations",
+VARIANTS.register("combination", "quarc.suites.variant_checks:check_combinations",
                   description="each pairing of another phrasing with another layout, verified again")
 #: At most this many phrasings or layouts per task.
 MAX_VARIANTS = 10

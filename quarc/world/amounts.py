@@ -8,7 +8,7 @@ more) with a one-scoop reference, or "as many as you can" with no limit of scoop
 planner that reads the words as a person does. :func:`fewest_scoops` is the smallest number of
 scoops the words admit; :func:`budget_problem` says when the budget cannot fit it.
 
-The built-in suite is checked when it is generated (:mod:`quarc.apps.generator`) and both task
+The built-in suite is checked when it is generated (:mod:`quarc.suites.generator`) and both task
 sources by the tests; ``quarc tasks show`` prints the problem as a note for any task file.
 """
 

@@ -7,7 +7,7 @@ breaks a rule of two or more bowls is drawn again; after every :data:`TRIES_PER_
 layouts the radius shrinks by a third. A layout is kept only when, against the task's own layout:
 
 - every bowl stands on the table, and two bowls are no closer than the generators place them
-  (:data:`quarc.apps.generator.MIN_GAP`, 0.20 m between centres, or as close as they already
+  (:data:`quarc.suites.generator.MIN_GAP`, 0.20 m between centres, or as close as they already
   were) less :data:`PACK_SLACK` (so at least 0.18 m: bowls of radius 0.07 m never touch);
 - every bowl keeps its side of every boundary the constraints are made of, with a margin of
   :data:`MARGIN` (or the margin it had): in or out of each skill's reach, blocking the tool holder
@@ -19,10 +19,10 @@ layouts the radius shrinks by a third. A layout is kept only when, against the t
   every other bowl; left to right, near to far): where two neighbours were at least
   :data:`RANK_GAP` or ``ORDINAL_GAP`` apart (the gaps the generators name a bowl by), they stay at
   least that far apart; a look-alike between two other bowls stays between them and
-  the others stay far from that line (the betweenness test of :mod:`quarc.apps.plus_phrases`);
+  the others stay far from that line (the betweenness test of :mod:`quarc.suites.plus_phrases`);
   in the task's layout and in the layout after the reference's pulls. So the phrase still names
   the bowl it named;
-- the task's checks hold (:func:`quarc.apps.variant_checks.check_variant`): the same goal and
+- the task's checks hold (:func:`quarc.suites.variant_checks.check_variant`): the same goal and
   constraints (:func:`quarc.world.constraints.posed`, and the tags of a ``quarc-plus`` task), the
   reference succeeds in the symbolic world, every typical mistake fails.
 
@@ -35,11 +35,11 @@ import math
 import random
 from dataclasses import replace
 
-from quarc.apps.generator import MIN_GAP
-from quarc.apps.paraphrase import generator_tier
-from quarc.apps.plus_phrases import BETWEEN_FAR, BETWEEN_NEAR, ORDINAL_GAP, distance_to_segment
-from quarc.apps.variant_checks import check_variant, plan_of, typical_mistakes
-from quarc.apps.verify import MIN_HANDLED_RADIUS
+from quarc.suites.generator import MIN_GAP
+from quarc.suites.paraphrase import generator_tier
+from quarc.suites.plus_phrases import BETWEEN_FAR, BETWEEN_NEAR, ORDINAL_GAP, distance_to_segment
+from quarc.suites.variant_checks import check_variant, plan_of, typical_mistakes
+from quarc.suites.verify import MIN_HANDLED_RADIUS
 from quarc.errors import QuarcError
 from quarc.tasks import skills as S
 from quarc.tasks.limits import off_table
@@ -110,7 +110,7 @@ def _orders_kept(cands, pos: dict, ref: dict, f, f_ref) -> bool:
 
 def _between_kept(cands, others, pos: dict, ref: dict) -> bool:
     """Whether every look-alike that lay between two other bowls still does, with every other
-    look-alike still far from the line between them (:mod:`quarc.apps.plus_phrases`)."""
+    look-alike still far from the line between them (:mod:`quarc.suites.plus_phrases`)."""
     def near(p, a, c):
         d, t = distance_to_segment(p, a, c)
         return d <= BETWEEN_NEAR and 0.25 <= t <= 0.75

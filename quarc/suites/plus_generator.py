@@ -5,7 +5,7 @@ A task is composed from a set of constraints (:data:`COMBOS`, by category: the c
 the constraint the task is mainly about): a far source bowl (``reach``), a bowl blocking the tool
 holder (``holder``), a bowl in the dumbwaiter door's sweep with delivery by dumbwaiter
 (``door``), the fuller of two bowls of one topping, fuller by only 20-30% (``quantity``), a bowl
-named by a spatial phrase among look-alikes (``relative``, :mod:`quarc.apps.plus_phrases`), two
+named by a spatial phrase among look-alikes (``relative``, :mod:`quarc.suites.plus_phrases`), two
 orders in one instruction (``multi``); counts of up to three scoops and four or five bowls where
 the table allows.
 
@@ -14,7 +14,7 @@ bowl there; when a bowl blocks the holder and another bowl must be pulled too (a
 bowl in the door's sweep), the blocker is sent up in the dumbwaiter instead (an order of its
 own: such a task is also ``multi``).
 
-Each task is verified like the ``quarc`` suite's (:func:`quarc.apps.verify.verify`: reference
+Each task is verified like the ``quarc`` suite's (:func:`quarc.suites.verify.verify`: reference
 succeeds, the oracle needs no more steps, the budget fits the words) and, for each constraint,
 its typical mistake fails: scooping the far bowl without pulling it, taking the spoon past the
 blocker, opening the door into a bowl, taking from the less full bowl, using the runner-up of the
@@ -28,10 +28,10 @@ import math
 import random
 from dataclasses import dataclass, field, replace
 
-from quarc.apps.generator import (MIN_GAP, _bowl, _dumbwaiter_tail, _Palette, _scoop_steps, _spot, _spot_where, draw_tasks,
+from quarc.suites.generator import (MIN_GAP, _bowl, _dumbwaiter_tail, _Palette, _scoop_steps, _spot, _spot_where, draw_tasks,
                                   raw_task, signature)
-from quarc.apps.plus_phrases import Phrase, phrases
-from quarc.apps.verify import MIN_HANDLED_RADIUS, Reject, verify
+from quarc.suites.plus_phrases import Phrase, phrases
+from quarc.suites.verify import MIN_HANDLED_RADIUS, Reject, verify
 from quarc.tasks import skills as S
 from quarc.tasks.model import CONSTRAINTS, Bowl, Category, Task
 from quarc.tasks.v1 import parse_task

@@ -1,6 +1,6 @@
 """The seeded generator of the built-in ``quarc`` suite: new layouts and phrasings per category.
 
-Every generated task is checked before it is kept (:mod:`quarc.apps.verify`): its reference
+Every generated task is checked before it is kept (:mod:`quarc.suites.verify`): its reference
 answer must succeed under the judge, the oracle must solve it in no more steps, and the mistake
 the category is about must fail (scooping the far bowl without pulling it, grasping the spoon
 past the blocking bowl, opening the door into a bowl, taking from the less full bowl, using the
@@ -20,7 +20,7 @@ import math
 import random
 from dataclasses import dataclass
 
-from quarc.apps.verify import Reject, verify
+from quarc.suites.verify import Reject, verify
 from quarc.tasks.model import Bowl, Category, Task, Topping
 from quarc.tasks.v1 import parse_task
 from quarc.tasks import skills as S

@@ -2,13 +2,13 @@
 (``quarc eval --paraphrases K``).
 
 A phrasing is not a rewrite of the text: the task's structured spec is read back from its
-reference (:func:`quarc.apps.variant_checks.plan_of`: the orders, their counts, the bowl sent up,
+reference (:func:`quarc.suites.variant_checks.plan_of`: the orders, their counts, the bowl sent up,
 the bowl sent up first) and from the words that carry a constraint (the spatial phrase and
 whether it names the source or the target, whether the amount is a number or left open), and
 the instruction is drawn again from the templates of the generator that made the task
-(:mod:`quarc.apps.generator` for ``quarc``, :func:`quarc.apps.plus_generator._words` for
+(:mod:`quarc.suites.generator` for ``quarc``, :func:`quarc.suites.plus_generator._words` for
 ``quarc-plus``) with a seeded random source of its own. Each phrasing is then checked
-(:func:`quarc.apps.variant_checks.check_variant`): its spec reads back the same, its goal is the
+(:func:`quarc.suites.variant_checks.check_variant`): its spec reads back the same, its goal is the
 task's (the same scoops, the same count named or left open, the same bowl sent up), it poses the
 same constraints, the reference succeeds and every typical mistake fails. A draw that fails a
 check is dropped and another drawn (as the generator does): some templates read otherwise for
@@ -24,10 +24,10 @@ import random
 import re
 from dataclasses import replace
 
-from quarc.apps import generator as G
-from quarc.apps.plus_generator import Plan, _noun, _words
-from quarc.apps.plus_phrases import _ORDINALS, Phrase, _measures
-from quarc.apps.variant_checks import NotTemplated, check_variant, plan_of, typical_mistakes
+from quarc.suites import generator as G
+from quarc.suites.plus_generator import Plan, _noun, _words
+from quarc.suites.plus_phrases import _ORDINALS, Phrase, _measures
+from quarc.suites.variant_checks import NotTemplated, check_variant, plan_of, typical_mistakes
 from quarc.errors import QuarcError
 from quarc.tasks.model import Category, Task
 from quarc.tasks.variants import MAX_VARIANTS

@@ -5,7 +5,7 @@ Both generators write references of one grammar: optional pulls (``move_to_X`` +
 ``pull_bowl_closer``) and a bowl sent up first, ``grasp_spoon``, the orders (``move_to_src``,
 ``scoop``, ``move_to_dst``, ``drop_food``, repeated per scoop), ``put_spoon_back``, optionally a
 bowl sent up in the dumbwaiter, ``DONE``. :func:`plan_of` reads that back into the tier's
-:class:`~quarc.apps.plus_generator.Plan` and checks that the plan writes the very same answer, so
+:class:`~quarc.suites.plus_generator.Plan` and checks that the plan writes the very same answer, so
 a variant is made from the structure the task was made from, not from its text.
 
 :func:`typical_mistakes` derives from the plan the mistakes the generators check (leaving out a
@@ -20,8 +20,8 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from quarc.apps.plus_generator import Order, Plan
-from quarc.apps.verify import handled_too_close
+from quarc.suites.plus_generator import Order, Plan
+from quarc.suites.verify import handled_too_close
 from quarc.errors import QuarcError
 from quarc.eval.replay import replay
 from quarc.tasks import skills as S

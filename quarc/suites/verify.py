@@ -1,4 +1,4 @@
-"""The checks a generated task must pass before it joins a suite (:mod:`quarc.apps.generator`)."""
+"""The checks a generated task must pass before it joins a suite (:mod:`quarc.suites.generator`)."""
 
 from __future__ import annotations
 

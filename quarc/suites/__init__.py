@@ -1,0 +1,1 @@
+"""The built-in suites' generators, their phrase templates, the variant makers and suite verification."""
