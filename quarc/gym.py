@@ -39,7 +39,7 @@ from pydantic import Field, ValidationError
 
 from quarc.eval.episode import EpisodeLoop
 from quarc.planners.parsing import display, lettered
-from quarc.tasks import load_tasks
+from quarc.suites import load_tasks
 from quarc.tasks.model import Task
 from quarc.errors import QuarcError
 from quarc.world.faults import FaultPlan, parse_faults

@@ -17,13 +17,13 @@ def v1_path() -> Path:
 
 @pytest.fixture(scope="session")
 def v1(v1_path):
-    from quarc.tasks import load_tasks
+    from quarc.suites import load_tasks
 
     return load_tasks(v1_path)
 
 
 @pytest.fixture(scope="session")
 def builtin():
-    from quarc.tasks import load_tasks
+    from quarc.suites import load_tasks
 
     return load_tasks("quarc")

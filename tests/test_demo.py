@@ -8,7 +8,7 @@ import pytest
 from quarc.apps.bench_loop import ReferenceFollower
 from quarc.apps.demo import run_demo
 from quarc.models import registry
-from quarc.tasks import load_tasks
+from quarc.suites import load_tasks
 
 
 def test_demo_plumbing(tmp_path, capsys):

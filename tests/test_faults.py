@@ -17,7 +17,7 @@ from quarc.planners.oracle import OraclePlanner
 from quarc.planners.parsing import lettered
 from quarc.planners.registry import create
 from quarc.planners.scripted import ReferencePlanner
-from quarc.tasks import load_tasks
+from quarc.suites import load_tasks
 from quarc.tasks.skills import skill_set
 from quarc.world.faults import FAULTS, FaultPlan, draw, parse_faults
 from quarc.world.judge import judge

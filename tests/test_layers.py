@@ -172,7 +172,7 @@ def test_import_quarc_and_the_command_load_nothing_heavy():
 def test_every_module_outside_the_simulator_and_the_apps_loads_nothing_heavy():
     """Only the simulator, the skills and the applications may import something heavy at module level."""
     light = [m for m in MODULES if m not in OUTSIDE and part(m) in ("registry", "errors", "tasks", "world", "models",
-                                                                    "planners", "eval")]
+                                                                    "planners", "suites", "eval")]
     assert _loaded_after("\n".join(f"import {m}" for m in sorted(light))) == []
 
 

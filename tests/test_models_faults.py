@@ -260,7 +260,7 @@ def test_a_recorded_run_replays_without_the_server(server, task, tmp_path):
         replayed = episode(task, create(f"replay:{source}"))
         assert replayed.plan == recorded.plan and replayed.verdict == recorded.verdict
     assert len(server.chat_requests) == n
-    from quarc.tasks import load_tasks
+    from quarc.suites import load_tasks
 
     other = load_tasks("quarc").get("distance/1")  # never recorded: a clean, recorded failure
     ep = episode(other, create(f"replay:{db}"))

@@ -17,7 +17,8 @@ from quarc.suites.plus_generator import CLOSE_RATIO, generate_plus
 from quarc.suites.verify import handled_too_close
 from quarc.eval.replay import replay
 from quarc.planners.oracle import search
-from quarc.tasks import load_tasks, skills as S
+from quarc.suites import load_tasks
+from quarc.tasks import skills as S
 from quarc.tasks.model import CONSTRAINTS, Category
 from quarc.tasks.sources import parse_text, task_to_dict
 from quarc.world import predicates as P

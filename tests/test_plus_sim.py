@@ -12,7 +12,7 @@ pytest.importorskip("mujoco")
 
 from sim_helpers import run, without_pull  # noqa: E402
 
-from quarc.tasks import load_tasks  # noqa: E402
+from quarc.suites import load_tasks  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -8,7 +8,7 @@ import pytest
 from quarc.models.scripted import ScriptedModel
 from quarc.planners import create
 from quarc.planners.base import Observation
-from quarc.tasks import load_tasks
+from quarc.suites import load_tasks
 from quarc.tasks.skills import skill_set
 from quarc.world.state import initial_state
 

@@ -85,7 +85,7 @@ def test_planners_take_their_run_settings_from_their_class():
 
 
 def test_worlds_and_suites_are_found_by_name():
-    from quarc.tasks import load_tasks
+    from quarc.suites import load_tasks
     from quarc.tasks.sources import SUITES
     from quarc.world.symbolic import SymbolicWorld
     from quarc.world.worlds import WORLDS, create_for_run, make_world

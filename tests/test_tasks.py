@@ -3,7 +3,8 @@ import json
 import pytest
 
 from quarc.errors import TaskSourceError, UnknownNameError
-from quarc.tasks import Category, load_tasks
+from quarc.suites import load_tasks
+from quarc.tasks import Category
 from quarc.tasks.colors import edit_distance
 from quarc.suites.generator import generate
 from quarc.tasks.sources import dump_suite, parse_text, task_to_dict

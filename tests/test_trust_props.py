@@ -98,7 +98,7 @@ def _valid_task_invariants(t):
     for b in t.bowls:
         assert x0 <= b.x <= x1 and y0 <= b.y <= y1
         assert all(0 <= tp.amount <= MAX_AMOUNT for tp in b.toppings)
-    from quarc.world.validity import reference_problem
+    from quarc.suites.validity import reference_problem
 
     assert reference_problem(t) is None
 

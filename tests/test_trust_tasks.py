@@ -15,7 +15,7 @@ import pytest
 import yaml
 
 from quarc.errors import TaskSourceError
-from quarc.tasks import load_tasks
+from quarc.suites import load_tasks
 from quarc.tasks.sources import FORMAT
 
 V1_TASK = {

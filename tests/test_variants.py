@@ -22,9 +22,10 @@ from quarc.suites.variant_checks import NotTemplated, plan_of, typical_mistakes
 from quarc.errors import QuarcError
 from quarc.eval.replay import replay
 from quarc.eval.variant_scores import variant_scores
-from quarc.tasks import load_tasks
+from quarc.suites import load_tasks
 from quarc.tasks import skills as S
-from quarc.tasks.variants import base_id, expand, variant_id
+from quarc.suites.variants import expand
+from quarc.tasks.variants import base_id, variant_id
 from quarc.world import predicates as P
 from quarc.world.constraints import posed
 from quarc.world.goal import goal_for

@@ -191,7 +191,7 @@ def test_episodes_and_steps_appear_live_while_eval_writes_the_run(browser, serve
         run_page.wait_for_function("() => { const c = document.querySelector('#running td.nsteps'); return c && c.textContent === '3'; }",
                                    timeout=15000)
         fid = first.first.get_attribute("data-episode")
-        from quarc.tasks import load_tasks
+        from quarc.suites import load_tasks
 
         answer = load_tasks("quarc").get(first.first.locator("td a").inner_text()).answer
         assert first.first.locator("td.latest").inner_text() == answer[2]
@@ -253,7 +253,7 @@ def _replay(tmp_path, task: str, plan, sim: str, in_process: bool = False) -> di
     """What ``quarc replay`` writes for ``plan`` (in this process: the same two functions it calls)."""
     if in_process:
         from quarc.eval.replay import replay, result_row
-        from quarc.tasks import load_tasks
+        from quarc.suites import load_tasks
 
         opts = {"physics": "fast"} if sim == "mujoco" else {}
         return result_row(*replay(load_tasks("quarc").get(task), plan, sim=sim, **opts))
@@ -270,7 +270,7 @@ def _same_verdict(row: dict, replayed: dict) -> None:
 
 
 def test_a_person_plays_a_task_to_success_and_it_matches_replay(page, tmp_path):
-    from quarc.tasks import load_tasks
+    from quarc.suites import load_tasks
 
     answer = list(load_tasks("quarc").get("obstacles/1").answer)
     out = tmp_path / "play"

@@ -17,7 +17,7 @@ from quarc.models.base import Capabilities, Completion
 from quarc.models.scripted import ScriptedModel
 from quarc.planners import create, factory
 from quarc.planners.parsing import lettered
-from quarc.tasks import load_tasks
+from quarc.suites import load_tasks
 from quarc.tasks.model import TABLE_ORDER
 from quarc.world.goal import goal_for
 from quarc.world.judge import judge

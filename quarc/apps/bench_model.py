@@ -22,7 +22,7 @@ from quarc.planners import create
 from quarc.planners.base import Observation
 from quarc.planners.parsing import parse_answer, sequence_from
 from quarc.planners.prompts import render_user
-from quarc.tasks import load_tasks
+from quarc.suites import load_tasks
 from quarc.tasks.skills import DONE, skill_set
 from quarc.world.symbolic import SymbolicWorld
 

@@ -17,7 +17,7 @@ from quarc.suites.variant_checks import typical_mistakes
 from quarc.eval.episode import run_episode
 from quarc.models.scripted import ScriptedModel
 from quarc.planners import create, factory
-from quarc.tasks import load_tasks
+from quarc.suites import load_tasks
 from quarc.world.worlds import create_for_run
 
 MODEL_PLANNERS = ("naive-llm", "naive-mllm", "cot", "cot-sc", "cot-sc-sa", "sc-sample")

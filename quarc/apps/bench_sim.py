@@ -27,7 +27,7 @@ import mujoco
 from quarc.eval.episode import run_episode
 from quarc.planners.scripted import ScriptedPlanner
 from quarc.robot.world import MujocoWorld
-from quarc.tasks import load_tasks
+from quarc.suites import load_tasks
 from quarc.tasks.model import TABLE_ORDER
 from quarc.tasks.skills import DONE
 

@@ -23,7 +23,7 @@ from pathlib import Path
 from quarc.errors import QuarcError
 from quarc.eval.runner import EvalConfig, run_eval
 from quarc.eval.table import markdown
-from quarc.tasks import load_tasks
+from quarc.suites import load_tasks
 from quarc.tasks.model import TABLE_ORDER
 from quarc.world.worlds import WORLDS
 

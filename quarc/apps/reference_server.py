@@ -23,7 +23,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 
 from quarc.apps.bench_loop import ReferenceFollower
 from quarc.models.base import Message
-from quarc.tasks import load_tasks
+from quarc.suites import load_tasks
 
 MODEL_NAME = "reference-follower"
 

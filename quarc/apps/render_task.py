@@ -9,7 +9,7 @@ from PIL import Image
 from quarc.errors import QuarcError
 from quarc.eval.replay import normalise_plan
 from quarc.robot.world import MujocoWorld
-from quarc.tasks import load_tasks
+from quarc.suites import load_tasks
 from quarc.tasks.skills import DONE
 
 

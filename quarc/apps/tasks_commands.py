@@ -16,7 +16,7 @@ from quarc.eval.rows import row_line
 from quarc.planners import describe, names
 from quarc.planners.oracle import search
 from quarc.strict import did_you_mean
-from quarc.tasks import load_tasks
+from quarc.suites import load_tasks
 from quarc.tasks.sources import dump_suite
 from quarc.world.amounts import budget_problem
 from quarc.world.goal import goal_for

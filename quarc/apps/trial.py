@@ -8,7 +8,7 @@ from pathlib import Path
 from quarc.eval.episode import run_episode
 from quarc.eval.rows import row_line
 from quarc.planners import create_for_run
-from quarc.tasks import load_tasks
+from quarc.suites import load_tasks
 
 
 def try_model(model, task_ids: Sequence[str] | None = None, planner: str = "cot-sc-sa", tasks: str = "quarc",

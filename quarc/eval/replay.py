@@ -10,34 +10,8 @@ from quarc.eval.planfile import PlanEntry, read_plans  # noqa: F401  (the plan f
 from quarc.eval.rows import tags
 from quarc.planners.scripted import ScriptedPlanner
 from quarc.tasks.model import Task
-from quarc.tasks.skills import DONE, PLACEHOLDER, normalise_skill
+from quarc.tasks.skills import normalise_plan  # noqa: F401  (re-exported: quarc render-task, tests)
 from quarc.world.worlds import create_for_run
-
-
-def normalise_plan(plan, colors) -> tuple[list[str], list[str]]:
-    """Canonical skill names for ``plan``, and a note for each change.
-
-    Placeholder ``empty`` steps are dropped; text that names no skill is kept as it is (it will
-    be executed as a step with no effect); steps after DONE are ignored; a plan without DONE
-    ends with one.
-    """
-    steps, notes = [], []
-    for i, raw in enumerate(plan, 1):
-        skill, note = normalise_skill(raw, colors)
-        if skill is None and raw.strip().lower() == PLACEHOLDER:
-            notes.append(f"step {i}: {note}")
-            continue
-        if note:
-            notes.append(f"step {i}: {note}")
-        steps.append(skill if skill is not None else raw)
-        if skill == DONE:
-            if i < len(plan):
-                notes.append(f"ignored {len(plan) - i} step(s) after DONE")
-            break
-    if not steps or steps[-1] != DONE:
-        steps.append(DONE)
-        notes.append("the plan does not end with DONE; its end is taken as DONE")
-    return steps, notes
 
 
 def replay(task: Task, plan, sim: str = "symbolic", settings: Mapping[str, Any] | None = None,

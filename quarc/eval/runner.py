@@ -44,9 +44,10 @@ from quarc.models.registry import BACKENDS, backend_name, create_cached
 from quarc.planners.prompts import prompt_hash
 from quarc.planners.registry import create_for_run as create_planner
 from quarc.planners.registry import factory, needs_model
-from quarc.tasks import load_tasks
+from quarc.suites import load_tasks
+from quarc.suites.variants import expand, expand_all
 from quarc.tasks.model import Category
-from quarc.tasks.variants import SEP, base_id, expand, expand_all
+from quarc.tasks.variants import SEP, base_id
 from quarc.world.worlds import WORLDS
 from quarc.world.worlds import create_for_run as create_world
 

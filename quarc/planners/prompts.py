@@ -15,7 +15,7 @@ from pathlib import Path
 from string import Template
 
 from quarc.planners.parsing import display, lettered
-from quarc.tasks import load_tasks
+from quarc.tasks import read_tasks
 from quarc.tasks.skills import KINDS, skill_set
 from quarc.world.specs import descriptions
 
@@ -96,7 +96,7 @@ def render_example(n: int, task, skill_numbers: bool = True) -> str:
 
 @lru_cache(maxsize=1)
 def _builtin_suite():
-    return load_tasks("quarc")
+    return read_tasks("quarc")  # its examples only: the judge's check of the suite is a layer above
 
 
 def pick_examples(task_under_test) -> list:

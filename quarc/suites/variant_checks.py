@@ -21,9 +21,8 @@ from __future__ import annotations
 from dataclasses import replace
 
 from quarc.suites.plus_generator import Order, Plan
-from quarc.suites.verify import handled_too_close
+from quarc.suites.verify import handled_too_close, judged
 from quarc.errors import QuarcError
-from quarc.eval.replay import replay
 from quarc.tasks import skills as S
 from quarc.tasks.model import Task
 from quarc.world.amounts import budget_problem, order_scoops
@@ -129,7 +128,7 @@ def typical_mistakes(task: Task, plan: Plan | None = None) -> list[list[str]]:
     for m in _candidates(plan, task):
         if tuple(m) not in seen:
             seen.add(tuple(m))
-            if not replay(task, m)[0].verdict.success:
+            if not judged(task, m).success:
                 out.append(m)
     return out
 
@@ -147,11 +146,11 @@ def check_variant(task: Task, variant: Task, mistakes: list[list[str]], layout: 
         return f"it poses {sorted(posed(variant, layout))}, the task {sorted(posed(task, layout))}"
     if task.constraints and posed(variant, layout) != set(task.constraints):
         return "its constraints are not the task's tags"
-    ep, _ = replay(variant, variant.answer)
-    if not ep.verdict.success:
-        return f"the reference fails: {'; '.join(ep.verdict.reasons)}"
+    ref = judged(variant, variant.answer)
+    if not ref.success:
+        return f"the reference fails: {'; '.join(ref.reasons)}"
     for m in mistakes:
-        if replay(variant, m)[0].verdict.success:
+        if judged(variant, m).success:
             return f"a typical mistake succeeds: {m}"
     problem = budget_problem(variant) or handled_too_close(variant)
     if problem:

@@ -1,17 +1,19 @@
-"""The checks a generated task must pass before it joins a suite (:mod:`quarc.suites.generator`)."""
+"""The checks a generated task must pass before it joins a suite (:mod:`quarc.suites.generator`),
+and :func:`judged`, the judge's verdict on a plan in the symbolic world, which they and the
+variant checks (:mod:`quarc.suites.variant_checks`) ask of every reference and wrong plan."""
 
 from __future__ import annotations
 
 import math
 
-from quarc.eval.replay import replay
 from quarc.planners.oracle import search
 from quarc.tasks.model import Task
+from quarc.tasks.skills import DONE, normalise_plan
 from quarc.world.amounts import budget_problem
 from quarc.world.dynamics import apply
 from quarc.world.goal import goal_for, named_scoops
+from quarc.world.judge import Verdict, judge
 from quarc.world.layout import DEFAULT_LAYOUT, Layout
-from quarc.tasks.skills import DONE
 from quarc.world.state import initial_state
 
 
@@ -24,6 +26,19 @@ class Reject(Exception):
 #: paths, measured at five bearings; docs/WORLD.md). The symbolic world keeps v1's reach, which
 #: allows closer bowls; generated references only pull or lift bowls that the arm can take.
 MIN_HANDLED_RADIUS = 0.37
+
+
+def judged(task: Task, plan) -> Verdict:
+    """The judge's verdict on ``plan`` executed in the symbolic world, as ``quarc replay --sim
+    symbolic`` gives it (:func:`quarc.eval.replay.replay`, the layer above): the same reading of
+    the plan (:func:`~quarc.tasks.skills.normalise_plan`), one step per skill with DONE the last,
+    on the default layout; tests/test_suites.py checks the two agree on every reference and
+    wrong plan."""
+    steps, _ = normalise_plan(plan, task.colors)
+    s = initial_state(task)
+    for skill in steps[:-1]:
+        s, _ = apply(s, skill, DEFAULT_LAYOUT)
+    return judge(task, s, len(steps), done=True, goal=goal_for(task), layout=DEFAULT_LAYOUT)
 
 
 def handled_too_close(task: Task) -> str | None:
@@ -49,9 +64,9 @@ def verify(task: Task, wrong: list[list[str]], layout: Layout = DEFAULT_LAYOUT, 
     ``orders`` (``{(source, target, topping): scoops}``, the compositional tier's tasks of several
     orders): the scoops the instruction asks for, which the reference must make exactly, in
     place of the single count read from the words."""
-    ep, _ = replay(task, task.answer)
-    if not ep.verdict.success:
-        raise Reject(f"reference fails: {ep.verdict.reasons}")
+    ref = judged(task, task.answer)
+    if not ref.success:
+        raise Reject(f"reference fails: {ref.reasons}")
     close = handled_too_close(task)
     if close:
         raise Reject(f"the arm cannot take that bowl: {close}")
@@ -60,8 +75,7 @@ def verify(task: Task, wrong: list[list[str]], layout: Layout = DEFAULT_LAYOUT, 
     if plan is None or len(plan) > task.reference_steps:
         raise Reject("oracle cannot match the reference")
     for mistake in wrong:
-        ep, _ = replay(task, mistake)
-        if ep.verdict.success:
+        if judged(task, mistake).success:
             raise Reject(f"a wrong plan succeeds: {mistake}")
     if orders is not None:
         if goal.scoop_map != orders:

@@ -115,3 +115,29 @@ def normalise_skill(raw: str, colors, fuzzy: bool = True) -> tuple[str | None, s
     if fixed is not None:
         return fixed, f"{raw!r} read as {fixed!r}"
     return None, f"{raw!r} is not a skill"
+
+
+def normalise_plan(plan, colors) -> tuple[list[str], list[str]]:
+    """Canonical skill names for ``plan``, and a note for each change.
+
+    Placeholder ``empty`` steps are dropped; text that names no skill is kept as it is (it will
+    be executed as a step with no effect); steps after DONE are ignored; a plan without DONE
+    ends with one.
+    """
+    steps, notes = [], []
+    for i, raw in enumerate(plan, 1):
+        skill, note = normalise_skill(raw, colors)
+        if skill is None and raw.strip().lower() == PLACEHOLDER:
+            notes.append(f"step {i}: {note}")
+            continue
+        if note:
+            notes.append(f"step {i}: {note}")
+        steps.append(skill if skill is not None else raw)
+        if skill == DONE:
+            if i < len(plan):
+                notes.append(f"ignored {len(plan) - i} step(s) after DONE")
+            break
+    if not steps or steps[-1] != DONE:
+        steps.append(DONE)
+        notes.append("the plan does not end with DONE; its end is taken as DONE")
+    return steps, notes

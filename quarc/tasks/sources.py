@@ -11,9 +11,11 @@ is recorded as invalid and the others are still read.
 
 Nothing is dropped without a word: a key given twice in one file refuses the file (YAML and JSON
 would silently keep the last one); a task id defined twice (in one suite or in two files of a
-folder) makes every copy invalid, each naming the others; and a task whose reference answer
-achieves nothing the judge checks, or fails the judge itself, is invalid with that reason
-(:mod:`quarc.world.validity`, looked up by name: the judge lives in a layer above this one).
+folder) makes every copy invalid, each naming the others.
+
+Reading needs no world: :func:`read_tasks` does not ask whether a task's reference passes the
+judge. :func:`quarc.suites.load_tasks` (a layer above) reads through it and checks every task
+with the judge; whatever runs or shows tasks loads them so.
 """
 
 from __future__ import annotations
@@ -35,11 +37,6 @@ from quarc.tasks.schema import SuiteDoc, SuiteTask
 
 FORMAT = "quarc-tasks/1"
 _EXTS = (".yaml", ".yml", ".json")
-#: Checks every task read goes through (``task -> reason or None``), found by name like every
-#: plugin: the world layer registers the judge's check by its entry point (``quarc.task_checks``
-#: in pyproject.toml), so that this layer never names the one above it.
-TASK_CHECKS = Registry("task check", group="quarc.task_checks")
-
 SUITES = Registry("task suite", group="quarc.suites")
 
 
@@ -66,8 +63,9 @@ SUITES.register("quarc-plus", plus_suite,
                             "two or more constraints")
 
 
-def load_tasks(src: str | Path, seed: int = 0) -> TaskSet:
-    """Read every task of ``src``; invalid tasks are listed in ``TaskSet.invalid`` with a reason."""
+def read_tasks(src: str | Path, seed: int = 0) -> TaskSet:
+    """Read every task of ``src``; the tasks that cannot be read are listed in ``TaskSet.invalid``
+    with a reason (the judge's check of the others is :func:`quarc.suites.load_tasks`)."""
     name = str(src)
     if name in SUITES:
         return SUITES.create(name, seed)
@@ -96,7 +94,6 @@ def load_tasks(src: str | Path, seed: int = 0) -> TaskSet:
 
 def _finish(tasks: list[Task], invalid: list[InvalidTask], source: str, version) -> TaskSet:
     tasks, invalid = _unique(tasks, invalid)
-    tasks, invalid = _checked(tasks, invalid)
     return TaskSet(tasks, invalid, source, version)
 
 
@@ -121,18 +118,6 @@ def _unique(tasks: list[Task], invalid: list[InvalidTask]) -> tuple[list[Task], 
                    for i in invalid]
     out_invalid += [InvalidTask(t.id, reason(t.id), t.source) for t in tasks if t.id in dup]
     return [t for t in tasks if t.id not in dup], out_invalid
-
-
-def _checked(tasks: list[Task], invalid: list[InvalidTask]) -> tuple[list[Task], list[InvalidTask]]:
-    checks = [TASK_CHECKS.load(name) for name in TASK_CHECKS.names()]
-    keep = []
-    for t in tasks:
-        why = next((w for w in (c(t) for c in checks) if w), None)
-        if why:
-            invalid.append(InvalidTask(t.id, why, t.source))
-        else:
-            keep.append(t)
-    return keep, invalid
 
 
 def suite_version(text: str):

@@ -26,7 +26,7 @@ from quarc.eval.live import LiveEpisode
 from quarc.eval.runner import EvalConfig, run_eval
 from quarc.models.scripted import ScriptedModel
 from quarc.planners import create
-from quarc.tasks import load_tasks
+from quarc.suites import load_tasks
 from quarc.tasks.model import TABLE_ORDER
 from quarc.world.worlds import make_world
 

@@ -20,7 +20,7 @@ from quarc.eval.runconfig import PAPER_IMAGE_SIZE
 from quarc.eval.runner import EvalConfig, run_eval
 from quarc.eval.table import markdown
 from quarc.planners.human import DESK
-from quarc.tasks import load_tasks
+from quarc.suites import load_tasks
 from quarc.world.faults import parse_faults
 from quarc.world.perception import parse_perturbations
 

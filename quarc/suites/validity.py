@@ -5,15 +5,19 @@ A task whose reference achieves nothing the judge checks (no food moved, no bowl
 dumbwaiter: a bowl misplaced off the reach of every skill, a misspelt ``toppings`` key that left
 the source bowl empty) would let ``["DONE"]`` succeed, so every planner would score on it
 without doing anything. A task whose reference fails the judge cannot be passed by anyone.
-Either is invalid, with the reason. The task readers call :func:`reference_problem` on every
-task they read (by name: :data:`quarc.tasks.sources.TASK_CHECKS`).
+Either is invalid, with the reason. :func:`load_tasks` reads a source (a suite name, a task file
+or a folder: :func:`quarc.tasks.sources.read_tasks`, which needs no world) and checks every task
+it read so; the evaluation, ``quarc replay``, the Gymnasium env, ``quarc tasks`` and the web app
+load their tasks through it.
 """
 
 from __future__ import annotations
 
 from functools import lru_cache
+from pathlib import Path
 
-from quarc.tasks.model import Task
+from quarc.tasks.model import InvalidTask, Task, TaskSet
+from quarc.tasks.sources import read_tasks
 from quarc.world.goal import goal_for
 from quarc.world.judge import judge
 from quarc.world.state import initial_state
@@ -30,3 +34,22 @@ def reference_problem(task: Task) -> str | None:
         why = "; ".join(goal.notes) or "no food is moved and no bowl is sent"
         return f"its reference answer achieves nothing the judge checks (DONE alone would succeed): {why}"
     return None
+
+
+def checked(ts: TaskSet) -> TaskSet:
+    """``ts`` with every task :func:`reference_problem` finds a reason against moved to its
+    invalid tasks (after those the reader found), with that reason."""
+    keep, invalid = [], list(ts.invalid)
+    for t in ts.tasks:
+        why = reference_problem(t)
+        if why:
+            invalid.append(InvalidTask(t.id, why, t.source))
+        else:
+            keep.append(t)
+    return TaskSet(keep, invalid, ts.source, ts.version)
+
+
+def load_tasks(src: str | Path, seed: int = 0) -> TaskSet:
+    """Read every task of ``src`` (:func:`quarc.tasks.sources.read_tasks`) and check each with the
+    judge (:func:`checked`); invalid tasks are listed in ``TaskSet.invalid`` with a reason."""
+    return checked(read_tasks(src, seed))
