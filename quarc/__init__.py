@@ -8,8 +8,9 @@ sub-packages named after the nouns of the paper, in layers (README, "How it is b
 - :mod:`quarc.sim`, :mod:`quarc.skills`  the MuJoCo scene and the skills executed in it
 - :mod:`quarc.models`   model backends behind one interface
 - :mod:`quarc.planners` planners behind one interface, looked up by name
+- :mod:`quarc.suites`   the suites' generators, the variant makers, loading a source checked by the judge
 - :mod:`quarc.eval`     the closed-loop episode, the benchmark runner, plan replay, reports
-- :mod:`quarc.apps`     the ``quarc`` command, benchmarks, the demo, suite generation
+- :mod:`quarc.apps`     the ``quarc`` command, benchmarks, the demo, the web app
 - :mod:`quarc.registry` the plugin registry every lookup by name goes through
 """
 

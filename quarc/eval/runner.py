@@ -94,7 +94,7 @@ class EvalConfig:
     stop_after_unreachable: int = 3  # stop scheduling after this many episodes in a row cannot reach the model (0: never)
     faults: dict = field(default_factory=dict)  # execution faults, name -> P (quarc.world.faults); empty: none
     perturb: dict = field(default_factory=dict)  # perception perturbations, name -> P (quarc.world.perception)
-    paraphrases: int = 0  # K phrasings per task (the task's own first; 0: only its own), quarc.tasks.variants
+    paraphrases: int = 0  # K phrasings per task (the task's own first; 0: only its own), quarc.suites.variants
     jitter: int = 0  # N layouts per task (the task's own first; 0: only its own)
     variant_seed: int = 0  # draws other phrasings and layouts
 

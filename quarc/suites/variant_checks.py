@@ -1,5 +1,5 @@
 """The structured spec of a generated task, read back from its reference answer, and the checks
-every robustness variant (:mod:`quarc.tasks.variants`) must pass.
+every robustness variant (:mod:`quarc.suites.variants`) must pass.
 
 Both generators write references of one grammar: optional pulls (``move_to_X`` +
 ``pull_bowl_closer``) and a bowl sent up first, ``grasp_spoon``, the orders (``move_to_src``,
