@@ -12,7 +12,7 @@ import pytest
 
 from quarc.apps.cli import main
 from quarc.errors import TaskSourceError
-from quarc.tasks import load_tasks
+from quarc.suites import load_tasks
 from quarc.tasks.fetched import QUARC_V1, sha256
 
 NAMES = sorted(QUARC_V1.files)

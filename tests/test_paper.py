@@ -100,7 +100,7 @@ def _answers(*plans) -> str:
 
 
 def test_preset_run_and_compare_paper_on_a_tiny_v1_run(fetched, tmp_path, capsys, v1_path):
-    from quarc.tasks import load_tasks
+    from quarc.suites import load_tasks
 
     v1 = load_tasks("quarc-v1")
     ge, aa = v1.get("general_easy/1").answer, v1.get("amount_ambiguity/1").answer

@@ -16,15 +16,16 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from quarc.apps.jitter import layouts
-from quarc.apps.paraphrase import phrasings
-from quarc.apps.variant_checks import NotTemplated, plan_of, typical_mistakes
+from quarc.suites.jitter import layouts
+from quarc.suites.paraphrase import phrasings
+from quarc.suites.variant_checks import NotTemplated, plan_of, typical_mistakes
 from quarc.errors import QuarcError
 from quarc.eval.replay import replay
 from quarc.eval.variant_scores import variant_scores
-from quarc.tasks import load_tasks
+from quarc.suites import load_tasks
 from quarc.tasks import skills as S
-from quarc.tasks.variants import base_id, expand, variant_id
+from quarc.suites.variants import expand
+from quarc.tasks.variants import base_id, variant_id
 from quarc.world import predicates as P
 from quarc.world.constraints import posed
 from quarc.world.goal import goal_for
@@ -126,7 +127,7 @@ def test_every_combination_of_a_phrasing_and_a_layout_keeps_the_task(suite):
 def test_a_pairing_that_does_not_keep_the_task_refuses_the_run(monkeypatch):
     """Each pairing of another phrasing with another layout is checked when the variants are
     made; one that fails is a one-line error naming it (here the check is made to fail)."""
-    from quarc.apps import variant_checks
+    from quarc.suites import variant_checks
 
     t = SUITES["quarc"].get("distance/4")
     assert [v.id for v in expand(t, 2, 2)] == [f"distance/4~{x}" for x in ("p0j0", "p0j1", "p1j0", "p1j1")]

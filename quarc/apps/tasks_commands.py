@@ -8,8 +8,8 @@ import sys
 from quarc import __version__
 from quarc.apps.argtypes import non_negative_int, output_dir, output_file, positive_float, positive_int
 from quarc.apps.fetch_tasks import BASE_URL_ENV, fetch
-from quarc.apps.generator import SUITE_VERSION, generate
-from quarc.apps.plus_generator import PLUS_VERSION, generate_plus
+from quarc.suites.generator import SUITE_VERSION, generate
+from quarc.suites.plus_generator import PLUS_VERSION, generate_plus
 from quarc.apps.output import open_output
 from quarc.errors import UnknownNameError
 from quarc.eval.replay import read_plans, replay, result_row
@@ -17,7 +17,7 @@ from quarc.eval.rows import row_line
 from quarc.planners import describe, names
 from quarc.planners.oracle import search
 from quarc.strict import did_you_mean
-from quarc.tasks import load_tasks
+from quarc.suites import load_tasks
 from quarc.tasks.sources import dump_suite
 from quarc.world.amounts import budget_problem
 from quarc.world.goal import goal_for

@@ -44,9 +44,10 @@ from quarc.models.registry import BACKENDS, backend_name, create_cached
 from quarc.planners.prompts import prompt_hash
 from quarc.planners.registry import create_for_run as create_planner
 from quarc.planners.registry import factory, needs_model
-from quarc.tasks import load_tasks
+from quarc.suites import load_tasks
+from quarc.suites.variants import expand, expand_all
 from quarc.tasks.model import Category
-from quarc.tasks.variants import SEP, base_id, expand, expand_all
+from quarc.tasks.variants import SEP, base_id
 from quarc.world.worlds import WORLDS
 from quarc.world.worlds import create_for_run as create_world
 
@@ -93,7 +94,7 @@ class EvalConfig:
     stop_after_unreachable: int = 3  # stop scheduling after this many episodes in a row cannot reach the model (0: never)
     faults: dict = field(default_factory=dict)  # execution faults, name -> P (quarc.world.faults); empty: none
     perturb: dict = field(default_factory=dict)  # perception perturbations, name -> P (quarc.world.perception)
-    paraphrases: int = 0  # K phrasings per task (the task's own first; 0: only its own), quarc.tasks.variants
+    paraphrases: int = 0  # K phrasings per task (the task's own first; 0: only its own), quarc.suites.variants
     jitter: int = 0  # N layouts per task (the task's own first; 0: only its own)
     variant_seed: int = 0  # draws other phrasings and layouts
     preset: str | None = None  # the named settings the run was made with (quarc.eval.paper.PRESETS: "paper")
