@@ -13,7 +13,7 @@ from importlib import resources
 
 import pytest
 
-from quarc.apps.plus_generator import CLOSE_RATIO, generate_plus
+from quarc.apps.plus_generator import AMOUNT_RATIO, generate_plus
 from quarc.apps.verify import handled_too_close
 from quarc.eval.replay import replay
 from quarc.planners.oracle import search
@@ -27,8 +27,8 @@ from quarc.world.goal import goal_for
 from quarc.world.layout import DEFAULT_LAYOUT as L
 from quarc.world.state import initial_state
 
-#: sha256 of quarc/tasks/data/quarc.json (the built-in suite v2): the tier must not touch it.
-QUARC_JSON_SHA256 = "4b0d64450e926a89f19e7b17dad4c1073ef244a656739c7ca4011510e9e768e9"
+#: sha256 of quarc/tasks/data/quarc.json (the built-in suite v3): the tier must not touch it.
+QUARC_JSON_SHA256 = "f5dd508ef709dfc81005861db1c1a68c487cbb0dac4ce54d3265499f47870e4f"
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +45,7 @@ def test_the_quarc_suite_file_is_unchanged():
 
 
 def test_plus_suite_shape(plus):
-    assert len(plus.tasks) >= 150 and not plus.invalid and plus.version == 1
+    assert len(plus.tasks) >= 150 and not plus.invalid and plus.version == 2
     for c in Category:
         ids = [t.id for t in plus.tasks if t.category is c]
         assert ids == [f"{c.key}/{i}" for i in range(1, len(ids) + 1)] and len(ids) >= 30
@@ -96,8 +96,8 @@ def _quantity(t, s, goal) -> bool:
     for (src, _, top), _ in goal.scoops:
         others = [b.amount_of(top) for b in s.bowls if b.color != src and b.amount_of(top) > 0]
         mine = s.bowl(src).amount_of(top)
-        if others and all(CLOSE_RATIO[0] - 1e-9 <= mine / o <= CLOSE_RATIO[1] + 1e-9 for o in others):
-            return True  # the source is the fuller one, by 20-30%
+        if others and all(AMOUNT_RATIO[0] - 0.1 <= mine / o <= AMOUNT_RATIO[1] + 0.1 for o in others):
+            return True  # the source is the fuller one, by 4 to 6.5 times (to the rounding of amounts to 10)
     return False
 
 
@@ -263,7 +263,7 @@ def test_tasks_generate_plus_tier(tmp_path):
     out = tmp_path / "p.json"
     assert main(["tasks", "generate", "--tier", "plus", "--per-category", "1", "--out", str(out)]) == 0
     doc = json.loads(out.read_text())
-    assert doc["generator"]["tier"] == "plus" and doc["version"] == 1 and len(doc["tasks"]) == 5
+    assert doc["generator"]["tier"] == "plus" and doc["version"] == 2 and len(doc["tasks"]) == 5
     assert all(len(t["constraints"]) >= 2 for t in doc["tasks"])
     ts = load_tasks(out)
     assert not ts.invalid and [t.constraints for t in ts] == [tuple(t["constraints"]) for t in doc["tasks"]]

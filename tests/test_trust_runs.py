@@ -201,7 +201,7 @@ def test_config_json_names_the_suite_version(finished):
     rec = json.loads((finished / "config.json").read_text())
     assert rec["format"] == "quarc-run/1"
     digest = rec["suite"].pop("digest")
-    assert rec["suite"] == {"source": "suite:quarc", "version": 2, "tasks": 150, "invalid": 0}
+    assert rec["suite"] == {"source": "suite:quarc", "version": 3, "tasks": 150, "invalid": 0}
     assert len(digest) == 16 and int(digest, 16) >= 0
 
 

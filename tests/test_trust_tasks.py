@@ -258,4 +258,4 @@ def test_tasks_show_on_a_folder_lists_its_invalid_tasks(tmp_path, capsys):
 def test_both_sources_read_clean(v1, builtin):
     """The published v1 files and the built-in suite: one inconsistent v1 task, nothing else."""
     assert [i.id for i in v1.invalid] == ["general_easy/3"] and len(v1.tasks) == 149
-    assert not builtin.invalid and len(builtin.tasks) == 150 and builtin.version == 2
+    assert not builtin.invalid and len(builtin.tasks) == 150 and builtin.version == 3

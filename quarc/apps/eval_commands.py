@@ -56,6 +56,9 @@ def add_parsers(sub, bench_sub) -> None:
     e.add_argument("--max-tokens", type=positive_int)
     e.add_argument("--constrain", choices=["auto", "on", "off"], default="auto",
                    help="grammar-constrained answers (auto: on for the embedded model)")
+    e.add_argument("--knowledge", choices=["auto", "on", "off"], default="auto",
+                   help="tell model planners the scene facts the task's suite states (staging spot, door, camera; "
+                        "auto: only cot-sc-sav, the paper's planners keep the paper's prompt)")
     e.add_argument("--max-replans", type=non_negative_int, default=5)
     e.add_argument("--samples", type=positive_int, default=5, help="samples per step of sc-sample")
     e.add_argument("--stop-after-unreachable", type=non_negative_int, default=3, metavar="N",
@@ -120,6 +123,7 @@ def config_from_args(args) -> EvalConfig:
         backend=args.backend, ray_address=args.ray_address, out=args.out, resume=args.resume, retry_errors=args.retry_errors, sim=args.sim,
         physics=args.physics, image_size=args.image_size, video=args.video, temperature=args.temperature,
         max_tokens=args.max_tokens, constrain={"auto": None, "on": True, "off": False}[args.constrain],
+        knowledge={"auto": None, "on": True, "off": False}[args.knowledge],
         cache=args.cache, cache_path=args.cache_path or str(default_cache_path()), max_replans=args.max_replans, samples=args.samples,
         progress=not args.quiet, stop_after_unreachable=args.stop_after_unreachable,
         faults=parse_faults(args.faults), perturb=parse_perturbations(args.perturb),

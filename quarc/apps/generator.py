@@ -11,20 +11,25 @@ fails a check is drawn again.
 :data:`SUITE_VERSION` is the version of the generator's output (written into every generated
 suite; the built-in suite is its output for seed 0). Version 2 no longer phrases an open amount
 as "a few spoonfuls" (read as two or more scoops, more than the budget of a one-scoop reference
-fits); README.md ("Task sources") keeps the changelog.
+fits). Version 3 says "the robot's left", "closest to the robot" where version 2 said "your
+left", "closest to you" (whose left, when the camera faces the robot?), and the suite states the
+scene facts a planner cannot see (:data:`KNOWLEDGE`); every task is checked to be decidable from
+what the planner is given (:func:`quarc.world.perceptible.fairness_problem`). README.md ("Task
+sources") keeps the changelog.
 """
 
 from __future__ import annotations
 
 import math
 import random
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from quarc.apps.verify import Reject, verify
 from quarc.tasks.model import Bowl, Category, Task, Topping
 from quarc.tasks.v1 import parse_task
 from quarc.tasks import skills as S
 from quarc.world.layout import DEFAULT_LAYOUT, Layout
+from quarc.world.perceptible import SCENE_FACTS, fairness_problem
 
 #: Topping names and the colour of their balls (the seven-plus toppings of the QuARC scene).
 TOPPINGS = {
@@ -47,7 +52,9 @@ COUNT_WORDS = {1: ["a", "one", "a single"], 2: ["two"], 3: ["three"]}
 #: Open amounts, each satisfied by a single scoop. Version 1 drew "a few spoonfuls of" as the
 #: third option; the draw stays three-way so that the other tasks of a seed stay the same.
 OPEN_AMOUNTS = ["some", "some", "some"]
-SUITE_VERSION = 2
+SUITE_VERSION = 3
+#: The scene facts the suite states (its file's ``knowledge``; quarc.world.perceptible.SCENE_FACTS).
+KNOWLEDGE = tuple(SCENE_FACTS.items())
 MIN_GAP = 0.20  # metres between bowl centres
 
 # --- the instruction templates of each category (drawn in this order: a draw is an index) -------
@@ -64,10 +71,10 @@ REACH_FORMS = ["Put {amount} into {dest}.", "Please scoop {food} into {dest}{tim
 WHERE_PHRASES = {
     "holder": ["the bowl nearest the tool holder", "the bowl next to the tool holder"],
     "dumbwaiter": ["the bowl closest to the dumbwaiter", "the bowl by the dumbwaiter"],
-    "robot": ["the bowl closest to you", "the bowl nearest the robot"],
+    "robot": ["the bowl closest to the robot", "the bowl nearest the robot"],
     "centre": ["the bowl in the middle of the table", "the bowl at the centre of the table"],
-    "left": ["the bowl furthest to your left", "the leftmost bowl (from the robot's side)"],
-    "right": ["the bowl furthest to your right", "the rightmost bowl (from the robot's side)"],
+    "left": ["the bowl furthest to the robot's left", "the leftmost bowl (from the robot's side)"],
+    "right": ["the bowl furthest to the robot's right", "the rightmost bowl (from the robot's side)"],
     "beside": ["the bowl beside the {anchor} bowl", "the bowl next to the {anchor} bowl"],
 }
 RELATIVE_SOURCE_FORMS = ["Scoop {top} from {where} into {dest}.", "Take a scoop of {top} from {where} and put it in {dest}.",
@@ -456,6 +463,14 @@ def generate(seed: int = 0, per_category: int = 30, layout: Layout = DEFAULT_LAY
         d = _MAKERS[cat](rng, layout)
         task = parse_task(f"{cat.key}/{made + 1}", cat, raw_task(d.bowls, d.instruction, d.answer),
                           source=f"generator:seed={seed}")
-        return task, signature(d.instruction, d.bowls), lambda: verify(task, d.wrong, layout)
+        task = replace(task, knowledge=KNOWLEDGE)
+
+        def check():
+            verify(task, d.wrong, layout)
+            unfair = fairness_problem(task)
+            if unfair:
+                raise Reject(unfair)
+
+        return task, signature(d.instruction, d.bowls), check
 
     return draw_tasks("quarc", seed, per_category, categories, max_tries, make)

@@ -4,7 +4,8 @@ of the paper's constraints and is tagged with them (``Task.constraints``).
 A task is composed from a set of constraints (:data:`COMBOS`, by category: the category names
 the constraint the task is mainly about): a far source bowl (``reach``), a bowl blocking the tool
 holder (``holder``), a bowl in the dumbwaiter door's sweep with delivery by dumbwaiter
-(``door``), the fuller of two bowls of one topping, fuller by only 20-30% (``quantity``), a bowl
+(``door``), the fuller of two bowls of one topping, fuller by a difference the camera shows
+(``quantity``: 4 to 6.5 times the balls, and the image check of :mod:`quarc.world.perceptible`), a bowl
 named by a spatial phrase among look-alikes (``relative``, :mod:`quarc.apps.plus_phrases`), two
 orders in one instruction (``multi``); counts of up to three scoops and four or five bowls where
 the table allows.
@@ -19,7 +20,16 @@ succeeds, the oracle needs no more steps, the budget fits the words) and, for ea
 its typical mistake fails: scooping the far bowl without pulling it, taking the spoon past the
 blocker, opening the door into a bowl, taking from the less full bowl, using the runner-up of the
 spatial phrase, leaving out one of the orders, one scoop too few. Its tags must be exactly the
-constraints its scene poses (:func:`quarc.world.constraints.posed`).
+constraints its scene poses (:func:`quarc.world.constraints.posed`), and it must be decidable
+from what the planner is given (:func:`quarc.world.perceptible.fairness_problem`: an amount it is
+named by shows in the image, no left or right without whose, the scene facts it needs stated in
+the suite's knowledge, :data:`KNOWLEDGE`).
+
+Version 2 (README, "QuARC+"): the less full bowl of a ``quantity`` pair holds 4 to 6.5 times
+fewer balls (version 1: 20-30% fewer, which the image does not show), spatial phrases say "the
+robot's left" and "closest to the robot" (version 1: "your left", "closest to you"), and the suite
+states the scene facts. The random draws are those of version 1, so every task keeps its id,
+layout and reference.
 """
 
 from __future__ import annotations
@@ -38,9 +48,10 @@ from quarc.tasks.v1 import parse_task
 from quarc.world.constraints import posed
 from quarc.world.goal import goal_for
 from quarc.world.layout import DEFAULT_LAYOUT, Layout
+from quarc.world.perceptible import SCENE_FACTS, fairness_problem
 
 #: The version of the tier's output (written into the suite; the built-in file is seed 0).
-PLUS_VERSION = 1
+PLUS_VERSION = 2
 #: The constraint sets drawn per category (each task draws one, uniformly).
 COMBOS = {
     Category.SEMANTIC: [("multi", "holder"), ("multi", "door"), ("multi", "reach"), ("multi", "quantity")],
@@ -51,8 +62,11 @@ COMBOS = {
     Category.COLLISION: [("holder", "multi"), ("door", "multi"), ("holder", "quantity"), ("door", "quantity"),
                          ("door", "relative"), ("holder", "door")],
 }
-#: The fuller of two close bowls holds 20-30% more.
-CLOSE_RATIO = (1.2, 1.3)
+#: The fuller bowl of a ``quantity`` pair holds this many times the other's balls (version 1:
+#: 1.2-1.3, which the camera does not show; docs/WORLD.md, "What the camera shows of an amount").
+AMOUNT_RATIO = (4.0, 6.5)
+#: The scene facts the suite states (its file's ``knowledge``; quarc.world.perceptible.SCENE_FACTS).
+KNOWLEDGE = tuple(SCENE_FACTS.items())
 NORMAL = {"x": (0.33, 0.66), "y": (-0.26, 0.30)}
 NORMAL_REACH = 0.68  # inside the scoop reach (0.70 m), with a margin
 
@@ -207,12 +221,22 @@ def _noun(b: Bowl) -> str:
     return f"bowl of {b.toppings[0].name}" if b.toppings else "empty bowl"
 
 
+#: Version 1's ratio, still drawn (and mapped onto :data:`AMOUNT_RATIO`), so that every other draw
+#: of a seed stays the same.
+_V1_RATIO = (1.2, 1.3)
+
+
 def _close_amounts(rng) -> tuple[int, int]:
+    """(fuller, less full) amounts of a ``quantity`` pair: version 1's draw (the same calls of
+    ``rng``), its ratio mapped linearly from 1.2-1.3 onto :data:`AMOUNT_RATIO`."""
     for _ in range(50):
         full = rng.choice([1300, 1400, 1500, 1600, 1700])
-        low = int(round(full / rng.uniform(*CLOSE_RATIO) / 10.0)) * 10
-        if CLOSE_RATIO[0] <= full / low <= CLOSE_RATIO[1]:
-            return full, low
+        ratio = rng.uniform(*_V1_RATIO)
+        v1_low = int(round(full / ratio / 10.0)) * 10
+        if _V1_RATIO[0] <= full / v1_low <= _V1_RATIO[1]:
+            lo, hi = AMOUNT_RATIO
+            mapped = lo + (ratio - _V1_RATIO[0]) / (_V1_RATIO[1] - _V1_RATIO[0]) * (hi - lo)
+            return full, int(round(full / mapped / 10.0)) * 10
     raise Reject("no close amounts")
 
 
@@ -462,13 +486,16 @@ def generate_plus(seed: int = 0, per_category: int = 30, layout: Layout = DEFAUL
         bowls, instruction, answer, wrong, orders, tags = compose(rng, layout, combo)
         task = parse_task(f"{cat.key}/{made + 1}", cat, raw_task(bowls, instruction, answer),
                           source=f"generator:tier=plus:seed={seed}")
-        task = replace(task, constraints=tags)
+        task = replace(task, constraints=tags, knowledge=KNOWLEDGE)
 
         def check():
             verify(task, wrong, layout, orders=orders)
             got = posed(task, layout, goal_for(task, layout))
             if got != set(tags):
                 raise Reject(f"tagged {sorted(tags)} but the scene poses {sorted(got)}")
+            unfair = fairness_problem(task)
+            if unfair:
+                raise Reject(unfair)
 
         return task, signature(instruction, bowls), check
 

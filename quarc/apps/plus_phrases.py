@@ -3,10 +3,14 @@ runner-up a careless reading would take instead.
 
 A phrase names one bowl among *candidates* (bowls of the same kind, so that the food does not
 tell them apart): a superlative ("the bowl of taro balls closest to the dumbwaiter"), an ordinal
-("the second bowl of tofu pudding from the left", among three or more) or a betweenness ("the
+("the second bowl of tofu pudding from the robot's left", among three or more) or a betweenness ("the
 bowl of taro balls between the red and the white bowl", the two anchors being other bowls). A
 phrase is kept only when it is clear: the chosen bowl beats the runner-up by a margin, in the
 initial layout and in every layout the reference passes through (bowls pulled to the middle).
+
+Sides and distances are the robot's ("the robot's left", "closest to the robot"): the camera
+faces the robot, so "your left" would leave open whether the image's left is meant. Version 1 of
+the tier said "your left", "closest to you" (docs/WORLD.md, "Spatial phrases and their margins").
 """
 
 from __future__ import annotations
@@ -37,17 +41,17 @@ def _measures(layout: Layout) -> dict:
     return {
         "closest to the tool holder": lambda p: layout.holder_distance(*p),
         "closest to the dumbwaiter": lambda p: math.hypot(p[0] - dw[0], p[1] - dw[1]),
-        "closest to you": lambda p: math.hypot(*p),
-        "furthest from you": lambda p: -math.hypot(*p),
-        "furthest to your left": lambda p: -p[1],
-        "furthest to your right": lambda p: p[1],
+        "closest to the robot": lambda p: math.hypot(*p),
+        "furthest from the robot": lambda p: -math.hypot(*p),
+        "furthest to the robot's left": lambda p: -p[1],
+        "furthest to the robot's right": lambda p: p[1],
     }
 
 
 _ORDINALS = {  # "the second <noun> from ..." -> measure ranked ascending
     "from the dumbwaiter": "closest to the dumbwaiter",
-    "from your left": "furthest to your left",
-    "from your right": "furthest to your right",
+    "from the robot's left": "furthest to the robot's left",
+    "from the robot's right": "furthest to the robot's right",
 }
 
 

@@ -10,6 +10,7 @@ from quarc.apps.argtypes import non_negative_int, output_dir, output_file, posit
 from quarc.apps.generator import SUITE_VERSION, generate
 from quarc.apps.plus_generator import PLUS_VERSION, generate_plus
 from quarc.apps.output import open_output
+from quarc.apps.tasks_check import add_check_parser
 from quarc.errors import UnknownNameError
 from quarc.eval.replay import read_plans, replay, result_row
 from quarc.eval.rows import row_line
@@ -20,6 +21,7 @@ from quarc.tasks import load_tasks
 from quarc.tasks.sources import dump_suite
 from quarc.world.amounts import budget_problem
 from quarc.world.goal import goal_for
+from quarc.world.perceptible import SCENE_FACTS
 from quarc.world.layout import DEFAULT_LAYOUT
 from quarc.world.predicates import evaluate
 from quarc.world.state import initial_state
@@ -107,6 +109,7 @@ def cmd_tasks_generate(args) -> int:
     else:  # the quarc tier's files stay as they were (no tier key)
         tasks = generate(seed=args.seed, per_category=args.per_category)
         meta = {"version": SUITE_VERSION, "generator": info}
+    meta["knowledge"] = dict(SCENE_FACTS)  # what the planner is told and the image cannot show
     text = dump_suite(tasks, args.name, meta)
     with open_output(args.out) as f:
         f.write(text)
@@ -182,6 +185,7 @@ def add_parsers(sub, bench_sub) -> None:
     q.add_argument("--name", default="generated")
     q.add_argument("--out", required=True, type=output_file, help="output file (.json), or - for stdout")
     q.set_defaults(func=cmd_tasks_generate)
+    add_check_parser(tsub)
 
     r = sub.add_parser("replay", help="execute plans on tasks and judge them")
     tasks_arg(r)

@@ -76,6 +76,7 @@ class RunConfig(Strict):
     temperature: Annotated[float, Field(ge=0.0, le=2.0)] = 0.0
     max_tokens: Positive | None = None
     constrain: bool | None = None
+    knowledge: bool | None = None
     cache: Literal["off", "read", "write", "readwrite"] = "readwrite"
     cache_path: str = ".quarc-cache/models.sqlite"
     max_replans: NonNegative = _DEFAULT_MAX_REPLANS
@@ -187,7 +188,8 @@ def idle_options(c: RunConfig) -> list[str]:
                                  ("--samples", "samples", c.samples != _DEFAULT_SAMPLES),
                                  ("--temperature", "temperature", c.temperature != 0.0),
                                  ("--max-tokens", "max_tokens", c.max_tokens is not None),
-                                 ("--constrain", "constrain", c.constrain is not None)):
+                                 ("--constrain", "constrain", c.constrain is not None),
+                                 ("--knowledge", "knowledge", c.knowledge is not None)):
         if given and not _takers(c.planners, setting):
             out.append(f"{flag} acts on no planner of this run ({planners} do not take it)")
     return out

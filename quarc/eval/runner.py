@@ -52,7 +52,7 @@ from quarc.world.worlds import create_for_run as create_world
 
 #: Fields that decide which episodes a run holds; a resumed run must match them.
 _IDENTITY = ("tasks", "planners", "model", "base_url", "categories", "task_ids", "limit", "seeds", "sim", "physics",
-             "temperature", "max_tokens", "constrain", "max_replans", "samples", "extra_steps", "image_size",
+             "temperature", "max_tokens", "constrain", "knowledge", "max_replans", "samples", "extra_steps", "image_size",
              "model_options", "faults", "perturb", "paraphrases", "jitter", "variant_seed")
 
 #: Backend options that change how a request is made, not what it answers: not part of a run's identity.
@@ -84,6 +84,7 @@ class EvalConfig:
     temperature: float = 0.0
     max_tokens: int | None = None
     constrain: bool | None = None  # grammar-constrained answers; None: on for the embedded model
+    knowledge: bool | None = None  # tell the suite's scene facts (Task.knowledge); None: the planner's default
     cache: str = "readwrite"  # off | read | write | readwrite
     cache_path: str = ".quarc-cache/models.sqlite"
     max_replans: int = 5
@@ -197,6 +198,7 @@ def planner_settings(cfg: EvalConfig) -> dict:
     """The run's settings a planner may take (each planner class says which in ``run_settings``)."""
     constrain = cfg.constrain if cfg.constrain is not None else (cfg.model == "local")
     return {"temperature": cfg.temperature, "max_tokens": cfg.max_tokens, "constrain": constrain,
+            "knowledge": cfg.knowledge,
             "max_replans": cfg.max_replans, "samples": cfg.samples}
 
 

@@ -44,12 +44,15 @@ class ModelPlanner(Planner):
     name = "model-planner"
     mode = PromptMode("single", feedback=False, image=False)
     needs_model = True
-    run_settings = ("temperature", "max_tokens", "constrain")
+    run_settings = ("temperature", "max_tokens", "constrain", "knowledge")
+    #: whether the planner is told the suite's scene facts (``Task.knowledge``) when ``knowledge``
+    #: is not given: not the paper's planners, whose prompt stays the paper's
+    tells_knowledge = False
 
     option_schema = ModelPlannerOptions
 
     def __init__(self, model=None, prompt_dir=None, temperature: float = 0.0, max_tokens: int | None = None,
-                 parse_retries: int = 1, constrain: bool = False):
+                 parse_retries: int = 1, constrain: bool = False, knowledge: bool | None = None):
         if model is None:
             raise QuarcError(f"planner {self.name!r} needs a model (for example --model local)")
         self.model = model
@@ -58,6 +61,7 @@ class ModelPlanner(Planner):
                                        max_tokens=max_tokens or (384 if self.mode.output == "sequence" else 160))
         self.parse_retries = parse_retries
         self.constrain = constrain
+        self.knowledge = self.tells_knowledge if knowledge is None else knowledge
 
     @property
     def uses_image(self) -> bool:  # type: ignore[override]
@@ -66,7 +70,8 @@ class ModelPlanner(Planner):
     # --- episode ---------------------------------------------------------------------------
     def reset(self, task: Task) -> None:
         super().reset(task)
-        self.system = render_system(self.prompts, self.mode, pick_examples(task))
+        self.system = render_system(self.prompts, self.mode, pick_examples(task),
+                                    task.knowledge if self.knowledge else ())
         self.feedback: list[str] = []
 
     # --- calls -----------------------------------------------------------------------------
@@ -295,6 +300,7 @@ class CoTSCSAVPlanner(CoTSCSAPlanner):
 
     name = "cot-sc-sav"
     mode = PromptMode("sequence", feedback=True, image=True, verify=True)
+    tells_knowledge = True  # the project's planner: told every scene fact its suite states
 
     def act(self, obs: Observation) -> Decision:
         found = obs.verification[-1] if obs.verification else ()

@@ -32,6 +32,7 @@ class ModelPlannerOptions(_Options):
     max_tokens: Annotated[int, Field(ge=1)] | None = None
     parse_retries: Annotated[int, Field(ge=0, le=10)] = 1
     constrain: bool = False
+    knowledge: bool | None = None  # tell the suite's scene facts (None: the planner's default)
 
 
 class CoTSCSAOptions(ModelPlannerOptions):

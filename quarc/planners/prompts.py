@@ -112,7 +112,14 @@ def _same_task(a, b) -> bool:
     return a.instruction == b.instruction and a.bowls == b.bowls
 
 
-def render_system(prompts: PromptSet, mode: PromptMode, examples) -> str:
+def scene_facts(knowledge) -> str:
+    """The task's scene facts (``Task.knowledge``) as further items of "Additional knowledge",
+    numbered on from the template's four; empty without facts (the paper's prompt)."""
+    return "".join(f"\n{i}. {text}" for i, (_, text) in enumerate(knowledge, 5))
+
+
+def render_system(prompts: PromptSet, mode: PromptMode, examples, knowledge=()) -> str:
+    """The system prompt; ``knowledge``: the scene facts the planner is told (none: the paper's text)."""
     feedback_format = ("Previous affordance feedback: skills that could not be executed in earlier iterations, "
                        "why, and what to do instead. Take it into account.\n") if mode.feedback else ""
     image_format = "Current observation: an image of the table as it is now.\n" if mode.image else ""
@@ -130,6 +137,7 @@ def render_system(prompts: PromptSet, mode: PromptMode, examples) -> str:
         image_format=image_format,
         output_requirements=prompts.render(f"output_{mode.output}").rstrip(),
         examples="\n\n".join(render_example(i, t) for i, t in enumerate(examples, 1)),
+        scene_facts=scene_facts(knowledge),
     )
 
 

@@ -27,6 +27,7 @@ from quarc.sim.observe import Ledger
 from quarc.sim.physics import Sim
 from quarc.sim.render import Renderer, VideoWriter
 from quarc.sim.scene import build_scene
+from quarc.sim.visibility import bowl_pixels
 from quarc.skills.registry import implementation
 from quarc.robot.collisions import Collisions
 from quarc.robot.events import Events
@@ -145,6 +146,20 @@ class MujocoWorld:
             self._renderer = Renderer(self.sim.m, self.scene.handles.camera, drawn=(self.sim.drawn, self.sim.drawn_data))
         mujoco.mj_kinematics(self.sim.m, self.sim.d)
         return self._renderer.render(self.sim.d, width or self.cfg.width, height or self.cfg.height)
+
+    def visible_food(self, width: int | None = None, height: int | None = None) -> dict[str, dict]:
+        """Per bowl colour, what the camera shows of its food in the image :meth:`render` would
+        give now (``width`` x ``height``, default the world's image size): pixels of its balls
+        (each ball counted for the bowl it started in), of its floor and of its walls, and its
+        ``fill``, the share of its visible inside that food covers (:mod:`quarc.sim.visibility`).
+        The task checks reach it through the worlds registry (``quarc.world.perceptible``)."""
+        if self._renderer is None:
+            self._renderer = Renderer(self.sim.m, self.scene.handles.camera, drawn=(self.sim.drawn, self.sim.drawn_data))
+        mujoco.mj_kinematics(self.sim.m, self.sim.d)
+        seg, owner = self._renderer.segment(self.sim.d, width or self.cfg.width, height or self.cfg.height)
+        px = bowl_pixels(seg, owner, self.sim.m, self.sim.drawn, [b.color for b in self.task.bowls],
+                         self.scene.balls.origin)
+        return {c: p.to_dict() for c, p in px.items()}
 
     def close(self) -> None:
         self.stop_video()

@@ -153,6 +153,34 @@ class Renderer:
         with MJ_LOCK:  # one GL context current at a time in the process (episodes may run in threads)
             return self._render(data, width, height)
 
+    def segment(self, data, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+        """What each pixel of the ``width`` x ``height`` image shows: ``(seg, owner)``, ``seg`` an
+        (height, width) int array of indices into ``owner`` (-1: background), ``owner`` an (n, 2)
+        array of (model, geom id) per drawn geom, model 0 the scene's model and 1 the drawn model
+        of ``fast`` mode's balls (MuJoCo's segmentation rendering: each geom in a flat colour that
+        encodes its index in the frame's scene)."""
+        with MJ_LOCK:
+            flags = self._scene.flags if self._ctx is not None else None
+            if flags is None:
+                self._setup()
+                flags = self._scene.flags
+            seg_flag, id_flag = mujoco.mjtRndFlag.mjRND_SEGMENT, mujoco.mjtRndFlag.mjRND_IDCOLOR
+            flags[seg_flag] = flags[id_flag] = 1
+            try:
+                rgb = self._render(data, width, height)
+            finally:
+                flags[seg_flag] = flags[id_flag] = 0
+            n = self._scene.ngeom
+            owner = np.full((n, 2), -1, dtype=np.int64)
+            for i in range(n):
+                g = self._scene.geoms[i]
+                if g.objtype == mujoco.mjtObj.mjOBJ_GEOM.value and 0 <= g.segid < n:
+                    owner[g.segid] = (int(i >= self._n_main), g.objid)
+        ids = rgb[..., 0].astype(np.int64) + (rgb[..., 1].astype(np.int64) << 8) + (rgb[..., 2].astype(np.int64) << 16)
+        ids -= 1
+        ids[(ids < 0) | (ids >= n)] = -1
+        return ids, owner
+
     def _render(self, data, width: int, height: int) -> np.ndarray:
         width, height = int(width), int(height)
         g = self.model.vis.global_
@@ -164,6 +192,7 @@ class Renderer:
         self._ctx.make_current()
         cat = mujoco.mjtCatBit.mjCAT_ALL.value
         mujoco.mjv_updateScene(self.model, data, self._opt, self._pert, self._cam, cat, self._scene)
+        self._n_main = self._scene.ngeom  # geoms after this index come from the drawn model
         if self.drawn:
             dm, dd = self.drawn
             mujoco.mj_kinematics(dm, dd)

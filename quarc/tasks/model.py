@@ -136,6 +136,9 @@ class Task:
     variant_of: str | None = None
     paraphrase: int | None = None
     jitter: int | None = None
+    #: facts of the scene its suite states for the planner (``(fact, sentence)`` pairs, the suite
+    #: file's ``knowledge``; :mod:`quarc.world.perceptible`); v1 tasks carry none
+    knowledge: tuple[tuple[str, str], ...] = ()
 
     @property
     def index(self) -> str:

@@ -129,6 +129,19 @@ class GeneratorInfo(Strict):
     tier: Literal["quarc", "plus"] | None = None  # absent: the ``quarc`` tier
 
 
+class Knowledge(Strict):
+    """Facts of the scene a suite states for the planner, one sentence each (the facts the image
+    cannot show: :data:`quarc.world.perceptible.FACTS`); a planner told them (planner option
+    ``knowledge``) adds them to its prompt's "Additional knowledge"."""
+
+    staging: NonEmptyText | None = None
+    door: NonEmptyText | None = None
+    camera: NonEmptyText | None = None
+
+    def items(self) -> tuple[tuple[str, str], ...]:
+        return tuple((k, v) for k, v in (("staging", self.staging), ("door", self.door), ("camera", self.camera)) if v)
+
+
 class SuiteDoc(Strict):
     """The document; its tasks are validated one by one (:class:`SuiteTask`)."""
 
@@ -136,4 +149,5 @@ class SuiteDoc(Strict):
     name: Text | None = None
     version: Annotated[int, Field(ge=1)] | None = None
     generator: GeneratorInfo | None = None
+    knowledge: Knowledge | None = None
     tasks: list[Any]

@@ -19,6 +19,7 @@ achieves nothing the judge checks, or fails the judge itself, is invalid with th
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from importlib import resources
 from pathlib import Path
 
@@ -43,8 +44,8 @@ TASK_CHECKS = Registry("task check", group="quarc.task_checks")
 SUITES = Registry("task suite", group="quarc.suites")
 
 
-def _data_suite(name: str, seed: int) -> TaskSet:
-    text = resources.files("quarc.tasks").joinpath("data", f"{name}.json").read_text("utf-8")
+def _data_suite(name: str, seed: int, file: str | None = None) -> TaskSet:
+    text = resources.files("quarc.tasks").joinpath("data", file or f"{name}.json").read_text("utf-8")
     tasks, invalid = parse_text(text, f"suite:{name}", ".json", seed)
     return _finish(tasks, invalid, f"suite:{name}", suite_version(text))
 
@@ -60,10 +61,20 @@ def plus_suite(seed: int = 0) -> TaskSet:
     return _data_suite("quarc-plus", seed)
 
 
+def _old_version(name: str, version: int):
+    def load(seed: int = 0) -> TaskSet:
+        return _data_suite(f"{name}@{version}", seed, f"{name}-v{version}.json")
+    return load
+
+
 SUITES.register("quarc", builtin_suite, description="the built-in suite: 150 generated tasks, 30 per category")
 SUITES.register("quarc-plus", plus_suite,
                 description="the compositional tier: 150 generated tasks, 30 per category, each combining "
                             "two or more constraints")
+#: Earlier versions of the built-in suites, kept to reproduce runs made on them (README's changelogs).
+SUITES.register("quarc@2", _old_version("quarc", 2), description="the built-in suite as version 2 (superseded)")
+SUITES.register("quarc-plus@1", _old_version("quarc-plus", 1),
+                description="the compositional tier as version 1 (superseded: amounts the image does not show)")
 
 
 def load_tasks(src: str | Path, seed: int = 0) -> TaskSet:
@@ -223,10 +234,11 @@ def parse_suite(doc: dict, source: str, seed: int = 0) -> tuple[list[Task], list
     except ValidationError as e:
         raise TaskFormatError(one_line(e, source)) from None
     tasks, invalid = [], []
+    knowledge = head.knowledge.items() if head.knowledge else ()
     for n, raw in enumerate(head.tasks, 1):
         tid = raw.get("id") if isinstance(raw, dict) and isinstance(raw.get("id"), str) else f"task #{n}"
         try:
-            tasks.append(_suite_task(raw, tid, source, seed))
+            tasks.append(replace(_suite_task(raw, tid, source, seed), knowledge=knowledge))
         except TaskFormatError as e:
             invalid.append(InvalidTask(tid, str(e), source))
     return tasks, invalid
