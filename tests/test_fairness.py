@@ -174,3 +174,15 @@ def test_every_amount_a_built_in_task_names_shows_in_the_image(suites):
     for ts in suites.values():
         for t in ts.tasks:
             assert quantity_problem(t) is None, t.id
+
+
+def test_a_runs_knowledge_setting_reaches_the_model_planners():
+    from quarc.eval.runner import EvalConfig, planner_settings
+    from quarc.planners.registry import create_for_run
+
+    model = ScriptedModel(lambda m, p: "Output: A. DONE")
+    for value, name, told in ((None, "cot-sc-sa", False), (True, "cot-sc-sa", True), (None, "cot-sc-sav", True),
+                              (False, "cot-sc-sav", False), (True, "naive-llm", True)):
+        p = create_for_run(name, planner_settings(EvalConfig(knowledge=value)), model)
+        assert p.knowledge is told, (value, name)
+    assert create_for_run("oracle", planner_settings(EvalConfig(knowledge=True))) is not None  # model-free: not taken

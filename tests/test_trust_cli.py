@@ -50,6 +50,8 @@ BAD = [
     ("ray address without ray", [*EVAL, "--ray-address", "auto"], "--ray-address only acts"),
     ("max replans without cot-sc-sa", [*EVAL, "--max-replans", "2"], "--max-replans acts on no planner of this run"),
     ("samples without sc-sample", [*EVAL, "--samples", "3"], "--samples acts on no planner of this run"),
+    ("knowledge without a model planner", [*EVAL, "--knowledge", "on"], "--knowledge acts on no planner of this run"),
+    ("knowledge misspelt", [*EVAL, "--knowledge", "yes"], "invalid choice"),
     ("model option on model-free planners", [*EVAL, "--model-option", "vision=false"], "use no model"),
     ("task id misspelt", [*EVAL, "--task", "obstacles/1", "--task", "obstacle/1"], "did you mean 'obstacles/1'"),
     ("category misspelt", [*EVAL, "--categories", "obstacle"], "did you mean"),
