@@ -170,7 +170,7 @@ def test_tasks_check_reports_counts_and_failures(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_every_amount_a_built_in_task_names_shows_in_the_image(suites):
-    """The image check on every built-in task that names a bowl by its amount (92, ~2 minutes)."""
+    """The image check on every built-in task that names a bowl by its amount (92 renders, 44 s here)."""
     for ts in suites.values():
         for t in ts.tasks:
             assert quantity_problem(t) is None, t.id
