@@ -186,3 +186,55 @@ def test_a_runs_knowledge_setting_reaches_the_model_planners():
         p = create_for_run(name, planner_settings(EvalConfig(knowledge=value)), model)
         assert p.knowledge is told, (value, name)
     assert create_for_run("oracle", planner_settings(EvalConfig(knowledge=True))) is not None  # model-free: not taken
+
+
+def test_every_built_in_spatial_phrase_beats_its_runner_up_by_its_margin(suites):
+    """The margins checked at generation hold in the frozen files (docs/WORLD.md, "Spatial phrases
+    and their margins"): each phrase, read back word for word, is one that plus_phrases finds clear in
+    the first layout and after the reference's pulls, naming the same bowl; each quarc phrase's bowl
+    beats the runner-up by 0.10 m of its measure."""
+    import math
+
+    from quarc.apps import generator as G
+    from quarc.apps.paraphrase import _plus_phrase, _relation
+    from quarc.apps.plus_generator import _noun
+    from quarc.apps.plus_phrases import phrases
+    from quarc.apps.variant_checks import plan_of
+    from quarc.world.layout import DEFAULT_LAYOUT as L
+
+    n = 0
+    for t in suites["quarc-plus"].tasks:
+        if "relative" not in t.constraints:
+            continue
+        plan = plan_of(t)
+        phrase, _role = _plus_phrase(t, plan)
+        chosen = t.bowl(phrase.chosen)
+        cands = [b.color for b in t.bowls if b.food_label == chosen.food_label]
+        pos0 = {b.color: (b.x, b.y) for b in t.bowls}
+        after = dict(pos0)
+        for p in (plan.door_pull, plan.pull):
+            if p is not None:
+                after[p.color] = L.staging_xy
+        anchors = [b.color for b in t.bowls if b.color not in cands]
+        found = {(p.text, p.chosen) for p in phrases(_noun(chosen), cands, anchors, [pos0, after], L)}
+        assert (phrase.text, phrase.chosen) in found, (t.id, phrase.text)
+        n += 1
+    assert n == 49
+    centre = (0.50, 0.0)
+    m = 0
+    for t in suites["quarc"].tasks:
+        if t.category is not Category.RELATIVE:
+            continue
+        rel, anchor, _where, role = _relation(t)
+        steps = [s for s in t.answer if s.startswith("move_to_")]
+        chosen = t.bowl(steps[0][8:-5] if role == "source" else steps[1][8:-5])
+        others = [b for b in t.bowls if b.food_label == chosen.food_label and b is not chosen]
+        dw, a = L.dumbwaiter_xy, (t.bowl(anchor) if anchor else None)
+        f = {"holder": lambda b: L.holder_distance(b.x, b.y), "robot": lambda b: math.hypot(b.x, b.y),
+             "dumbwaiter": lambda b: math.hypot(b.x - dw[0], b.y - dw[1]),
+             "centre": lambda b: math.hypot(b.x - centre[0], b.y - centre[1]), "left": lambda b: -b.y,
+             "right": lambda b: b.y, "beside": lambda b: math.hypot(b.x - a.x, b.y - a.y) if a else 0.0}[rel]
+        assert others and all(f(o) - f(chosen) >= 0.10 - 1e-9 for o in others), t.id
+        assert G.where_phrases(rel, anchor)
+        m += 1
+    assert m == 30
