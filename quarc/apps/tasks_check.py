@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 import sys
 
-from quarc.apps.argtypes import image_size, output_file
+from quarc.apps.argtypes import image_size, non_negative_int, output_file
 from quarc.apps.output import open_output
 from quarc.tasks import load_tasks
 from quarc.world.perceptible import CHECKS, DEFAULT_SIZE, amount_references, needed_facts
@@ -27,9 +27,9 @@ APPLIES = {
 WHAT = {"quantity": "name a bowl by its amount", "viewpoint": "instructions", "facts": "need a scene fact"}
 
 
-def check_source(src: str, checks, size: tuple[int, int]) -> dict:
+def check_source(src: str, checks, size: tuple[int, int] | None, seed: int = 0) -> dict:
     """The report of one task source: counts per check and the failing tasks."""
-    ts = load_tasks(src)
+    ts = load_tasks(src, seed=seed)
     counts = {c: {"applies": 0, "pass": 0, "fail": 0} for c in checks}
     failures = []
     for t in ts.tasks:
@@ -72,7 +72,7 @@ def _print(rep: dict, out) -> None:
 def cmd_tasks_check(args) -> int:
     checks = list(dict.fromkeys(args.check or CHECKS))
     size = args.image_size
-    reports = [check_source(src, checks, size) for src in (args.tasks or ["quarc", "quarc-plus"])]
+    reports = [check_source(src, checks, size, args.seed) for src in (args.tasks or ["quarc", "quarc-plus"])]
     with open_output(args.json) if args.json else _stdout() as out:
         for rep in reports:
             if args.json:
@@ -96,6 +96,7 @@ def add_check_parser(tsub) -> None:
                                       "shows, whose left, scene facts stated)")
     q.add_argument("--tasks", action="append",
                    help="suite name, task file or folder (repeatable; default: the built-in suites quarc and quarc-plus)")
+    q.add_argument("--seed", type=non_negative_int, default=0, help="seed for positions given as [min, max] ranges")
     q.add_argument("--check", action="append", choices=list(CHECKS),
                    help="only this check (repeatable; default: all)")
     q.add_argument("--image-size", type=image_size, default=DEFAULT_SIZE,
