@@ -11,6 +11,7 @@ from quarc.apps.fetch_tasks import BASE_URL_ENV, fetch
 from quarc.suites.generator import SUITE_VERSION, generate
 from quarc.suites.plus_generator import PLUS_VERSION, generate_plus
 from quarc.apps.output import open_output
+from quarc.apps.tasks_check import add_check_parser
 from quarc.errors import UnknownNameError
 from quarc.eval.replay import read_plans, replay, result_row
 from quarc.eval.rows import row_line
@@ -21,6 +22,7 @@ from quarc.suites import load_tasks
 from quarc.tasks.sources import dump_suite
 from quarc.world.amounts import budget_problem
 from quarc.world.goal import goal_for
+from quarc.world.perceptible import SCENE_FACTS
 from quarc.world.layout import DEFAULT_LAYOUT
 from quarc.world.predicates import evaluate
 from quarc.world.state import initial_state
@@ -108,6 +110,7 @@ def cmd_tasks_generate(args) -> int:
     else:  # the quarc tier's files stay as they were (no tier key)
         tasks = generate(seed=args.seed, per_category=args.per_category)
         meta = {"version": SUITE_VERSION, "generator": info}
+    meta["knowledge"] = dict(SCENE_FACTS)  # what the planner is told and the image cannot show
     text = dump_suite(tasks, args.name, meta)
     with open_output(args.out) as f:
         f.write(text)
@@ -199,6 +202,7 @@ def add_parsers(sub, bench_sub) -> None:
                    help=f"download from BASE/<file> instead of GitHub's raw files at the pinned commit (or ${BASE_URL_ENV})")
     q.add_argument("--timeout", type=positive_float, default=30.0, help="seconds per request (default 30)")
     q.set_defaults(func=cmd_tasks_fetch)
+    add_check_parser(tsub)
 
     r = sub.add_parser("replay", help="execute plans on tasks and judge them")
     tasks_arg(r)
