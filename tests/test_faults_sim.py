@@ -1,7 +1,13 @@
-"""Execution faults in MuJoCo (fast physics) on a tiny scene, one episode per fault and world:
-the same seed strikes the same step in the symbolic world and in MuJoCo, what the fault does is
-read back from the physics (balls back in the bowl, balls on the table, a bowl short of the
-staging spot, the spoon still in the holder), and the oracle recovers in both worlds."""
+"""Execution faults in MuJoCo on a tiny scene, one episode per fault, world and physics mode
+(``fast`` in the default selection, ``full`` slow): at P = 1 the fault strikes in both worlds,
+what it does is read back from the physics (balls back in the bowl, balls on the table, a bowl
+short of the staging spot, the spoon still in the holder), the oracle recovers, and in ``fast``
+the same seed strikes the same step in the symbolic world and in MuJoCo.
+
+The source bowls hold the suites' usual amount (1600: 133 balls, two and a half layers): from a
+thin patch (300: 25 balls in one layer) the ``full``-physics spoon comes up with a single ball,
+and half of one ball can neither miss the bowl nor fall back (``drop-miss`` never struck;
+``scoop-short`` struck and changed nothing)."""
 
 import math
 
@@ -10,15 +16,15 @@ import pytest
 from helpers import bowl, task
 from quarc.eval.episode import run_episode
 from quarc.planners.oracle import OraclePlanner
-from quarc.world.faults import FaultPlan
+from quarc.world.faults import FAULTS, FaultPlan
 from quarc.world.symbolic import SymbolicWorld
 
 pytest.importorskip("mujoco")
 from quarc.robot.world import MujocoWorld  # noqa: E402
 
-SRC = bowl("white", 0.45, 0.1, "taro balls", amount=300)
+SRC = bowl("white", 0.45, 0.1, "taro balls", amount=1600)
 DST = bowl("purple", 0.45, -0.12, tofu=True)
-FAR = bowl("white", 0.76, 0.25, "taro balls", amount=300)  # scooped only after a pull
+FAR = bowl("white", 0.76, 0.25, "taro balls", amount=1600)  # scooped only after a pull
 ANSWER = ["grasp_spoon", "move_to_white_bowl", "scoop", "move_to_purple_bowl", "drop_food", "put_spoon_back", "DONE"]
 CASES = {
     "scoop-empty": ([SRC, DST], ANSWER),
@@ -44,6 +50,10 @@ def both_worlds(name, physics="fast"):
     return out
 
 
+def test_every_fault_has_a_case():
+    assert sorted(CASES) == sorted(FAULTS)
+
+
 @pytest.mark.parametrize("physics", ["fast", pytest.param("full", marks=pytest.mark.slow)])
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_a_fault_strikes_alike_in_both_worlds_and_is_physical_in_mujoco(name, physics):
@@ -52,9 +62,8 @@ def test_a_fault_strikes_alike_in_both_worlds_and_is_physical_in_mujoco(name, ph
         assert ep.verdict.success, ep.verdict.reasons
         assert [i["fault"] for i in ep.injected] == [name]
     (sym, _), (mj, states) = runs["symbolic"], runs["mujoco"]
-    if physics == "full":  # real balls: a scoop may itself come up with fewer, and plans then differ in length
-        return
-    assert [(i["step"], i["skill"]) for i in sym.injected] == [(i["step"], i["skill"]) for i in mj.injected]
+    if physics == "fast":  # full: real balls, a scoop may itself come up with fewer, and plans then differ in length
+        assert [(i["step"], i["skill"]) for i in sym.injected] == [(i["step"], i["skill"]) for i in mj.injected]
     k = mj.injected[0]["step"] - 1
     after = states[k]
     if name == "scoop-empty":
