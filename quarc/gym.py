@@ -42,7 +42,7 @@ from quarc.planners.parsing import display, lettered
 from quarc.tasks import load_tasks
 from quarc.tasks.model import Task
 from quarc.errors import QuarcError
-from quarc.world.faults import FaultPlan, parse_faults
+from quarc.world.faults import FaultPlan, check_world, parse_faults
 from quarc.world.judge import EXTRA_STEPS
 from quarc.world.perception import parse_perturbations, perceive
 from quarc.world.predicates import evaluate
@@ -112,8 +112,13 @@ class QuarcEnv(gym.Env):
             raise error.Error(f"{ENV_ID}: task must be a task id or a Task, not {type(task).__name__}")
         self.faults = _rates(faults, parse_faults, "faults")
         self.perturb = _rates(perturb, parse_perturbations, "perturb")
-        if self.faults and not getattr(WORLDS.load(sim), "takes_faults", False):
-            raise error.Error(f"{ENV_ID}: the {sim} world does not support faults")
+        if self.faults:
+            world = WORLDS.load(sim)
+            settings = {k: v for k, v in {"physics": physics}.items() if k in getattr(world, "run_settings", ())}
+            try:
+                check_world(sim, world, self.faults, settings)
+            except QuarcError as e:
+                raise error.Error(f"{ENV_ID}: {e}") from None
         self._tasks_source = tasks
         self._suite = None if isinstance(task, Task) else load_tasks(tasks)
         self._fixed = task if isinstance(task, Task) else (self._suite.get(task) if task else None)

@@ -19,7 +19,7 @@ from quarc.planners.registry import create
 from quarc.planners.scripted import ReferencePlanner
 from quarc.tasks import load_tasks
 from quarc.tasks.skills import skill_set
-from quarc.world.faults import FAULTS, FaultPlan, draw, parse_faults
+from quarc.world.faults import FAULTS, FaultPlan, check_world, draw, parse_faults, untaken
 from quarc.world.judge import judge
 from quarc.world.perception import perceive, parse_perturbations
 from quarc.world.symbolic import SymbolicWorld
@@ -145,6 +145,50 @@ def test_a_world_that_takes_no_faults_is_refused_before_the_run(tmp_path, capsys
         assert not (tmp_path / "r" / "results.jsonl").exists()
     finally:
         worlds.WORLDS.unregister("plain")
+
+
+class _PartWorld(SymbolicWorld):  # a plugin world that executes drop-miss only in one of its modes
+    name = "part"
+    run_settings = ("physics",)
+
+    def __init__(self, task, physics="fast"):
+        super().__init__(task)
+
+    @staticmethod
+    def faults_taken(settings):
+        return [n for n in FAULTS if n != "drop-miss" or settings.get("physics") == "fast"]
+
+
+def test_a_fault_that_cannot_strike_in_a_world_mode_is_refused_in_one_line():
+    assert untaken(_PartWorld, FAULTS, {"physics": "fast"}) == []
+    assert untaken(_PartWorld, ["scoop-empty", "drop-miss"], {"physics": "full"}) == ["drop-miss"]
+    check_world("part", _PartWorld, ["scoop-empty", "drop-miss"], {"physics": "fast"})
+    with pytest.raises(QuarcError) as e:
+        check_world("part", _PartWorld, {"drop-miss": 1.0, "scoop-empty": 0.3}, {"physics": "full"})
+    msg = str(e.value)
+    assert msg.startswith("--faults drop-miss: cannot strike in the part world with physics full") and "\n" not in msg
+    assert "scoop-empty" in msg.split("executes there:")[1] and "drop-miss" not in msg.split("executes there:")[1]
+
+
+def test_eval_refuses_a_fault_the_world_cannot_execute_before_the_run(tmp_path, capsys):
+    from quarc.world import worlds
+
+    class NoDropMiss(SymbolicWorld):
+        name = "nodrop"
+        faults_taken = staticmethod(lambda settings: [n for n in FAULTS if n != "drop-miss"])
+
+    worlds.WORLDS.register("nodrop", NoDropMiss)
+    try:
+        base = ["eval", "--planner", "oracle", "--sim", "nodrop", "--image-size", "none", "--task", "general_easy/1", "--quiet"]
+        assert main([*base, "--faults", "scoop-empty", "drop-miss=1", "--out", str(tmp_path / "r")]) == 2
+        err = capsys.readouterr().err
+        assert "--faults drop-miss: cannot strike in the nodrop world" in err and len(err.strip().splitlines()) == 1
+        assert not (tmp_path / "r").exists() or not any((tmp_path / "r").iterdir())
+        assert main([*base, "--faults", "scoop-empty=1", "--out", str(tmp_path / "ok")]) == 0
+        rows = [json.loads(x) for x in (tmp_path / "ok" / "results.jsonl").read_text().splitlines()]
+        assert len(rows) == 1 and rows[0]["faults"] == {"scoop-empty": 1.0}
+    finally:
+        worlds.WORLDS.unregister("nodrop")
 
 
 def test_perturbations_change_the_object_list_only():

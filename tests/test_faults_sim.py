@@ -16,8 +16,9 @@ import pytest
 from helpers import bowl, task
 from quarc.eval.episode import run_episode
 from quarc.planners.oracle import OraclePlanner
-from quarc.world.faults import FAULTS, FaultPlan
+from quarc.world.faults import FAULTS, FaultPlan, check_world, untaken
 from quarc.world.symbolic import SymbolicWorld
+from quarc.world.worlds import WORLDS
 
 pytest.importorskip("mujoco")
 from quarc.robot.world import MujocoWorld  # noqa: E402
@@ -52,6 +53,14 @@ def both_worlds(name, physics="fast"):
 
 def test_every_fault_has_a_case():
     assert sorted(CASES) == sorted(FAULTS)
+
+
+@pytest.mark.parametrize("world,settings", [("symbolic", {}), ("mujoco", {"physics": "fast"}),
+                                            ("mujoco", {"physics": "full"})])
+def test_the_built_in_worlds_refuse_no_fault_in_any_mode(world, settings):
+    # every one strikes there (the test below): --faults refuses none of them before a run
+    assert untaken(WORLDS.load(world), FAULTS, settings) == []
+    check_world(world, WORLDS.load(world), FAULTS, settings)
 
 
 @pytest.mark.parametrize("physics", ["fast", pytest.param("full", marks=pytest.mark.slow)])

@@ -28,7 +28,7 @@ from quarc.models.registry import backend_name, check_options
 from quarc.planners.registry import factory, names, needs_model
 from quarc.strict import Strict, did_you_mean, one_line
 from quarc.tasks.variants import MAX_VARIANTS
-from quarc.world.faults import FAULTS
+from quarc.world.faults import FAULTS, check_world
 from quarc.world.perception import PERTURBATIONS
 from quarc.world.worlds import WORLDS
 
@@ -215,8 +215,10 @@ def check_config(cfg) -> RunConfig:
     idle = idle_options(c)
     if idle:
         raise QuarcError("; ".join(idle))
-    if c.faults and not getattr(WORLDS.load(c.sim), "takes_faults", False):  # before any episode, not in each
-        raise QuarcError(f"the {c.sim} world does not support --faults (its class does not declare takes_faults)")
+    if c.faults:  # before any episode, not in each: a fault that could never strike is refused
+        world = WORLDS.load(c.sim)
+        settings = {k: getattr(c, k) for k in getattr(world, "run_settings", ()) if hasattr(c, k)}
+        check_world(c.sim, world, c.faults, settings)
     if _model_planners(c.planners):  # the model's options, before the first episode (not in each one)
         opts = {k: v for k, v in c.model_options.items() if v is not None}
         if c.base_url:

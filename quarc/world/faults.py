@@ -188,6 +188,41 @@ class FaultPlan:
         return FAULTS[last.fault].recovery_steps
 
 
+def untaken(world_class, names, settings=None) -> list[str]:
+    """Those of the faults ``names`` that can never strike in episodes of ``world_class`` with
+    the run ``settings`` (e.g. ``{"physics": "full"}``): every one when the class does not declare
+    ``takes_faults``; else those its ``faults_taken(settings)`` leaves out, when it has one (a
+    world that executes only some fault courses, or only in some of its modes). The built-in
+    worlds execute every fault in every mode (``tests/test_faults_sim.py`` strikes each one at
+    P = 1 in the symbolic world and in MuJoCo ``fast`` and ``full``)."""
+    names = list(names)
+    if not getattr(world_class, "takes_faults", False):
+        return names
+    taken = getattr(world_class, "faults_taken", None)
+    if taken is None:
+        return []
+    ok = set(taken(dict(settings or {})))
+    return [n for n in names if n not in ok]
+
+
+def check_world(world: str, world_class, names, settings=None) -> None:
+    """One line (:class:`QuarcError`) before the run when some of the faults ``names`` could
+    never strike in the ``world`` world with these ``settings``: rather that than a run with
+    ``--faults`` in which they silently do nothing."""
+    names = list(names)
+    if not names:
+        return
+    if not getattr(world_class, "takes_faults", False):
+        raise QuarcError(f"the {world} world does not support --faults (its class does not declare takes_faults)")
+    left = untaken(world_class, names, settings)
+    if left:
+        taken = set(world_class.faults_taken(dict(settings or {})))
+        mode = ", ".join(f"{k} {v}" for k, v in sorted((settings or {}).items()))
+        can = ", ".join(n for n in FAULTS if n in taken) or "none"
+        raise QuarcError(f"--faults {' '.join(left)}: cannot strike in the {world} world"
+                         f"{' with ' + mode if mode else ''} (faults it executes there: {can})")
+
+
 def install(world, plan: FaultPlan | None) -> None:
     """Give ``world`` the episode's faults; a world that cannot take them is a clear error."""
     if plan is None:
