@@ -19,7 +19,7 @@ from quarc.planners.registry import create
 from quarc.planners.scripted import ReferencePlanner
 from quarc.tasks import load_tasks
 from quarc.tasks.skills import skill_set
-from quarc.world.faults import FAULTS, FaultPlan, check_world, draw, parse_faults, untaken
+from quarc.world.faults import FAULTS, FaultPlan, Injected, check_world, draw, parse_faults, untaken
 from quarc.world.judge import judge
 from quarc.world.perception import perceive, parse_perturbations
 from quarc.world.symbolic import SymbolicWorld
@@ -145,6 +145,20 @@ def test_a_world_that_takes_no_faults_is_refused_before_the_run(tmp_path, capsys
         assert not (tmp_path / "r" / "results.jsonl").exists()
     finally:
         worlds.WORLDS.unregister("plain")
+
+
+def test_a_fault_that_finds_nothing_to_act_on_does_not_strike():
+    # amount 20: a spoonful of one ball, which cannot come up short
+    t = task([bowl("white", 0.45, 0.1, "taro balls", amount=20), DST], SCOOP_ANSWER)
+    ep = episode(t, {"scoop-short": 1.0})
+    assert ep.verdict.success and ep.injected == []
+    assert ep.steps[2].outcome.effect == "the spoon holds taro balls from the white bowl"
+    plan = FaultPlan({"scoop-short": 1.0}, 0, t.id, step=3, injected=[Injected(2, "grasp-slip", "grasp_spoon", "x"),
+                                                                        Injected(3, "scoop-short", "scoop")])
+    plan.withdraw()  # only this step's, unsettled
+    assert [i.fault for i in plan.injected] == ["grasp-slip"]
+    plan.withdraw()
+    assert [i.fault for i in plan.injected] == ["grasp-slip"]
 
 
 class _PartWorld(SymbolicWorld):  # a plugin world that executes drop-miss only in one of its modes

@@ -91,3 +91,20 @@ def test_a_fault_strikes_alike_in_both_worlds_and_is_physical_in_mujoco(name, ph
         b = after.bowl("white")
         assert math.hypot(b.x - 0.58, b.y - 0.01) > 0.07 and math.hypot(b.x, b.y) < math.hypot(FAR.x, FAR.y) - 0.03
         assert not b.knocked and "stopped short" in mj.steps[k].outcome.effect
+
+
+@pytest.mark.slow
+def test_in_full_physics_a_spoonful_of_one_ball_is_neither_short_nor_partly_missed():
+    """From a thin patch (amount 300: 25 balls in one layer) the full-physics spoon comes up with
+    one ball: scoop-short and drop-miss find nothing to act on, and neither is recorded."""
+    t = task([bowl("white", 0.45, 0.1, "taro balls", amount=300), DST], ANSWER)
+    world = MujocoWorld(t, physics="full")
+    loads = []
+    try:
+        ep = run_episode(t, OraclePlanner(), world, faults=FaultPlan({"scoop-short": 1.0, "drop-miss": 1.0}, 7, t.id),
+                         on_step=lambda rec: loads.append(world.state.load))
+    finally:
+        world.close()
+    assert ep.verdict.success and ep.injected == []
+    k = [s.skill for s in ep.steps].index("scoop")
+    assert loads[k].balls == 1 and ep.steps[k].outcome.effect == "the spoon holds taro balls from the white bowl"

@@ -37,6 +37,7 @@ class Toolkit:
         self.collisions, self.events, self.tick, self.tofu = collisions, events, ticker, tofu
         self.cfg: SceneConfig = sim.cfg
         self.h = sim.scene.handles
+        self.fault_unstruck = False  # set by unstruck() during an execution; the world withdraws the fault
 
     @property
     def state(self) -> WorldState:
@@ -130,6 +131,9 @@ class Toolkit:
         F.fall_back(self.sim, balls, k)
         self.view.invalidate()
         return len(balls)
+
+    def unstruck(self) -> None:
+        self.fault_unstruck = True
 
     def miss(self, color: str, n: int) -> int:
         on = sorted(self.spoon_load())

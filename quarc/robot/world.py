@@ -123,10 +123,13 @@ class MujocoWorld:
         sim_t0 = self.sim.sim_time
         if spec is not None and spec.tally is not None:
             self.toolkit.tally(spec.tally)
+        self.toolkit.fault_unstruck = False
         if course.no_effect:
             effect, no_effect = course.effect, True
         else:
             effect, no_effect = implementation(spec.name).run(self.toolkit, sit, course), False
+        if self.toolkit.fault_unstruck and self.faults is not None:
+            self.faults.withdraw()
         if self.sim.sim_time > sim_t0:
             self.executor.hold(SETTLE[self.physics], tick=self.ticker)
         self.view.invalidate()

@@ -79,6 +79,10 @@ class SkillContext(Protocol):
         """An injected fault: ``n`` balls (None: all, tofu pudding too) of the spoon fall back into
         the ``color`` bowl; returns how many did."""
 
+    def unstruck(self) -> None:
+        """The injected fault of this execution found nothing to act on (a short scoop of a
+        spoonful of one ball): the execution went as intended, and the fault did not strike."""
+
     def miss(self, color: str, n: int) -> int:
         """An injected fault: ``n`` balls of the spoon land on the table in front of the ``color``
         bowl (where and why: set by :meth:`lose_food` first); returns how many did."""

@@ -132,6 +132,8 @@ def run(ctx: SkillContext, sit: Situation, course: Course) -> str:
         ctx.lose_food(*miss_spill(c))
         missed = ctx.miss(c, missed_share(len(before)))
         before = ctx.spoon_load()
+    elif course.way == PART_MISS:  # fewer than two balls on the spoon cannot partly miss: no fault struck
+        ctx.unstruck()
     ctx.lose_food("on the table", f"it missed the {c} bowl")
     ctx.follow(path(ctx.cfg, x, y, c), target=c)
     into = ctx.record_transfers(before, tofu)

@@ -126,10 +126,12 @@ def run(ctx: SkillContext, sit: Situation, course: Course) -> str:
     if course.way == EMPTY_SCOOP:  # an injected fault: everything falls back in as the spoon lifts
         ctx.fall_back(c)
         return came_up_empty(c)
-    if ld is None:
-        return f"the spoon came up empty from the {c} bowl"
-    if course.way == SHORT_SCOOP and ld.balls >= 2:  # an injected fault: about half falls back in
+    if course.way == SHORT_SCOOP and ld is not None and ld.balls >= 2:  # an injected fault: about half falls back in
         ctx.fall_back(c, ld.balls - short_share(ld.balls))
         ld = ctx.state.load
         return came_up_short(ld.balls, ld.topping, c)
+    if course.way == SHORT_SCOOP:  # a spoonful of one ball (or none) cannot come up short: no fault struck
+        ctx.unstruck()
+    if ld is None:
+        return f"the spoon came up empty from the {c} bowl"
     return holds(ld.topping, c)

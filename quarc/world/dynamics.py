@@ -61,4 +61,6 @@ def apply(s: WorldState, skill: str, layout: Layout = DEFAULT_LAYOUT,
     if course.no_effect:
         return sit.state, Outcome(skill, aff, course.effect, no_effect=True)
     s2, eff = spec.effect(sit, course, aff)
+    if eff.unstruck and faults is not None:
+        faults.withdraw()
     return s2, Outcome(skill, aff, eff.text, spilled=eff.spilled, knocked=eff.knocked)

@@ -7,7 +7,10 @@ would go as intended (course ``do``): it replaces that course by the fault's own
 the skill's spec (:mod:`quarc.world.specs`) gives a symbolic effect and the skill's module
 (:mod:`quarc.skills`) carries out in MuJoCo. A fault strikes at most once per episode, and the
 step budget of the episode grows by the steps its recovery takes (:attr:`Fault.recovery_steps`),
-so that a task stays solvable by recovering: scoop again, pull again, grasp again.
+so that a task stays solvable by recovering: scoop again, pull again, grasp again. A fault that
+turns out to find nothing to act on (:meth:`FaultPlan.withdraw`: a short scoop of a spoonful of
+one ball, which keeps its ball) does not strike: the execution goes as intended and is not
+recorded as faulted.
 
 Whether a fault strikes is drawn from the run seed, the task id, the step and the fault's name
 (:func:`draw`), never from a world's own random state: the same seed gives the same faults in
@@ -129,7 +132,7 @@ def short_pull_point(sit: Situation) -> tuple[float, float] | None:
 
 def applies(fault: Fault, sit: Situation) -> bool:
     """Whether ``fault`` can strike this execution of its skill (which would go as intended)."""
-    if fault.way == SHORT_SCOOP:  # a spoonful of at least two balls (MuJoCo: of a pile of at least two)
+    if fault.way == SHORT_SCOOP:  # a pile of two or more; a spoonful of one ball then withdraws it (FaultPlan.withdraw)
         t = sit.target
         return not t.tofu and t.amount_of(t.main_topping) >= 2
     if fault.way == PART_MISS:
@@ -177,6 +180,13 @@ class FaultPlan:
                 self.injected.append(Injected(self.step, name, sit.skill))
                 return Course(f.way, name)
         return course
+
+    def withdraw(self) -> None:
+        """The fault struck at this step found nothing to act on (a short scoop of a spoonful of
+        one ball keeps that ball): the execution went as intended, so the fault did not strike; it
+        is not recorded, adds no steps, and may strike a later chance."""
+        if self.injected and self.injected[-1].step == self.step and not self.injected[-1].effect:
+            self.injected.pop()
 
     def settle(self, effect: str) -> int:
         """After an execution: the effect of a fault struck at this step is recorded; returns the

@@ -82,6 +82,9 @@ class Effect:
     text: str
     spilled: bool = False
     knocked: tuple[str, ...] = ()
+    #: a fault's course that found nothing to act on went as intended: the fault did not strike
+    #: (:meth:`quarc.world.faults.FaultPlan.withdraw`)
+    unstruck: bool = False
 
 
 class Tally(Enum):

@@ -35,11 +35,15 @@ def _effect(sit, course, aff):
     t = sit.target
     if course.way == EMPTY_SCOOP:
         return sit.state, Effect(came_up_empty(t.color))
+    unstruck = False
     if course.way == SHORT_SCOOP:
-        bowl, ld = take(t, short_share(scoop_yield(t.amount_of(t.main_topping))))
-        return replace(sit.state.with_bowl(bowl), load=ld), Effect(came_up_short(ld.balls, ld.topping, t.color))
+        full = scoop_yield(t.amount_of(t.main_topping))
+        if short_share(full) < full:
+            bowl, ld = take(t, short_share(full))
+            return replace(sit.state.with_bowl(bowl), load=ld), Effect(came_up_short(ld.balls, ld.topping, t.color))
+        unstruck = True  # a spoonful of one ball cannot come up short: the scoop goes as intended, no fault struck
     bowl, ld = take(sit.target)
-    return replace(sit.state.with_bowl(bowl), load=ld), Effect(holds(ld.topping, sit.target.color))
+    return replace(sit.state.with_bowl(bowl), load=ld), Effect(holds(ld.topping, sit.target.color), unstruck=unstruck)
 
 
 SPEC = SkillSpec(
