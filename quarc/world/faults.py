@@ -7,7 +7,10 @@ would go as intended (course ``do``): it replaces that course by the fault's own
 the skill's spec (:mod:`quarc.world.specs`) gives a symbolic effect and the skill's module
 (:mod:`quarc.skills`) carries out in MuJoCo. A fault strikes at most once per episode, and the
 step budget of the episode grows by the steps its recovery takes (:attr:`Fault.recovery_steps`),
-so that a task stays solvable by recovering: scoop again, pull again, grasp again.
+so that a task stays solvable by recovering: scoop again, pull again, grasp again. A fault that
+turns out to find nothing to act on (:meth:`FaultPlan.withdraw`: a short scoop of a spoonful of
+one ball, which keeps its ball) does not strike: the execution goes as intended and is not
+recorded as faulted.
 
 Whether a fault strikes is drawn from the run seed, the task id, the step and the fault's name
 (:func:`draw`), never from a world's own random state: the same seed gives the same faults in
@@ -129,7 +132,7 @@ def short_pull_point(sit: Situation) -> tuple[float, float] | None:
 
 def applies(fault: Fault, sit: Situation) -> bool:
     """Whether ``fault`` can strike this execution of its skill (which would go as intended)."""
-    if fault.way == SHORT_SCOOP:  # a spoonful of at least two balls (MuJoCo: of a pile of at least two)
+    if fault.way == SHORT_SCOOP:  # a pile of two or more; a spoonful of one ball then withdraws it (FaultPlan.withdraw)
         t = sit.target
         return not t.tofu and t.amount_of(t.main_topping) >= 2
     if fault.way == PART_MISS:
@@ -178,6 +181,13 @@ class FaultPlan:
                 return Course(f.way, name)
         return course
 
+    def withdraw(self) -> None:
+        """The fault struck at this step found nothing to act on (a short scoop of a spoonful of
+        one ball keeps that ball): the execution went as intended, so the fault did not strike; it
+        is not recorded, adds no steps, and may strike a later chance."""
+        if self.injected and self.injected[-1].step == self.step and not self.injected[-1].effect:
+            self.injected.pop()
+
     def settle(self, effect: str) -> int:
         """After an execution: the effect of a fault struck at this step is recorded; returns the
         steps its recovery adds to the budget (0 when none struck)."""
@@ -186,6 +196,41 @@ class FaultPlan:
             return 0
         last.effect = effect
         return FAULTS[last.fault].recovery_steps
+
+
+def untaken(world_class, names, settings=None) -> list[str]:
+    """Those of the faults ``names`` that can never strike in episodes of ``world_class`` with
+    the run ``settings`` (e.g. ``{"physics": "full"}``): every one when the class does not declare
+    ``takes_faults``; else those its ``faults_taken(settings)`` leaves out, when it has one (a
+    world that executes only some fault courses, or only in some of its modes). The built-in
+    worlds execute every fault in every mode (``tests/test_faults_sim.py`` strikes each one at
+    P = 1 in the symbolic world and in MuJoCo ``fast`` and ``full``)."""
+    names = list(names)
+    if not getattr(world_class, "takes_faults", False):
+        return names
+    taken = getattr(world_class, "faults_taken", None)
+    if taken is None:
+        return []
+    ok = set(taken(dict(settings or {})))
+    return [n for n in names if n not in ok]
+
+
+def check_world(world: str, world_class, names, settings=None) -> None:
+    """One line (:class:`QuarcError`) before the run when some of the faults ``names`` could
+    never strike in the ``world`` world with these ``settings``: rather that than a run with
+    ``--faults`` in which they silently do nothing."""
+    names = list(names)
+    if not names:
+        return
+    if not getattr(world_class, "takes_faults", False):
+        raise QuarcError(f"the {world} world does not support --faults (its class does not declare takes_faults)")
+    left = untaken(world_class, names, settings)
+    if left:
+        taken = set(world_class.faults_taken(dict(settings or {})))
+        mode = ", ".join(f"{k} {v}" for k, v in sorted((settings or {}).items()))
+        can = ", ".join(n for n in FAULTS if n in taken) or "none"
+        raise QuarcError(f"--faults {' '.join(left)}: cannot strike in the {world} world"
+                         f"{' with ' + mode if mode else ''} (faults it executes there: {can})")
 
 
 def install(world, plan: FaultPlan | None) -> None:
