@@ -12,8 +12,16 @@ the script is empty):
 ``garbage-json``  HTTP 200 with JSON that is not a completion
 ``drop``          HTTP 200 headers and half the body, then the connection is closed
 ``close``         the connection is closed before any answer
+``trickle:S``     a well-formed completion (status line, headers and body) sent one byte every
+                  S seconds: each read is quick, the whole answer takes minutes
+``trickle-body:S`` the headers at once, then the body one byte every S seconds
+``trickle-forever:S`` the headers at once, then a body that never ends, one byte every S seconds
 
-Every request is recorded (path, headers, body). Threads are daemons and every wait is bounded.
+``default`` is the behaviour once the script is empty (``ok``); ``models_behaviour`` is that of
+``GET /models`` (``ok``, or one of the trickles). Paths are matched without their query string.
+
+Every request is recorded (path, headers, body). Threads are daemons and every wait is bounded
+(a trickle stops after :data:`TRICKLE_CAP_S` seconds, or when the client hangs up).
 """
 
 from __future__ import annotations
@@ -25,6 +33,11 @@ import threading
 import time
 from collections.abc import Callable
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from urllib.parse import urlsplit
+
+#: A trickle ends after this many seconds whatever the client does (so that a test that fails
+#: fails in bounded time: a client that honours a deadline of a few seconds never sees the end).
+TRICKLE_CAP_S = 30.0
 
 
 def completion_body(text: str, model: str = "fake-model", prompt_tokens: int = 100, completion_tokens: int = 10) -> dict:
@@ -36,8 +49,10 @@ def completion_body(text: str, model: str = "fake-model", prompt_tokens: int = 1
 
 class FakeOpenAI:
     def __init__(self, answer: Callable[[dict], str] = lambda body: "OK", require_key: str | None = None,
-                 model: str = "fake-model"):
+                 model: str = "fake-model", default: str = "ok", models_behaviour: str = "ok"):
         self.answer = answer
+        self.default = default
+        self.models_behaviour = models_behaviour
         self.require_key = require_key
         self.model = model
         self.script: list[str] = []
@@ -57,7 +72,7 @@ class FakeOpenAI:
 
     @property
     def chat_requests(self) -> list[dict]:
-        return [r for r in self.requests if r["path"].endswith("/chat/completions")]
+        return [r for r in self.requests if urlsplit(r["path"]).path.endswith("/chat/completions")]
 
     @property
     def url(self) -> str:
@@ -95,13 +110,39 @@ class FakeOpenAI:
                 self._send(401, json.dumps(msg).encode())
                 return False
 
+            def _trickle(self, kind: str, arg: str, payload: bytes):
+                """Send ``payload`` as a 200 answer one byte every ``arg`` s (see the module doc)."""
+                delay = float(arg or 0.5)
+                head = (f"HTTP/1.1 200 OK\r\nContent-Type: application/json\r\n"
+                        f"Content-Length: {len(payload) if kind != 'trickle-forever' else 10**9}\r\n\r\n").encode()
+                end = time.monotonic() + TRICKLE_CAP_S
+                if kind != "trickle":
+                    self.wfile.write(head)
+                    self.wfile.flush()
+                    head = b""
+                data = head + payload if kind != "trickle-forever" else b" " * 10**6
+                self.close_connection = True
+                for i in range(len(data)):
+                    if time.monotonic() > end:
+                        break
+                    self.wfile.write(data[i:i + 1])
+                    self.wfile.flush()
+                    time.sleep(delay)
+
             def do_GET(self):
                 fake.requests.append({"path": self.path, "headers": dict(self.headers), "body": None})
                 if not self._authorised():
                     return
-                if self.path.rstrip("/").endswith("/models"):
-                    self._send(200, json.dumps({"object": "list", "data": [
-                        {"id": fake.model, "object": "model", "created": 0, "owned_by": "fake"}]}).encode())
+                if urlsplit(self.path).path.rstrip("/").endswith("/models"):
+                    payload = json.dumps({"object": "list", "data": [
+                        {"id": fake.model, "object": "model", "created": 0, "owned_by": "fake"}]}).encode()
+                    kind, _, arg = fake.models_behaviour.partition(":")
+                    if kind.startswith("trickle"):
+                        try:
+                            return self._trickle(kind, arg, payload)
+                        except OSError:
+                            return  # the client gave up
+                    self._send(200, payload)
                 else:
                     self._send(404, b'{"error": {"message": "not found"}}')
 
@@ -112,11 +153,11 @@ class FakeOpenAI:
                     body = json.loads(raw)
                 except ValueError:
                     body = None
-                if not self.path.endswith("/v1/chat/completions"):
+                if not urlsplit(self.path).path.endswith("/v1/chat/completions"):
                     fake.requests.append({"path": self.path, "headers": dict(self.headers), "body": body})
                     return self._send(404, b'{"error": {"message": "Not Found"}}')
                 with fake.lock:
-                    behaviour = fake.script.pop(0) if fake.script else "ok"
+                    behaviour = fake.script.pop(0) if fake.script else fake.default
                     fake.requests.append({"path": self.path, "headers": dict(self.headers), "body": body,
                                           "t": time.monotonic()})
                     fake.behaviours.append(behaviour)
@@ -145,6 +186,8 @@ class FakeOpenAI:
                                       {"Retry-After": arg} if arg else None)
                 if kind in ("500", "502", "503"):
                     return self._send(int(kind), b'{"error": {"message": "the server had an error"}}')
+                if kind.startswith("trickle"):
+                    return self._trickle(kind, arg, json.dumps(completion_body(fake.answer(body), fake.model)).encode())
                 if kind == "garbage":
                     return self._send(200, b"<html>502 Bad Gateway... or something else entirely", ctype="text/html")
                 if kind == "garbage-json-ctype":

@@ -83,14 +83,41 @@ def _cpu_s() -> float:
     return t.user + t.system + t.children_user + t.children_system
 
 
-def start_server(latency_s: float, tasks: str) -> tuple[subprocess.Popen, str]:
-    """The reference server in a process of its own; its URL once it listens."""
+#: Seconds the reference server may take to say that it listens (it reads the suite first).
+START_TIMEOUT_S = 60.0
+
+
+def first_line(stream, timeout_s: float) -> str:
+    """The first line of the pipe ``stream`` (bytes), or what came of it by ``timeout_s`` s: a
+    child that prints slowly, or never, holds no one past the deadline."""
+    import selectors
+
+    end = time.monotonic() + timeout_s
+    fd = stream.fileno()
+    buf = b""
+    with selectors.DefaultSelector() as sel:
+        sel.register(fd, selectors.EVENT_READ)
+        while b"\n" not in buf:
+            left = end - time.monotonic()
+            if left <= 0 or not sel.select(left):
+                break
+            chunk = os.read(fd, 4096)
+            if not chunk:
+                break
+            buf += chunk
+    return buf.split(b"\n", 1)[0].decode("utf-8", "replace")
+
+
+def start_server(latency_s: float, tasks: str, timeout_s: float = START_TIMEOUT_S) -> tuple[subprocess.Popen, str]:
+    """The reference server in a process of its own; its URL once it listens (within ``timeout_s``)."""
     p = subprocess.Popen([sys.executable, "-m", "quarc.apps.reference_server", "--latency", str(latency_s),
-                          "--tasks", tasks], stdout=subprocess.PIPE, text=True)
-    line = p.stdout.readline()
+                          "--tasks", tasks], stdout=subprocess.PIPE)
+    line = first_line(p.stdout, timeout_s)
     if not line.startswith("listening on "):
         p.kill()
-        raise QuarcError(f"the reference server did not start (said {line.strip()!r}, exit {p.poll()})")
+        p.wait(timeout=10)
+        raise QuarcError(f"the reference server did not start within {timeout_s:g} s (said {line.strip()!r}, "
+                         f"exit {p.poll()})")
     return p, line.split("listening on ", 1)[1].strip()
 
 

@@ -16,6 +16,7 @@ import sys
 from quarc import __version__
 from quarc.errors import Interrupted, QuarcError
 from quarc.registry import Registry
+from quarc.secrets import scrub_known
 from quarc.strict import did_you_mean
 
 COMMANDS = Registry("command module", group="quarc.commands")
@@ -56,19 +57,19 @@ def main(argv=None) -> int:
         args = build_parser().parse_args(argv)
         return args.func(args)
     except Interrupted as e:
-        print(f"quarc: {e}", file=sys.stderr)
+        print(f"quarc: {scrub_known(str(e))}", file=sys.stderr)
         return e.exit_code
     except KeyboardInterrupt:
         print("quarc: interrupted", file=sys.stderr)
         return 130
     except QuarcError as e:
-        print(f"quarc: error: {e}", file=sys.stderr)
+        print(f"quarc: error: {scrub_known(str(e))}", file=sys.stderr)  # a secret the message picked up: ***
         return 2
     except BrokenPipeError:
         return 0
     except OSError as e:  # a path that cannot be written or read: say which, not a traceback
         where = f": {e.filename}" if e.filename else ""
-        print(f"quarc: error: {e.strerror or e}{where}", file=sys.stderr)
+        print(f"quarc: error: {scrub_known(str(e.strerror or e))}{where}", file=sys.stderr)
         return 2
 
 

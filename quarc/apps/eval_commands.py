@@ -14,6 +14,7 @@ from quarc.apps.models_commands import add_model_arguments, model_options
 from quarc.apps.output import open_output
 from quarc.apps.web.commands import add_serve_arguments, serve_eval
 from quarc.errors import QuarcError
+from quarc.eval.lock import run_lock
 from quarc.eval.results import read_results
 from quarc.eval.variant_scores import markdown as variants_markdown
 from quarc.eval.runconfig import PAPER_IMAGE_SIZE, check_config, read_run_record
@@ -97,6 +98,11 @@ def add_parsers(sub, bench_sub) -> None:
     w.add_argument("--physics", default="fast", choices=["fast", "full"])
     w.add_argument("--image-size", default=(960, 540), type=image_size, help="observation image WxH, or none")
     w.set_defaults(func=cmd_bench_sweep)
+    bf = bench_sub.add_parser("files", help="the cost of a run folder's lock and of whole-or-nothing file writes")
+    bf.add_argument("--json", default="-", type=output_file, help="output path or - (default)")
+    bf.add_argument("--repeats", type=positive_int, default=200, help="times each is measured (the median is given)")
+    bf.add_argument("--dir", default=None, help="folder on the file system to measure (default: the temp folder)")
+    bf.set_defaults(func=cmd_bench_files)
     bp = bench_sub.add_parser("planners", help="every model planner with scripted models (reference / typical mistake)")
     bp.add_argument("--json", default="-", type=output_file, help="output path or - (default)")
     bp.add_argument("--tasks", default="quarc-plus")
@@ -172,6 +178,12 @@ def _exit_code(summary: dict, say) -> int:
 def cmd_report(args) -> int:
     out = Path(args.out)
     say = lambda m: print(m, file=sys.stderr)  # noqa: E731
+    read_run_record(out)  # a folder that holds no run is refused before it is locked (or made)
+    with run_lock(out, "report"):  # the report is written into the run: not while a run writes it
+        return _report(out, say)
+
+
+def _report(out: Path, say) -> int:
     rec, rc_cfg = read_run_record(out)
     cfg = EvalConfig(**rc_cfg.model_dump())
     rows = read_results(out / "results.jsonl", expected=_episodes_or_none(cfg, say))
@@ -207,6 +219,13 @@ def cmd_bench_planners(args) -> int:
 
     res = bench_planners(tasks=args.tasks, limit=args.limit)
     _print_json(res, args.json)
+    return 0
+
+
+def cmd_bench_files(args) -> int:
+    from quarc.apps.bench_files import bench_files
+
+    _print_json(bench_files(repeats=args.repeats, directory=args.dir), args.json)
     return 0
 
 

@@ -1,4 +1,5 @@
-"""Where a command writes its output: a file (its folder made when missing), or ``-`` for stdout."""
+"""Where a command writes its output: a file (its folder made when missing; written whole or not
+at all, :func:`quarc.files.open_atomic`), or ``-`` for stdout."""
 
 from __future__ import annotations
 
@@ -8,6 +9,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TextIO
 
+from quarc.files import open_atomic
+
 
 @contextmanager
 def open_output(path: str) -> Iterator[TextIO]:
@@ -15,8 +18,5 @@ def open_output(path: str) -> Iterator[TextIO]:
         yield sys.stdout
         sys.stdout.flush()
     else:
-        p = Path(path)
-        if p.parent and not p.parent.exists():
-            p.parent.mkdir(parents=True, exist_ok=True)
-        with p.open("w", encoding="utf-8") as f:
+        with open_atomic(Path(path)) as f:
             yield f

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+import os
 from pathlib import Path
 
 from quarc.eval.episode import run_episode
 from quarc.eval.rows import row_line
+from quarc.files import append_whole
 from quarc.planners import create_for_run
 from quarc.tasks import load_tasks
 
@@ -24,10 +26,10 @@ def try_model(model, task_ids: Sequence[str] | None = None, planner: str = "cot-
     ts = load_tasks(tasks)
     ids = list(task_ids) if task_ids else [ts.tasks[0].id]
     rows = []
-    f = None
-    if out is not None:
+    fd = None
+    if out is not None:  # JSON Lines: each row appended whole (a failed write is cut back)
         Path(out).parent.mkdir(parents=True, exist_ok=True)
-        f = open(out, "w", encoding="utf-8")
+        fd = os.open(out, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_APPEND, 0o644)
     try:
         for tid in ids:
             p = create_for_run(planner, settings, model, **(planner_options or {}))
@@ -39,9 +41,8 @@ def try_model(model, task_ids: Sequence[str] | None = None, planner: str = "cot-
             if ep.error:
                 row["error_kind"] = ep.error_kind
             rows.append(row)
-            if f:
-                f.write(row_line(row, "trial"))
-                f.flush()
+            if fd is not None:
+                append_whole(fd, row_line(row, "trial"))
             calls = [c for s in ep.steps for c in s.trace.get("calls", [])]
             cached = sum(1 for c in calls if c.get("cached"))
             verdict = "error (no score)" if ep.error else ("success" if ep.verdict.success else "failure")
@@ -51,8 +52,8 @@ def try_model(model, task_ids: Sequence[str] | None = None, planner: str = "cot-
             for r in ep.verdict.reasons:
                 say(f"    {r}")
     finally:
-        if f:
-            f.close()
+        if fd is not None:
+            os.close(fd)
     return rows
 
 

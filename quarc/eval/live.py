@@ -18,6 +18,7 @@ from contextlib import contextmanager
 from pathlib import Path
 
 from quarc.eval.results import file_id, write_json_atomic
+from quarc.files import append_whole
 
 LIVE_DIR = "live"
 RUN_MARKER = "run.json"
@@ -30,20 +31,21 @@ class LiveEpisode:
         self.path = Path(out) / LIVE_DIR / f"{file_id(eid)}.jsonl"
         self.path.parent.mkdir(parents=True, exist_ok=True)
         head = {"episode": eid, **header, "started": time.time(), "pid": os.getpid(), "host": platform.node()}
-        self._f = self.path.open("w", encoding="utf-8")  # a rerun of a killed episode starts it afresh
+        # a rerun of a killed episode starts it afresh; each line is appended whole (or cut back)
+        self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | os.O_APPEND, 0o644)
         self._write(head)
 
     def _write(self, obj: dict) -> None:
-        self._f.write(json.dumps(obj, default=str) + "\n")
-        self._f.flush()
+        append_whole(self._fd, json.dumps(obj, default=str) + "\n")
 
     def step(self, record) -> None:
         """Record one step (a :class:`quarc.eval.episode.StepRecord`)."""
         self._write(record.to_dict())
 
     def close(self, remove: bool = True) -> None:
-        if not self._f.closed:
-            self._f.close()
+        if self._fd is not None:
+            os.close(self._fd)
+            self._fd = None
         if remove:
             self.path.unlink(missing_ok=True)
 

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
+
+from quarc.files import write_atomic
 
 from quarc.tasks.model import TABLE_ORDER
 
@@ -28,7 +31,7 @@ def plot_all(table: dict, rows, out: Path) -> list[str]:
     ax.legend(fontsize=8)
     ax.set_title("Success per category")
     fig.tight_layout()
-    fig.savefig(out / "success_by_category.png")
+    _save(fig, out / "success_by_category.png")
     plt.close(fig)
     written.append("success_by_category.png")
 
@@ -45,7 +48,14 @@ def plot_all(table: dict, rows, out: Path) -> list[str]:
         ax.text(k, v, f"{v:.2f}", ha="center", va="bottom", fontsize=8)
     plt.setp(ax.get_xticklabels(), rotation=20, fontsize=8)
     fig.tight_layout()
-    fig.savefig(out / "calls_per_step.png")
+    _save(fig, out / "calls_per_step.png")
     plt.close(fig)
     written.append("calls_per_step.png")
     return written
+
+
+def _save(fig, path: Path) -> None:
+    """The figure as a PNG, written whole or not at all."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    write_atomic(path, buf.getvalue())

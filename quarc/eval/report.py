@@ -16,6 +16,7 @@ from quarc.eval.results import episode_id, file_id, invalid_tasks
 from quarc.eval.variant_scores import html as variants_html
 from quarc.eval.table import constraint_order
 from quarc.tasks.model import TABLE_ORDER
+from quarc.files import write_atomic
 
 _CSS = """
 body{font-family:system-ui,sans-serif;margin:1.5em;max-width:1200px;color:#222}
@@ -129,7 +130,7 @@ def write_report(out: Path, rows, summary: dict, cfg) -> Path:
         f"<th>verdict</th><th>steps/ref</th><th>model calls</th><th>reasons</th></tr>{''.join(items)}</table>"
     )
     index = out / "report.html"
-    index.write_text(_page("QuARC evaluation", body))
+    write_atomic(index, _page("QuARC evaluation", body))
     return index
 
 
@@ -154,15 +155,15 @@ def _img(src: str | None, alt: str) -> str:
 
 def _write_episode(out: Path, row: dict, path: Path) -> None:
     if not row.get("trace"):
-        path.write_text(_page(row["task"], f"<h1>{escape(row['task'])}</h1><p class=fail>{escape(row.get('error') or '')}</p>"))
+        write_atomic(path, _page(row["task"], f"<h1>{escape(row['task'])}</h1><p class=fail>{escape(row.get('error') or '')}</p>"))
         return
     tp = out / row["trace"]
     try:
         tr = json.loads(tp.read_text())
     except (OSError, json.JSONDecodeError):
-        path.write_text(_page(row["task"], f"<p>trace {escape(str(tp))} is missing</p>"))
+        write_atomic(path, _page(row["task"], f"<p>trace {escape(str(tp))} is missing</p>"))
         return
-    path.write_text(_page(f"{tr['task']} {tr['planner']}", episode_body(tr)))
+    write_atomic(path, _page(f"{tr['task']} {tr['planner']}", episode_body(tr)))
 
 
 def episode_body(tr: dict) -> str:

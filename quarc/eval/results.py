@@ -1,7 +1,8 @@
 """The results stream: ``results.jsonl``, one line per finished episode, safe against kills.
 
-Lines are appended with one ``write`` on an ``O_APPEND`` descriptor and fsynced, so a kill leaves
-at most one torn last line. Every line is validated as an eval row (:mod:`quarc.eval.rows`) when
+Lines are appended with one ``write`` on an ``O_APPEND`` descriptor and fsynced
+(:func:`quarc.files.append_whole`: a write that fails or is short, under ``ulimit -f`` or on a
+full disk, is cut back), so a kill leaves at most one torn last line. Every line is validated as an eval row (:mod:`quarc.eval.rows`) when
 it is written and when it is read. Reading skips nothing silently (:func:`read_results`):
 
 - a line that is not a valid row (torn by a kill, garbled, edited by hand) is *set aside*: it
@@ -25,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from quarc.eval.rows import REQUIRED, parse_row, row_line
+from quarc.files import append_whole, write_atomic, write_json
 
 #: Keys every result line has.
 RESULT_KEYS = REQUIRED["eval"]
@@ -130,17 +132,14 @@ def _set_aside(p: Path, res: Results) -> None:
     """Move what was set aside to ``results.corrupt.jsonl`` (first), then rewrite ``p`` with the
     valid rows only (atomically): a kill in between loses nothing."""
     if res.aside:
-        with (p.parent / CORRUPT_NAME).open("a", encoding="utf-8") as f:
-            for a in res.aside:
-                f.write(json.dumps({"line": a.line, "reason": a.reason, "text": a.text}) + "\n")
-            f.flush()
-            os.fsync(f.fileno())
-    tmp = p.with_name(p.name + f".tmp{os.getpid()}")
-    with tmp.open("w", encoding="utf-8") as f:
-        f.write("".join(row_line(r, "eval") for r in res))
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, p)
+        fd = os.open(p.parent / CORRUPT_NAME, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+        try:
+            append_whole(fd, "".join(json.dumps({"line": a.line, "reason": a.reason, "text": a.text}) + "\n"
+                                     for a in res.aside))
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+    write_atomic(p, "".join(row_line(r, "eval") for r in res), fsync=True)
 
 
 class ResultsWriter:
@@ -150,8 +149,7 @@ class ResultsWriter:
         self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
 
     def write(self, row: dict) -> None:
-        line = row_line(row, "eval").encode("utf-8")
-        os.write(self._fd, line)
+        append_whole(self._fd, row_line(row, "eval"))
         os.fsync(self._fd)
 
     def close(self) -> None:
@@ -167,11 +165,8 @@ class ResultsWriter:
 
 
 def write_json_atomic(path: str | Path, obj) -> None:
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    tmp = p.with_name(p.name + f".tmp{os.getpid()}")
-    tmp.write_text(json.dumps(obj, indent=1, default=str))
-    os.replace(tmp, p)
+    """``obj`` as JSON in ``path``, whole or not at all (:func:`quarc.files.write_json`)."""
+    write_json(path, obj)
 
 
 def invalid_tasks(out: Path) -> list[dict]:

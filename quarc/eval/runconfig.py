@@ -24,6 +24,8 @@ from typing import Annotated, Any, Literal
 from pydantic import Field, ValidationError, model_validator
 
 from quarc.errors import QuarcError
+from quarc.eval.lock import LOCK_NAME
+from quarc.files import is_scratch
 from quarc.models.registry import backend_name, check_options
 from quarc.planners.registry import factory, names, needs_model
 from quarc.strict import Strict, did_you_mean, one_line
@@ -259,9 +261,11 @@ def read_run_record(folder: Path) -> tuple[RunRecord, RunConfig]:
 
 
 def _own_scratch(name: str) -> bool:
-    """A scratch file quarc leaves when killed at the wrong moment (a write probe, a temp file)."""
-    return name.startswith(".quarc-write-test-") or (".tmp" in name and name.split(".tmp")[0] in (
-        "config.json", "results.jsonl", "summary.json", "invalid_tasks.json"))
+    """A file of quarc's own that holds no run: the folder's lock, or a scratch file left when
+    killed at the wrong moment (a write probe, a temporary file of an atomic write)."""
+    return name == LOCK_NAME or name.startswith(".quarc-write-test-") or is_scratch(name) or (
+        ".tmp" in name and name.split(".tmp")[0] in ("config.json", "results.jsonl", "summary.json",
+                                                     "invalid_tasks.json"))
 
 
 def prepare_folder(out: Path, resume: bool, log=print) -> bool:

@@ -33,14 +33,17 @@ from quarc.eval.inflight import in_processes, in_threads
 from quarc.eval.episode import run_episode
 from quarc.eval.robustness import robustness, robustness_fields
 from quarc.eval.live import LiveEpisode, run_marker
+from quarc.eval.lock import run_lock
 from quarc.eval.progress import Progress
 from quarc.eval.results import ResultsWriter, episode_id, file_id, read_results, write_json_atomic
 from quarc.eval.rows import error_kind, row_line, tags
 from quarc.eval.runconfig import (PAPER_IMAGE_SIZE, RUN_FORMAT, check_config, concurrency, prepare_folder,
                                   read_run_record, waits_on_server)
 from quarc.eval.summary import write_outputs
+from quarc.files import write_atomic, write_content_addressed
 from quarc.models.local import THREADS_ENV, cpu_count
 from quarc.models.registry import BACKENDS, backend_name, create_cached
+from quarc.secrets import public_options, public_url
 from quarc.planners.prompts import prompt_hash
 from quarc.planners.registry import create_for_run as create_planner
 from quarc.planners.registry import factory, needs_model
@@ -98,10 +101,21 @@ class EvalConfig:
     variant_seed: int = 0  # draws other phrasings and layouts
 
     def identity(self) -> dict:
-        d = dataclasses.asdict(self)
+        d = public_record(dataclasses.asdict(self))  # as config.json holds it (a resume compares the two)
         d["model_options"] = {k: v for k, v in sorted((d.get("model_options") or {}).items())
                               if k not in _TRANSPORT_OPTIONS and v is not None}
         return {k: (list(d[k]) if isinstance(d[k], tuple) else d[k]) for k in _IDENTITY}
+
+
+def public_record(d: dict) -> dict:
+    """A run's configuration (``dataclasses.asdict`` of an :class:`EvalConfig`) as it is recorded
+    and shown: the base URL without user, password or credential-like query values, the model
+    options without the values of credential-like names (:func:`quarc.secrets.public_options`).
+    The one place a configuration is redacted; the writers guard the rest (:mod:`quarc.files`)."""
+    d = dict(d)
+    d["base_url"] = public_url(d.get("base_url"))
+    d["model_options"] = public_options(d.get("model_options") or {})
+    return d
 
 
 # --- episodes -------------------------------------------------------------------------------
@@ -242,7 +256,7 @@ def _run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
     out = Path(cfg.out)
     task = _task_for(cfg, seed, task_id)
     t0 = time.perf_counter()
-    world = planner = video = None
+    world = planner = video = video_part = None
     live = LiveEpisode(out, eid, {"task": task.id, "category": task.category.title, "planner": planner_name,
                                   "seed": seed, "instruction": task.instruction, "objects": task.object_list()})
     ran = False
@@ -252,25 +266,28 @@ def _run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
         img_dir = out / "images" / file_id(eid)
 
         def sink(step: int, png: bytes) -> str:
-            img_dir.mkdir(parents=True, exist_ok=True)
-            p = img_dir / f"step_{step:02d}.png"
-            p.write_bytes(png)
+            p = write_atomic(img_dir / f"step_{step:02d}.png", png)
             return str(p.relative_to(out))
 
-        video = None
+        video = video_part = None
         if cfg.video and hasattr(world, "record_video"):
             video = out / "videos" / f"{file_id(eid)}.mp4"
+            video_part = video.with_name(f".{video.stem}.part.mp4")  # the video once it is whole
             video.parent.mkdir(parents=True, exist_ok=True)
-            world.record_video(str(video), size=(640, 360))
+            world.record_video(str(video_part), size=(640, 360))
         ep = run_episode(task, planner, world, extra_steps=cfg.extra_steps,
                          image_size=tuple(cfg.image_size) if cfg.image_size else None, image_sink=sink,
                          on_step=live.step, **robustness(cfg, task, seed))
         if video is not None and hasattr(world, "stop_video"):
             world.stop_video()
+            if video_part.exists():
+                os.replace(video_part, video)
         ran = True
     finally:
         if world is not None:
             world.close()
+        if video_part is not None:
+            video_part.unlink(missing_ok=True)
         live.close(remove=not ran)  # an episode that could not run leaves only its error row
     row = _row_and_trace(cfg, ep, eid, seed, out, time.perf_counter() - t0, video, getattr(planner, "system", None),
                          cfg.model if model is not None else None)
@@ -292,11 +309,9 @@ def _row_and_trace(cfg: EvalConfig, ep, eid: str, seed: int, out: Path, wall: fl
         "video": str(Path(video).relative_to(out)) if video and Path(video).exists() else None,
         **robustness_fields(cfg, ep),
     }
-    if system:  # stored once per hash; each call in the trace names its system_hash
+    if system:  # stored once per hash (and written again when a failed write cut it); each call names its hash
         p = out / "prompts" / f"{prompt_hash(system)}.txt"
-        if not p.exists():
-            p.parent.mkdir(parents=True, exist_ok=True)
-            p.write_text(system)
+        write_content_addressed(p, system)
         trace["system_prompt"] = str(p.relative_to(out))
     write_json_atomic(out / trace_rel, trace)
     steps = max(ep.verdict.steps, 1)
@@ -351,7 +366,7 @@ def tasks_digest(tasks) -> str:
 
 def _config_record(cfg: EvalConfig, n_episodes: int, ts=None, tasks=None) -> dict:
 
-    d = dataclasses.asdict(cfg)
+    d = public_record(dataclasses.asdict(cfg))
     d.pop("progress", None)
     suite = {"source": ts.source, "version": ts.version, "tasks": len(ts.tasks), "invalid": len(ts.invalid)} if ts else None
     if suite is not None and tasks is not None:
@@ -368,9 +383,24 @@ def run_eval(cfg: EvalConfig, log=print) -> dict:
     Ctrl-C keeps every finished episode and raises :class:`~quarc.errors.Interrupted`.
     """
     check_config(cfg)
+    ts, tasks = select_tasks(cfg)
+    with folder_lock(cfg, "eval --resume" if cfg.resume else "eval"):
+        return _run_eval(cfg, ts, tasks, log)
+
+
+@contextlib.contextmanager
+def folder_lock(cfg: EvalConfig, command: str = "eval"):
+    """The run folder's lock (:func:`quarc.eval.lock.run_lock`: one writer per folder) for the
+    block. A folder the run may not write into is refused first, so that nothing (not even the
+    lock's file) is made in it; the run checks it again once it holds the lock."""
+    prepare_folder(Path(cfg.out), cfg.resume, log=lambda m: None)
+    with run_lock(cfg.out, command) as path:
+        yield path
+
+
+def _run_eval(cfg: EvalConfig, ts, tasks, log) -> dict:
     out = Path(cfg.out)
     results_path = out / "results.jsonl"
-    ts, tasks = select_tasks(cfg)
     keys = episode_keys(cfg, tasks)
     if prepare_folder(out, cfg.resume, log):
         rec, old = read_run_record(out)
@@ -389,9 +419,7 @@ def run_eval(cfg: EvalConfig, log=print) -> dict:
         log(f"warning: {w} (kept in {out / 'results.corrupt.jsonl'})")
     if cfg.retry_errors and any(r.get("error") for r in done_rows):
         done_rows = [r for r in done_rows if not r.get("error")]
-        tmp = results_path.with_suffix(".jsonl.tmp")
-        tmp.write_text("".join(row_line(r, "eval") for r in done_rows))
-        os.replace(tmp, results_path)
+        write_atomic(results_path, "".join(row_line(r, "eval") for r in done_rows), fsync=True)
     done = {episode_id(r["planner"], r["task"], r["seed"]) for r in done_rows}
     todo = [k for k in keys if episode_id(*k) not in done]
     write_json_atomic(out / "config.json", _config_record(cfg, len(keys), ts, tasks))

@@ -9,6 +9,7 @@ from quarc.eval.plots import plot_all
 from quarc.eval.report import write_report
 from quarc.eval.results import invalid_tasks, write_json_atomic
 from quarc.eval import variant_scores as R
+from quarc.files import write_atomic
 from quarc.eval.robustness import by_perturbation, recovery
 from quarc.eval.table import constraint_table, markdown, robustness_markdown, success_table
 
@@ -68,7 +69,7 @@ def write_outputs(cfg, rows, out: Path, log=print) -> dict:
     md += robustness_markdown(summary.get("recovery"), summary.get("perturbation")) if planners else ""
     if variants:
         md += "\n" + R.markdown(variants, summary["variants"]["k"])
-    (out / "table.md").write_text(md + "\n")
+    write_atomic(out / "table.md", md + "\n")
     try:
         summary["plots"] = plot_all(summary["table"], rows, out)
     except ImportError as e:  # matplotlib is an optional extra

@@ -34,6 +34,7 @@ from pathlib import Path
 
 from quarc.errors import QuarcError, UnknownNameError
 from quarc.models.base import Capabilities, Completion, GenerationParams, Message
+from quarc.files import open_atomic
 from quarc.models.secrets import is_known_secret
 
 log = logging.getLogger("quarc.models.cache")
@@ -225,9 +226,7 @@ class CacheStore:
     def export_jsonl(self, out: str | Path) -> int:
         """Write every entry to a JSONL file that the ``replay`` backend reads; returns the count."""
         n = 0
-        out = Path(out)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        with out.open("w", encoding="utf-8") as f:
+        with open_atomic(Path(out)) as f:  # whole or not at all
             for rec in self.records():
                 f.write(json.dumps(rec, ensure_ascii=False) + "\n")
                 n += 1

@@ -7,7 +7,9 @@ llama.cpp's server or a hosted provider (a local server needs no real key).
 - Images go as base64 data URLs in the standard content-part format; a model that takes no
   images (per the capabilities table or ``vision=False``) gets the text only and the
   completion counts the images it dropped.
-- Each attempt has a timeout; 408/409/429/5xx answers, connection errors and timeouts are
+- Each attempt has a timeout, a deadline for the whole exchange (connect, headers and body
+  together: a server that trickles its answer byte by byte is cut off at it, not only one that
+  goes silent); 408/409/429/5xx answers, connection errors and timeouts are
   retried with exponential backoff and jitter, honouring ``Retry-After``. The client's own
   retries are off so that this policy is the only one.
 - A missing key, a rejected key or an unreachable server raise :class:`ModelUnavailable` with
@@ -36,6 +38,7 @@ import json
 import logging
 import os
 import time
+from urllib.parse import parse_qsl, urlsplit, urlunsplit
 
 from quarc.models import aio
 from quarc.models.base import (Capabilities, Completion, GenerationParams, Message, ModelError, ModelResponseError,
@@ -45,7 +48,7 @@ from quarc.models.pricing import cost
 from quarc.models.options import check_backend_options
 from quarc.models.ratelimit import RateLimiter
 from quarc.models.retry import Retryable, RetryPolicy, parse_retry_after, retry_call_async
-from quarc.models.secrets import Secret, masked, public_url, redact
+from quarc.models.secrets import Secret, masked, public_options, public_url, redact
 
 log = logging.getLogger("quarc.models.openai")
 
@@ -90,8 +93,11 @@ class OpenAICompatModel:
             raise ModelUnavailable("an OpenAI-compatible model needs a model name")
         self.name = model
         url = base_url or os.environ.get(BASE_URL_ENV) or None
-        self.base_url = (url or OPENAI_URL).rstrip("/")
-        self.official = url is None or public_url(url) == OPENAI_URL
+        self.official = url is None or public_url(url) == OPENAI_URL  # (public_url remembers its credentials)
+        # a query (``?api_key=...``) is sent with every request, not glued before the request's path
+        parts = urlsplit(url or OPENAI_URL)
+        self.base_url = urlunsplit(parts._replace(query="", fragment="")).rstrip("/")
+        self._query = dict(parse_qsl(parts.query, keep_blank_values=True))
         key = api_key if isinstance(api_key, Secret) else Secret(api_key or os.environ.get(key_env) or "")
         if not key and self.official:
             raise ModelUnavailable(
@@ -144,7 +150,7 @@ class OpenAICompatModel:
         return {"backend": "openai-compatible", "model": self.name, "base_url": public_url(self.base_url),
                 "vision": self.capabilities.vision, "system_role": self.system_role,
                 "grammar_field": self.grammar_field, "json_schema_style": self.json_schema_style,
-                "image_detail": self.image_detail, "extra_body": self.extra_body}
+                "image_detail": self.image_detail, "extra_body": public_options(self.extra_body)}
 
     def config(self) -> dict:
         """The settings, fit to save in a report: the key shows as ``***`` (set) or ``None``."""
@@ -167,20 +173,27 @@ class OpenAICompatModel:
                 raise ModelUnavailable("the OpenAI-compatible backend needs the openai package: "
                                        "pip install 'quarc[models]'") from None
             self._client = openai.AsyncOpenAI(api_key=self._key.reveal() or NO_KEY, base_url=self.base_url,
-                                              organization=self.organization, timeout=self.timeout, max_retries=0)
+                                              organization=self.organization, timeout=self.timeout, max_retries=0,
+                                              default_query=self._query or None)
         return self._client
 
-    def check(self, timeout: float = 10.0) -> list[str]:
-        """The server's model ids (GET /models); :class:`ModelUnavailable` when it cannot be reached."""
+    def check(self, timeout: float | None = None) -> list[str]:
+        """The server's model ids (GET /models) within ``timeout`` s for the whole exchange (default:
+        the model's timeout); :class:`ModelUnavailable` when it cannot be reached in time."""
         import openai  # heavy, and an extra: ModelUnavailable from client() when it is missing
 
+        limit = self.timeout if timeout is None else float(timeout)
+
         async def models() -> list[str]:
-            page = await self.client().with_options(timeout=timeout).models.list()
+            page = await asyncio.wait_for(self.client().with_options(timeout=limit).models.list(), limit)
             return [m.id for m in page.data]
 
         self.client()
         try:
             return aio.run(models())
+        except (TimeoutError, openai.APITimeoutError):
+            raise ModelUnavailable(f"no answer from the model server at {public_url(self.base_url)} within "
+                                   f"{limit:g} s (GET /models)") from None
         except openai.AuthenticationError as e:
             raise self._auth_error(e) from None
         except openai.APIConnectionError as e:
@@ -252,13 +265,13 @@ class OpenAICompatModel:
 
         url = public_url(self.base_url)
         entry = await self.limiter.acquire(tokens)
-        try:
-            resp = await client.chat.completions.create(**body)
+        try:  # the timeout bounds the whole exchange, however slowly the bytes come
+            resp = await asyncio.wait_for(client.chat.completions.create(**body), self.timeout)
             usage = getattr(resp, "usage", None)
             if usage is not None and getattr(usage, "total_tokens", None) is not None:
                 self.limiter.settle(entry, usage.total_tokens)
             return resp
-        except openai.APITimeoutError:
+        except (TimeoutError, openai.APITimeoutError):
             raise Retryable(f"no answer from {url} within {self.timeout:g} s", kind="timeout") from None
         except openai.APIConnectionError as e:
             cause = e.__cause__ or e.__context__

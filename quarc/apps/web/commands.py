@@ -5,6 +5,7 @@ Imports nothing heavy at module level: the web stack is imported when a command 
 
 from __future__ import annotations
 
+import contextlib
 import json
 import signal
 import sys
@@ -15,9 +16,10 @@ from pathlib import Path
 
 from quarc.apps.argtypes import add_robustness_arguments, image_size
 from quarc.errors import QuarcError
+from quarc.files import write_atomic
 from quarc.eval.results import file_id
 from quarc.eval.runconfig import PAPER_IMAGE_SIZE
-from quarc.eval.runner import EvalConfig, run_eval
+from quarc.eval.runner import EvalConfig, folder_lock, run_eval
 from quarc.eval.table import markdown
 from quarc.planners.human import DESK
 from quarc.tasks import load_tasks
@@ -106,7 +108,7 @@ def cmd_bench_web(args) -> int:
     text = json.dumps(bench_web(repeats=args.repeats), indent=1)
     print(text)
     if args.json != "-":
-        Path(args.json).write_text(text + "\n")
+        write_atomic(args.json, text + "\n")
     return 0
 
 
@@ -133,7 +135,13 @@ def serve_eval(cfg, host: str, port: int, allow_remote: bool, open_browser: bool
     out = Path(cfg.out)
     rid = out.resolve().name
     desk = DESK if human else None
-    sock = bind(host, port)
+    writing = contextlib.ExitStack()  # the folder's one writer: refused before a port is taken
+    writing.enter_context(folder_lock(cfg, "play" if human else "eval --serve"))
+    try:
+        sock = bind(host, port)
+    except BaseException:
+        writing.close()
+        raise
     server = Server(create_app(out, desk=desk, play_run=rid if human else None, remote=not is_loopback(host)), sock)
     server.start()
     url = url_of(sock, "/play" if human else run_url(rid))
@@ -150,6 +158,7 @@ def serve_eval(cfg, host: str, port: int, allow_remote: bool, open_browser: bool
         finally:
             if desk is not None:
                 desk.close()
+            writing.close()  # served, no longer written
         finished = True
         print(markdown(summary["table"], summary.get("constraints")))
         print(f"\nresults: {cfg.out}/results.jsonl\nreport:  {summary['report']}")
@@ -162,6 +171,7 @@ def serve_eval(cfg, host: str, port: int, allow_remote: bool, open_browser: bool
             return 130
         return 0
     finally:
+        writing.close()
         signal.signal(signal.SIGTERM, previous)
         server.stop()
     return 0

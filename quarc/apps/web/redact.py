@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import re
 
-from quarc.models.secrets import MASK, public_url, redact
+from quarc.secrets import MASK, public_url, redact
 
 _SECRET_NAME = re.compile(r"key|token|secret|passw|pwd|auth|credential|cookie|session|bearer", re.IGNORECASE)
 #: Names that sound secret but hold none: the name of the key's variable, whether one was set.
