@@ -396,3 +396,10 @@ def test_a_write_past_the_file_size_limit_leaves_whole_files(tmp_path, capsys):
     rows = read_results(folder / "results.jsonl")
     assert not rows.aside and len(rows) == data.count(b"\n") > 1
     assert sorted(p.name for p in folder.iterdir()) == ["old.json", "results.jsonl"]  # no temporary file left
+
+
+def test_bench_files_measures_the_lock_and_the_writers(capsys):
+    rc, out, _ = _cli(["bench", "files", "--repeats", "3"], capsys)
+    res = json.loads(out)
+    assert rc == 0 and res["repeats"] == 3
+    assert all(res[k] > 0 for k in ("lock_acquire_release_us", "trace_20kB_atomic_us", "row_append_whole_fsync_us"))

@@ -9,6 +9,7 @@ runner does). Medians of ``--repeats`` in microseconds.
 
 from __future__ import annotations
 
+import os
 import statistics
 import tempfile
 import time
@@ -29,8 +30,6 @@ def _median_us(fn, repeats: int) -> float:
 
 
 def bench_files(repeats: int = 200, directory: str | None = None) -> dict:
-    import os
-
     with tempfile.TemporaryDirectory(prefix="quarc-bench-files-", dir=directory) as tmp:
         d = Path(tmp)
         trace = "x" * 20_000  # a symbolic episode's trace is 10-30 kB

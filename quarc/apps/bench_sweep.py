@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import heapq
 import os
+import selectors
 import subprocess
 import sys
 import tempfile
@@ -90,8 +91,6 @@ START_TIMEOUT_S = 60.0
 def first_line(stream, timeout_s: float) -> str:
     """The first line of the pipe ``stream`` (bytes), or what came of it by ``timeout_s`` s: a
     child that prints slowly, or never, holds no one past the deadline."""
-    import selectors
-
     end = time.monotonic() + timeout_s
     fd = stream.fileno()
     buf = b""

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from quarc.apps.argtypes import (add_robustness_arguments, image_size, non_negative_int, output_dir, output_file,
                                  positive_float, positive_int, temperature, variant_count)
+from quarc.apps.bench_files import bench_files
 from quarc.apps.bench_loop import bench_loop
 from quarc.apps.demo import run_demo
 from quarc.apps.models_commands import add_model_arguments, model_options
@@ -223,8 +224,6 @@ def cmd_bench_planners(args) -> int:
 
 
 def cmd_bench_files(args) -> int:
-    from quarc.apps.bench_files import bench_files
-
     _print_json(bench_files(repeats=args.repeats, directory=args.dir), args.json)
     return 0
 

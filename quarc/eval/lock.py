@@ -88,8 +88,9 @@ def run_lock(folder: str | Path, command: str = "eval") -> Iterator[Path]:
         raise QuarcError(f"cannot lock {path}: {e.strerror or e}") from None
     try:  # who holds it: one write, for the refusal's text only
         info = json.dumps({"pid": os.getpid(), "host": platform.node(), "started": time.time(), "command": command})
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, info.encode(), 0)
+        data = info.encode()
+        os.pwrite(fd, data, 0)
+        os.ftruncate(fd, len(data))  # (not to 0 first: ext4 would flush the file at close)
     except OSError:
         pass  # a full disk: the lock holds all the same
     with _HELD_LOCK:
