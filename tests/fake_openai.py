@@ -12,6 +12,7 @@ the script is empty):
 ``garbage-json``  HTTP 200 with JSON that is not a completion
 ``drop``          HTTP 200 headers and half the body, then the connection is closed
 ``close``         the connection is closed before any answer
+``gate``          wait until ``gate`` is set (at most :data:`TRICKLE_CAP_S` s), then ``ok``
 ``trickle:S``     a well-formed completion (status line, headers and body) sent one byte every
                   S seconds: each read is quick, the whole answer takes minutes
 ``trickle-body:S`` the headers at once, then the body one byte every S seconds
@@ -53,6 +54,7 @@ class FakeOpenAI:
         self.answer = answer
         self.default = default
         self.models_behaviour = models_behaviour
+        self.gate = threading.Event()
         self.require_key = require_key
         self.model = model
         self.script: list[str] = []
@@ -175,6 +177,9 @@ class FakeOpenAI:
                     return self._send(401, json.dumps(msg).encode())
                 if not self._authorised():
                     return
+                if kind == "gate":
+                    fake.gate.wait(TRICKLE_CAP_S)
+                    kind = "ok"
                 if kind == "slow":
                     time.sleep(min(float(arg or 1.0), 10.0))
                     kind = "ok"

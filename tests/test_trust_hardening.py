@@ -68,13 +68,14 @@ def task(builtin):
 # --- 1. a run folder has one writer ---------------------------------------------------------
 def test_two_resumes_of_one_folder_at_once_the_second_is_refused(task, tmp_path):
     out = tmp_path / "run"
-    with FakeOpenAI(reference_answerer(task), default="slow:0.4") as srv:
+    with FakeOpenAI(reference_answerer(task), default="gate") as srv:  # the first run waits at its first call
         argv = _served_eval(srv.url, out, "--resume", planner="naive-llm")
         first = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=ENV)
         try:
-            _wait_for(lambda: (out / "live" / "run.json").exists() or first.poll() is not None, what="the first run")
+            _wait_for(lambda: srv.chat_requests or first.poll() is not None, what="the first run's first request")
             assert first.poll() is None, first.communicate()
             second = subprocess.run(argv, capture_output=True, text=True, timeout=120, env=ENV)
+            srv.gate.set()
             _, err1 = first.communicate(timeout=300)
         finally:
             if first.poll() is None:
@@ -93,20 +94,28 @@ def test_two_resumes_of_one_folder_at_once_the_second_is_refused(task, tmp_path)
 
 def test_a_killed_writer_leaves_no_lock_and_resume_completes_the_run(task, tmp_path):
     out = tmp_path / "run"
-    with FakeOpenAI(reference_answerer(task), default="slow:0.3") as srv:
+    with FakeOpenAI(reference_answerer(task)) as srv:
         argv = _served_eval(srv.url, out, planner="naive-llm")
         first = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=ENV)
         try:
             _wait_for(lambda: (out / "results.jsonl").exists() and len(_raw_lines(out / "results.jsonl")) >= 1
                       or first.poll() is not None, what="a first row")
+            srv.default = "gate"  # the next episode waits at a call: killed in the middle of the run
+            _wait_for(lambda: "gate" in srv.behaviours or first.poll() is not None, what="a waiting call")
+            assert first.poll() is None
         finally:
             first.send_signal(signal.SIGKILL)
             first.wait(timeout=30)
         assert (out / ".quarc-lock").exists()  # the file stays, the lock went with the process
+        scratch = out / "traces" / ".naive-llm__general_easy__1__3.json.k3j4x9.tmp"  # a write the kill cut
+        scratch.parent.mkdir(exist_ok=True)
+        scratch.write_text('{"episode": ')
+        srv.gate.set()
         r = subprocess.run([*argv, "--resume"], capture_output=True, text=True, timeout=300, env=ENV)
     assert r.returncode == 0, r.stderr
     rows = read_results(out / "results.jsonl")
-    assert sorted(x["seed"] for x in rows) == [0, 1, 2, 3] and all(x["success"] for x in rows)
+    assert len(_raw_lines(out / "results.jsonl")) == 4 and sorted(x["seed"] for x in rows) == [0, 1, 2, 3] and all(x["success"] for x in rows)
+    assert not scratch.exists()
 
 
 def _hold_lock(folder: Path) -> subprocess.Popen:

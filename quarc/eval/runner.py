@@ -40,7 +40,7 @@ from quarc.eval.rows import error_kind, row_line, tags
 from quarc.eval.runconfig import (PAPER_IMAGE_SIZE, RUN_FORMAT, check_config, concurrency, prepare_folder,
                                   read_run_record, waits_on_server)
 from quarc.eval.summary import write_outputs
-from quarc.files import write_atomic, write_content_addressed
+from quarc.files import is_scratch, write_atomic, write_content_addressed
 from quarc.models.local import THREADS_ENV, cpu_count
 from quarc.models.registry import BACKENDS, backend_name, create_cached
 from quarc.secrets import public_options, public_url
@@ -67,7 +67,7 @@ class EvalConfig:
     tasks: str = "quarc"  # suite name, task file or folder
     planners: list[str] = field(default_factory=lambda: ["cot-sc-sa"])
     model: str = "local"  # "local" (embedded Gemma), an OpenAI-compatible model name, "replay:FILE", ...
-    base_url: str | None = None  # OpenAI-compatible server; the key comes from OPENAI_API_KEY, never from here
+    base_url: str | None = None  # OpenAI-compatible server (credentials in it are used, never recorded: public_record)
     model_options: dict = field(default_factory=dict)  # backend options (timeout, max_retries, key_env, vision, ...)
     categories: list[str] = field(default_factory=list)  # empty: all five
     task_ids: list[str] = field(default_factory=list)  # empty: all
@@ -414,6 +414,7 @@ def _run_eval(cfg: EvalConfig, ts, tasks, log) -> dict:
             raise QuarcError(f"--resume: the tasks of {cfg.tasks} changed since the run in {out} started (its rows "
                              "judged other tasks); restore them, or start a new run in another --out")
     _writable_folder(out)
+    _clear_scratch(out)
     done_rows = read_results(results_path, repair=True, expected=expected_rows(cfg, keys))
     for w in done_rows.warnings:
         log(f"warning: {w} (kept in {out / 'results.corrupt.jsonl'})")
@@ -486,6 +487,14 @@ def _sigterm_as_interrupt():
         yield
     finally:
         signal.signal(signal.SIGTERM, old)
+
+
+def _clear_scratch(out: Path) -> None:
+    """Remove the temporary files of whole-file writes that a kill -9 left in the run folder (the
+    run holds its lock: no other process is writing one)."""
+    for p in out.rglob(".*.tmp"):
+        if is_scratch(p.name) and p.is_file():
+            p.unlink(missing_ok=True)
 
 
 def _writable_folder(out: Path) -> None:

@@ -179,10 +179,10 @@ class OpenAICompatModel:
 
     def check(self, timeout: float | None = None) -> list[str]:
         """The server's model ids (GET /models) within ``timeout`` s for the whole exchange (default:
-        the model's timeout); :class:`ModelUnavailable` when it cannot be reached in time."""
+        the model's timeout, at most 10 s); :class:`ModelUnavailable` when it cannot be reached in time."""
         import openai  # heavy, and an extra: ModelUnavailable from client() when it is missing
 
-        limit = self.timeout if timeout is None else float(timeout)
+        limit = min(self.timeout, 10.0) if timeout is None else float(timeout)
 
         async def models() -> list[str]:
             page = await asyncio.wait_for(self.client().with_options(timeout=limit).models.list(), limit)
