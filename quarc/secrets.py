@@ -30,8 +30,11 @@ SECRET_NAME = re.compile(r"key|token|secret|passw|pwd|auth|credential|cookie|ses
                          re.IGNORECASE)
 #: Names that sound secret but hold none: the key's variable, whether one was set, token counts.
 _HARMLESS_NAME = re.compile(r"^(?:api_)?key_env$|^api_key_set$|tokens", re.IGNORECASE)
-#: Shorter values are not remembered (they would be scrubbed from every text that holds them).
+#: Shorter keys are not remembered (they would be scrubbed from every text that holds them).
 _MIN_SECRET = 4
+#: Credentials found in URLs and options are remembered from this length: a short password
+#: ("admin") is still taken out of its URL, but scrubbing every "admin" from a trace would do harm.
+_MIN_FOUND = 8
 
 _known: set[str] = set()
 _lock = threading.Lock()
@@ -44,7 +47,7 @@ class Secret:
 
     def __init__(self, value: str):
         self._value = value
-        _remember(value)
+        _remember(value, _MIN_SECRET)
 
     def reveal(self) -> str:
         return self._value
@@ -67,8 +70,8 @@ class Secret:
         return hash(("Secret", len(self._value)))
 
 
-def _remember(value) -> None:
-    if isinstance(value, str) and len(value) >= _MIN_SECRET:
+def _remember(value, min_len: int = _MIN_FOUND) -> None:
+    if isinstance(value, str) and len(value) >= min_len:
         with _lock:
             _known.add(value)
 

@@ -412,3 +412,12 @@ def test_bench_files_measures_the_lock_and_the_writers(capsys):
     res = json.loads(out)
     assert rc == 0 and res["repeats"] == 3
     assert all(res[k] > 0 for k in ("lock_acquire_release_us", "trace_20kB_atomic_us", "row_append_whole_fsync_us"))
+
+
+def test_a_short_password_leaves_its_url_but_is_not_scrubbed_from_every_text(tmp_path):
+    from quarc.files import write_atomic
+    from quarc.secrets import public_url
+
+    assert public_url("http://bob:user@h/v1") == "http://h/v1"  # taken out of the URL...
+    p = write_atomic(tmp_path / "t.json", '{"role": "user"}')
+    assert p.read_text() == '{"role": "user"}'  # ...but a word of a trace stays a word
