@@ -62,7 +62,7 @@ def _loc(loc) -> str:
     for part in loc:
         if isinstance(part, int):
             out += f"[{part}]"
-        elif str(part).startswith(("function-", "union[", "tagged-union[")):
+        elif "[" in str(part):  # pydantic's names for validator and union branches (no field name has one)
             continue  # pydantic's names for validator branches mean nothing to a reader
         else:
             out += ("." if out else "") + str(part)

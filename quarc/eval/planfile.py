@@ -5,6 +5,8 @@ as loosely written as a person or a model writes them) are required; ``mutation`
 ``note``, ``comment`` and ``meta`` may annotate a plan; any other key is refused with "did you mean" (a
 misspelt ``plan`` must not pass for a missing one). A line that is not such an object refuses
 the whole file with its line number: nothing is judged from a file that may have been misread.
+The file is JSON Lines as specified: lines end at ``\n`` (``\r\n`` too), a byte order mark may
+open it, and any character a JSON string may hold (U+2028, U+0085, ...) is text inside its line.
 Work is bounded: a line longer than :data:`MAX_LINE` characters, a plan of more than
 :data:`MAX_PLAN_STEPS` steps or a step longer than :data:`MAX_STEP_CHARS` is refused at once.
 """
@@ -20,9 +22,11 @@ from pydantic import Field, StringConstraints, ValidationError
 
 from quarc.errors import PlanFileError
 from quarc.strict import Strict, one_line
+from quarc.tasks.bounded import TooLarge, jsonl_lines, load_json, read_text
 from quarc.tasks.limits import MAX_TEXT
 
 MAX_LINE = 1_000_000  # characters
+MAX_FILE_BYTES = 64 * 1024 * 1024  # a plan file (the whole wrong-plan corpus of a 150-task source is a few MB)
 MAX_PLAN_STEPS = 1000
 MAX_STEP_CHARS = MAX_TEXT
 
@@ -64,7 +68,7 @@ def parse_plan_line(line: str, where: str) -> PlanEntry:
     if len(line) > MAX_LINE:
         raise PlanFileError(f"{where}: the line is {len(line)} characters long (at most {MAX_LINE})")
     try:
-        obj = json.loads(line, object_pairs_hook=_pairs, parse_constant=_constant)
+        obj = load_json(line, object_pairs_hook=_pairs, parse_constant=_constant)
     except json.JSONDecodeError as e:
         raise PlanFileError(f"{where}: not a JSON object: {e.msg}") from None
     except (ValueError, RecursionError) as e:
@@ -90,13 +94,13 @@ def read_plans(path: str | Path) -> list[PlanEntry]:
     if p.is_dir():
         raise PlanFileError(f"plan file {p} is a folder")
     try:
-        lines = p.read_text("utf-8").splitlines()
+        text = read_text(p, MAX_FILE_BYTES)
+    except TooLarge as e:
+        raise PlanFileError(f"plan file {e}") from None
     except (OSError, UnicodeDecodeError) as e:
         raise PlanFileError(f"cannot read plan file {p}: {e}") from None
     out = []
-    for n, line in enumerate(lines, 1):
-        if not line.strip():
-            continue
+    for n, line in jsonl_lines(text):  # JSON Lines: only "\n" ends a line (U+2028 in a string is text)
         e = parse_plan_line(line, f"{p}:{n}")
         out.append(PlanEntry(e.task, e.plan, n))
     if not out:

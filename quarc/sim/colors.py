@@ -1,7 +1,8 @@
 """Colour names of the task files (matplotlib's named colours, which are the CSS4 names) to RGBA.
 
 Pillow's CSS colour table is used (the 148 CSS4 names, identical to matplotlib's ``CSS4_COLORS``);
-``#rrggbb`` strings work too. An unknown name renders mid grey rather than failing.
+``#rrggbb`` strings work too. The task readers refuse a code outside these
+(:func:`quarc.tasks.colors.colorcode_problem`); one that reaches here anyway renders mid grey.
 """
 
 from __future__ import annotations

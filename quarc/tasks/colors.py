@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from quarc.strict import did_you_mean
+
 #: Bowl colour names the project knows (used in skill names like ``move_to_blue_bowl``).
 COLOR_NAMES = (
     "red", "green", "blue", "white", "yellow", "purple", "pink", "orange", "grey",
@@ -72,3 +74,54 @@ def normalise_container_color(raw: str) -> tuple[str, str | None]:
     if fixed is not None:
         return fixed, f"colour {raw!r} read as {fixed!r} (typo)"
     return c, note
+
+
+#: The colour codes a task may give (``colorcode``: how a bowl or a topping is drawn): the 148
+#: CSS4 named colours, which are matplotlib's named colours and Pillow's colour table (the
+#: renderer, :mod:`quarc.sim.colors`), or ``#rgb`` / ``#rrggbb``. Case and spaces do not matter
+#: (``Dark Red`` is ``darkred``), as for the renderer. Anything else is refused with "did you
+#: mean": an unknown name would be drawn mid grey without a word.
+CSS4_NAMES = frozenset("""
+aliceblue antiquewhite aqua aquamarine azure beige bisque black blanchedalmond blue blueviolet brown
+burlywood cadetblue chartreuse chocolate coral cornflowerblue cornsilk crimson cyan darkblue darkcyan
+darkgoldenrod darkgray darkgreen darkgrey darkkhaki darkmagenta darkolivegreen darkorange darkorchid
+darkred darksalmon darkseagreen darkslateblue darkslategray darkslategrey darkturquoise darkviolet
+deeppink deepskyblue dimgray dimgrey dodgerblue firebrick floralwhite forestgreen fuchsia gainsboro
+ghostwhite gold goldenrod gray green greenyellow grey honeydew hotpink indianred indigo ivory khaki
+lavender lavenderblush lawngreen lemonchiffon lightblue lightcoral lightcyan lightgoldenrodyellow
+lightgray lightgreen lightgrey lightpink lightsalmon lightseagreen lightskyblue lightslategray
+lightslategrey lightsteelblue lightyellow lime limegreen linen magenta maroon mediumaquamarine
+mediumblue mediumorchid mediumpurple mediumseagreen mediumslateblue mediumspringgreen mediumturquoise
+mediumvioletred midnightblue mintcream mistyrose moccasin navajowhite navy oldlace olive olivedrab
+orange orangered orchid palegoldenrod palegreen paleturquoise palevioletred papayawhip peachpuff peru
+pink plum powderblue purple rebeccapurple red rosybrown royalblue saddlebrown salmon sandybrown
+seagreen seashell sienna silver skyblue slateblue slategray slategrey snow springgreen steelblue tan
+teal thistle tomato turquoise violet wheat white whitesmoke yellow yellowgreen
+""".split())
+
+_HEX = frozenset("0123456789abcdef")
+
+
+def colorcode_key(code: str) -> str:
+    """A colour code as the renderer reads it: lower case, no spaces."""
+    return code.strip().lower().replace(" ", "")
+
+
+def colorcode_problem(code: str, bowl: str | None = None) -> str | None:
+    """Why ``code`` is not a colour code the scene can draw, or None when it is one.
+
+    The suggestion is the nearest colour name, else (for a bowl's own code) the code a bowl of
+    that colour is drawn with when it gives none.
+    """
+    c = colorcode_key(code)
+    if c in CSS4_NAMES:
+        return None
+    if c.startswith("#") and len(c) in (4, 7) and set(c[1:]) <= _HEX:
+        return None
+    hint = did_you_mean(c[:40], CSS4_NAMES)
+    if not hint and bowl is not None:
+        default = DEFAULT_COLORCODES.get(normalise_container_color(bowl)[0])
+        if default:
+            hint = f"; did you mean {default!r} (how a {normalise_container_color(bowl)[0]} bowl is drawn)?"
+    return (f"unknown colour code {code[:40]!r}{hint} (a CSS4/matplotlib colour name such as 'cornflowerblue', "
+            "or '#rrggbb')")

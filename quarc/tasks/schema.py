@@ -13,11 +13,13 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import Field, StringConstraints, model_validator
+from pydantic import AfterValidator, Field, StringConstraints, model_validator
 
 from quarc.strict import Strict
+from quarc.tasks.colors import colorcode_problem
 from quarc.tasks.model import CONSTRAINTS
-from quarc.tasks.limits import MAX_AMOUNT, MAX_ANSWER_STEPS, MAX_BOWLS, MAX_TEXT, bowl_x_range, bowl_y_range, off_table
+from quarc.tasks.limits import (BOWL_X, BOWL_Y, MAX_AMOUNT, MAX_ANSWER_STEPS, MAX_BOWLS, MAX_TEXT, num, off_table,
+                                range_text)
 
 FORMAT = "quarc-tasks/1"
 
@@ -25,6 +27,23 @@ Text = Annotated[str, StringConstraints(max_length=MAX_TEXT)]
 NonEmptyText = Annotated[str, StringConstraints(min_length=1, max_length=MAX_TEXT)]
 Amount = Annotated[int, Field(ge=0, le=MAX_AMOUNT)]
 Answer = Annotated[list[Text], Field(max_length=MAX_ANSWER_STEPS)]
+
+
+def _colorcode(code: str) -> str:
+    why = colorcode_problem(code)
+    if why:
+        raise ValueError(why)
+    return code
+
+
+def _bowl_code(color: str, code: str | None) -> None:
+    why = colorcode_problem(code, bowl=color) if code is not None else None
+    if why:
+        raise ValueError(f"bowl {color!r}: colorcode: {why}")
+
+
+#: How a bowl or a topping is drawn: a colour name the renderer knows, or ``#rrggbb``.
+ColorCode = Annotated[str, StringConstraints(max_length=MAX_TEXT), AfterValidator(_colorcode)]
 Coord = float | Annotated[list[float], Field(min_length=2, max_length=2)]
 Strings = Annotated[list[Text], Field(max_length=MAX_BOWLS)] | Text
 Constraint = Literal[CONSTRAINTS]  # type: ignore[valid-type]
@@ -37,8 +56,8 @@ def _range_problem(name: str, value, lo: float, hi: float) -> str | None:
     bad = [v for v in values if not lo <= v <= hi]
     if not bad:
         return None
-    return (f"{name}={bad[0]:.3f} does not put the bowl on the table (a bowl's centre must lie within "
-            f"{name} {lo:.2f}..{hi:.2f} m)")
+    return (f"{name}={num(bad[0])} does not put the bowl on the table (a bowl's centre must lie within "
+            f"{range_text(name, lo, hi)})")
 
 
 # --- QuARC v1 -------------------------------------------------------------------------------
@@ -49,18 +68,27 @@ class V1Food(Strict):
     amount: Amount = 0
     position: Annotated[list[int], Field(min_length=2, max_length=2)] | None = None  # pile cell; always centred
 
+    @model_validator(mode="after")
+    def _codes(self):
+        for code in [self.colorcode] if isinstance(self.colorcode, str) else self.colorcode:
+            why = colorcode_problem(code)
+            if why:
+                raise ValueError(f"colorcode: {why}")
+        return self
+
 
 class V1Container(Strict):
     x: Coord
     y: Coord
     type: Text = "bowl"
     color: NonEmptyText
-    colorcode: Text | None = None
+    colorcode: Text | None = None  # checked with the bowl's colour at hand (the suggestion)
     food: V1Food | None = None
 
     @model_validator(mode="after")
     def _on_table(self):
-        for name, value, (lo, hi) in (("x", self.x, bowl_x_range()), ("y", self.y, bowl_y_range())):
+        _bowl_code(self.color, self.colorcode)
+        for name, value, (lo, hi) in (("x", self.x, BOWL_X), ("y", self.y, BOWL_Y)):
             why = _range_problem(name, value, lo, hi)
             if why:
                 raise ValueError(f"bowl {self.color!r}: {why}")
@@ -77,13 +105,13 @@ class V1Task(Strict):
 # --- the project's suite format -------------------------------------------------------------
 class SuiteTopping(Strict):
     name: NonEmptyText
-    colorcode: Text = "grey"
+    colorcode: ColorCode = "grey"
     amount: Amount
 
 
 class SuiteBowl(Strict):
     color: NonEmptyText
-    colorcode: Text | None = None
+    colorcode: Text | None = None  # checked with the bowl's colour at hand (the suggestion)
     x: float
     y: float
     tofu: bool = False
@@ -91,6 +119,7 @@ class SuiteBowl(Strict):
 
     @model_validator(mode="after")
     def _consistent(self):
+        _bowl_code(self.color, self.colorcode)
         why = off_table(self.x, self.y)
         if why:
             raise ValueError(f"bowl {self.color!r}: {why}")

@@ -29,6 +29,7 @@ from quarc.errors import TaskFormatError, TaskSourceError, UnknownNameError
 from quarc.registry import Registry
 from quarc.strict import one_line
 from quarc.tasks import v1
+from quarc.tasks.bounded import TooLarge, bounded_loader, load_json, load_yaml, read_text
 from quarc.tasks.colors import DEFAULT_COLORCODES, normalise_container_color
 from quarc.tasks.model import Bowl, Category, InvalidTask, Task, TaskSet, Topping
 from quarc.tasks.schema import SuiteDoc, SuiteTask
@@ -145,7 +146,9 @@ def suite_version(text: str):
 
 def read_file(path: Path, seed: int = 0) -> tuple[list[Task], list[InvalidTask]]:
     try:
-        text = path.read_text("utf-8")
+        text = read_text(path)
+    except TooLarge as e:
+        raise TaskSourceError(str(e)) from None
     except (OSError, UnicodeDecodeError) as e:
         raise TaskSourceError(f"cannot read {path}: {e}") from e
     return parse_text(text, str(path), path.suffix.lower(), seed)
@@ -164,6 +167,7 @@ def _no_duplicate_pairs(pairs):
     return out
 
 
+@bounded_loader
 class _UniqueKeyLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
     """PyYAML's safe loader (libyaml's when present), refusing a mapping that names a key twice
     (YAML forbids it; PyYAML would keep the last)."""
@@ -171,6 +175,8 @@ class _UniqueKeyLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
     def construct_mapping(self, node, deep=False):
         seen: dict = {}
         for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue  # ``<<: *defaults``: merged keys may be overridden by the mapping's own (YAML merge)
             key = self.construct_object(key_node, deep=deep)
             try:
                 hash(key)
@@ -186,13 +192,14 @@ class _UniqueKeyLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
 
 def parse_text(text: str, source: str, suffix: str, seed: int = 0) -> tuple[list[Task], list[InvalidTask]]:
     kind = "JSON" if suffix == ".json" else "YAML"
+    text = text.removeprefix("\ufeff")  # a byte order mark may open a UTF-8 file (RFC 8259, YAML 1.2)
     try:
         if suffix == ".json":
-            doc = json.loads(text, object_pairs_hook=_no_duplicate_pairs,
-                             parse_constant=lambda c: _raise(f"{c} is not a number"))
+            doc = load_json(text, object_pairs_hook=_no_duplicate_pairs,
+                            parse_constant=lambda c: _raise(f"{c} is not a number"))
         else:
-            doc = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
-    except (json.JSONDecodeError, yaml.YAMLError, _BadJSON, RecursionError) as e:
+            doc = load_yaml(text, _UniqueKeyLoader)  # a SafeLoader subclass, measured before it is built
+    except (ValueError, yaml.YAMLError, RecursionError) as e:
         raise TaskSourceError(f"{source} is not valid {kind}: {_first_line(e)}") from None
     if doc is None:
         raise TaskSourceError(f"{source} is empty")

@@ -22,7 +22,7 @@ from pydantic import ValidationError
 from quarc.errors import TaskFormatError
 from quarc.strict import did_you_mean, one_line
 from quarc.tasks.colors import DEFAULT_COLORCODES, normalise_container_color
-from quarc.tasks.limits import BOWL_RADIUS
+from quarc.tasks.limits import BOWL_RADIUS, MIN_BOWL_GAP, num, overlap
 from quarc.tasks.model import Bowl, Category, InvalidTask, Task, Topping
 from quarc.tasks.schema import V1Task
 from quarc.tasks.skills import DONE, PLACEHOLDER, normalise_skill
@@ -119,9 +119,9 @@ def check_bowls(bowls) -> None:
     for i, a in enumerate(bowls):
         for b in bowls[i + 1:]:
             d = math.hypot(a.x - b.x, a.y - b.y)
-            if d < 2 * BOWL_RADIUS:
+            if overlap(d):
                 raise TaskFormatError(f"the {a.color} and {b.color} bowls overlap (centres {d:.3f} m apart; "
-                                      f"bowls of radius {BOWL_RADIUS} m need {2 * BOWL_RADIUS:.2f} m)")
+                                      f"bowls of radius {num(BOWL_RADIUS)} m need {num(MIN_BOWL_GAP)} m)")
 
 
 def normalise_answer(answer, colors, notes: list[str]) -> tuple[str, ...]:

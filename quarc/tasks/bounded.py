@@ -1,0 +1,212 @@
+"""Bounded parsing of untrusted files: task files (YAML, JSON), suites and plan files.
+
+Work and memory are bounded before anything is built from a file, and a file over a bound is
+refused with one line naming the bound (never with the input it expands to):
+
+- a file larger than :data:`MAX_FILE_BYTES` is refused before it is read;
+- YAML is composed first (the node graph, linear in the text) and measured: the document it
+  expands to (aliases counted as often as they are used) may hold at most
+  :data:`MAX_YAML_NODES` nodes and nest :data:`MAX_DEPTH` levels; a recursive alias is
+  refused. A "billion laughs" file of a few lines expands to 10**9 nodes and is refused in
+  microseconds, where building it took minutes and gigabytes. Anchors and aliases within the
+  bounds are read as YAML defines them;
+- JSON may nest :data:`MAX_DEPTH` levels;
+- an integer may have :data:`MAX_INT_DIGITS` digits (no count of balls or coordinate needs more;
+  Python refuses to convert beyond 4300 digits with a message about its own settings).
+
+The text formats themselves are read as their specifications say: a UTF-8 byte order mark at the
+start of a file is allowed (RFC 8259 lets a parser ignore it, YAML 1.2 allows it), and in JSON
+Lines only ``\\n`` ends a line (``\\r\\n`` too, the ``\\r`` being JSON whitespace): U+2028, U+0085
+and the like inside a string are text (:func:`jsonl_lines`).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import yaml
+
+from quarc.errors import QuarcError
+
+MAX_FILE_BYTES = 16 * 1024 * 1024  # 16 MiB: the built-in suites are 0.14 and 0.24 MB for 150 tasks each
+MAX_YAML_NODES = 200_000  # nodes after alias expansion; a v1 task is about 100
+MAX_DEPTH = 64  # levels of nesting; a task is about 6 deep
+MAX_INT_DIGITS = 100
+
+BOM = "\ufeff"
+
+
+class TooLarge(QuarcError):
+    """A file over one of the bounds; the message names the bound, not the content."""
+
+
+def file_size_problem(path: Path, limit: int = MAX_FILE_BYTES) -> str | None:
+    try:
+        size = path.stat().st_size
+    except OSError:
+        return None  # reading it says why
+    if size > limit:
+        return f"{path} is {size:,} bytes, more than the {limit:,} a task or plan file may have"
+    return None
+
+
+def read_text(path: Path, limit: int = MAX_FILE_BYTES) -> str:
+    """The UTF-8 text of ``path`` (a leading byte order mark dropped); :class:`TooLarge` when the
+    file is over ``limit`` bytes (checked before reading and while reading: a file that grows or a
+    device with no size is read at most ``limit + 1`` bytes)."""
+    why = file_size_problem(path, limit)
+    if why:
+        raise TooLarge(why)
+    chunks, total = [], 0
+    with open(path, "rb") as f:
+        while chunk := f.read(1 << 20):  # not read(limit + 1): that allocates the limit at once
+            total += len(chunk)
+            if total > limit:
+                raise TooLarge(f"{path} is more than the {limit:,} bytes a task or plan file may have")
+            chunks.append(chunk)
+    return b"".join(chunks).decode("utf-8").removeprefix(BOM)
+
+
+def jsonl_lines(text: str):
+    """``(line number, line)`` of a JSON Lines text: lines end at ``\\n`` only (a ``\\r`` before it
+    is JSON whitespace); a blank line, and the empty text after a last ``\\n``, are skipped."""
+    for n, line in enumerate(text.split("\n"), 1):
+        if line.strip(" \t\r"):
+            yield n, line
+
+
+# --- numbers ---------------------------------------------------------------------------------------------
+def _int(text: str) -> int:
+    digits = len(text.lstrip("+-"))
+    if digits > MAX_INT_DIGITS:
+        raise ValueError(f"a number of {digits:,} digits (at most {MAX_INT_DIGITS})")
+    return int(text)
+
+
+# --- JSON ------------------------------------------------------------------------------------------------
+def depth_problem(obj) -> str | None:
+    """Why the parsed JSON value ``obj`` nests too deeply, or None (iterative: no recursion)."""
+    stack = [(obj, 1)]
+    while stack:
+        o, d = stack.pop()
+        if d > MAX_DEPTH:
+            return f"nested more than {MAX_DEPTH} levels deep"
+        if isinstance(o, dict):
+            stack.extend((v, d + 1) for v in o.values())
+        elif isinstance(o, list):
+            stack.extend((v, d + 1) for v in o)
+    return None
+
+
+def load_json(text: str, **kw):
+    """``json.loads`` with the bounds: ``ValueError`` (one line) for a number of too many digits
+    or a document nested too deeply; ``json.JSONDecodeError`` as ``json.loads`` raises it."""
+    try:
+        obj = json.loads(text, parse_int=_int, **kw)
+    except RecursionError:
+        raise ValueError(f"nested more than {MAX_DEPTH} levels deep") from None
+    why = depth_problem(obj)
+    if why:
+        raise ValueError(why)
+    return obj
+
+
+# --- YAML ------------------------------------------------------------------------------------------------
+def _measure(root) -> str | None:
+    """Why the composed YAML node graph ``root`` expands to too much, or None.
+
+    The expanded size and depth of every node are computed once (a node reached through many
+    aliases is one node of the graph), so the check is linear in the graph, not in its expansion.
+    """
+    size: dict[int, int] = {}
+    depth: dict[int, int] = {}
+    on_path: set[int] = set()
+    stack = [(root, False)]
+    while stack:
+        node, done = stack.pop()
+        key = id(node)
+        kids = _children(node)
+        if done:
+            on_path.discard(key)
+            size[key] = 1 + sum(size[id(k)] for k in kids)
+            depth[key] = 1 + max((depth[id(k)] for k in kids), default=0)
+            if size[key] > MAX_YAML_NODES:
+                return (f"it expands to more than {MAX_YAML_NODES:,} values (aliases counted each time they are "
+                        "used: a 'billion laughs' document?)")
+            if depth[key] > MAX_DEPTH:
+                return f"it is nested more than {MAX_DEPTH} levels deep"
+            continue
+        if key in size:
+            continue
+        if key in on_path:
+            return "an alias refers to a node that contains it (a recursive document)"
+        on_path.add(key)
+        if len(on_path) > MAX_DEPTH:
+            return f"it is nested more than {MAX_DEPTH} levels deep"
+        stack.append((node, True))
+        stack.extend((k, False) for k in kids if id(k) not in size)
+    return None
+
+
+def _children(node) -> list:
+    if isinstance(node, yaml.MappingNode):
+        return [x for pair in node.value for x in pair]
+    if isinstance(node, yaml.SequenceNode):
+        return list(node.value)
+    return []
+
+
+def _nesting_problem(text: str, loader_cls) -> str | None:
+    """Why ``text`` nests too deeply, from its parse events (libyaml's parser is a state machine;
+    its composer recurses in C and overflows the stack on a few thousand ``[``)."""
+    loader = loader_cls(text)
+    depth = 0
+    try:
+        while (ev := loader.get_event()) is not None:
+            if isinstance(ev, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
+                depth += 1
+                if depth > MAX_DEPTH:
+                    return f"it is nested more than {MAX_DEPTH} levels deep"
+            elif isinstance(ev, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
+                depth -= 1
+            elif isinstance(ev, yaml.StreamEndEvent):
+                return None
+    finally:
+        loader.dispose()
+    return None
+
+
+def load_yaml(text: str, loader_cls):
+    """The single YAML document of ``text`` built with ``loader_cls`` (a SafeLoader subclass),
+    after its nesting and its node graph were measured; ``yaml.YAMLError`` for a document over
+    the bounds."""
+    why = _nesting_problem(text, loader_cls)
+    if why:
+        raise yaml.YAMLError(why)
+    loader = loader_cls(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return None
+        why = _measure(node)
+        if why:
+            raise yaml.YAMLError(why)
+        return loader.construct_document(node)
+    finally:
+        loader.dispose()
+
+
+def _construct_int(loader, node):
+    value = str(node.value)
+    digits = len(value.replace("_", "").lstrip("+-"))
+    if digits > MAX_INT_DIGITS:
+        raise yaml.constructor.ConstructorError(None, None, f"a number of {digits:,} digits (at most "
+                                                f"{MAX_INT_DIGITS})", node.start_mark)
+    return yaml.constructor.SafeConstructor.construct_yaml_int(loader, node)
+
+
+def bounded_loader(cls):
+    """Register the bounded integer constructor on the loader class ``cls`` (returns it)."""
+    cls.add_constructor("tag:yaml.org,2002:int", _construct_int)
+    return cls
