@@ -243,6 +243,8 @@ class QuarcEnv(gym.Env):
         return None
 
     def close(self):
+        """Free the world; a ``step`` after it raises ``ResetNeeded`` (``reset`` starts anew)."""
+        self._ended = True
         if self.world is not None:
             self.world.close()
             self.world = None

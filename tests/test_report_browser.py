@@ -100,3 +100,65 @@ def test_screenshot_is_not_blank(run, tmp_path):
     img = Image.open(shot).convert("L")
     lo, hi = img.getextrema()
     assert hi - lo > 100  # text and plots on a white page
+
+
+# --- hostile names (issue 27, class 3): in a real browser, through Playwright ---------------------------
+HOSTILE = '"><img src=x onerror="document.body.dataset.pwned=1">'
+
+
+@pytest.fixture(scope="module")
+def chromium_page():
+    sync_api = pytest.importorskip("playwright.sync_api")
+    with sync_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox", "--disable-gpu", "--no-first-run"])
+        page = b.new_page()
+        dialogs = []
+        page.on("dialog", lambda d: (dialogs.append(d.message), d.dismiss()))
+        yield page, dialogs
+        b.close()
+
+
+def test_a_hostile_task_id_is_text_in_the_report_and_its_link_opens_its_page(chromium_page, tmp_path):
+    import copy
+
+    import yaml
+
+    from test_trust_tasks import V1_TASK
+
+    page, dialogs = chromium_page
+    src = tmp_path / "tasks.yaml"
+    src.write_text(yaml.safe_dump({"general_easy": {HOSTILE: copy.deepcopy(V1_TASK), "x__1": copy.deepcopy(V1_TASK),
+                                                    "x/1": copy.deepcopy(V1_TASK)}}), "utf-8")
+    out = tmp_path / "run"
+    run_eval(EvalConfig(tasks=str(src), planners=["oracle"], sim="symbolic", image_size=None, out=str(out),
+                        progress=False, cache="off"), log=lambda m: None)
+    page.goto((out / "report.html").as_uri())
+    assert page.evaluate("() => document.body.dataset.pwned") is None and not dialogs
+    assert page.evaluate("() => [...document.images].filter(i => i.getAttribute('src') === 'x').length") == 0
+    cells = page.locator("#episodes td:first-child a")
+    assert sorted(cells.all_inner_texts()) == sorted(f"general_easy/{i}" for i in (HOSTILE, "x__1", "x/1"))
+    seen = set()
+    for i in range(cells.count()):  # every link opens the page of its own task
+        page.goto((out / "report.html").as_uri())
+        link = page.locator("#episodes td:first-child a").nth(i)
+        task = link.inner_text()
+        link.click()
+        page.wait_for_load_state("load")
+        assert page.locator("h1").inner_text().startswith(task)
+        assert page.evaluate("() => document.body.dataset.pwned") is None
+        seen.add(page.url)
+    assert len(seen) == 3 and not dialogs
+
+
+def test_the_report_policy_stops_markup_that_escaping_would_have_missed(chromium_page, tmp_path):
+    """A second line of defence: markup in a page (as if a name had slipped through unescaped) does
+    not run, while the page's own script does."""
+    from quarc.eval.report import _page
+
+    page, dialogs = chromium_page
+    p = tmp_path / "page.html"
+    p.write_text(_page("t", '<img src=x onerror="document.body.dataset.pwned=1"><script>alert(1)</script>'), "utf-8")
+    page.goto(p.as_uri())
+    page.wait_for_load_state("load")
+    assert page.evaluate("() => document.body.dataset.pwned") is None and not dialogs
+    assert page.evaluate("() => document.body.dataset.imagesTotal") == "1"  # its own script ran

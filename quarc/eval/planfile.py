@@ -23,7 +23,7 @@ from pydantic import Field, StringConstraints, ValidationError
 from quarc.errors import PlanFileError
 from quarc.strict import Strict, one_line
 from quarc.tasks.bounded import TooLarge, jsonl_lines, load_json, read_text
-from quarc.tasks.limits import MAX_TEXT
+from quarc.tasks.limits import MAX_ID, MAX_TEXT
 
 MAX_LINE = 1_000_000  # characters
 MAX_FILE_BYTES = 64 * 1024 * 1024  # a plan file (the whole wrong-plan corpus of a 150-task source is a few MB)
@@ -34,7 +34,7 @@ Step = Annotated[str, StringConstraints(max_length=MAX_STEP_CHARS)]
 
 
 class PlanLine(Strict):
-    task: Annotated[str, StringConstraints(min_length=1, max_length=200)]
+    task: Annotated[str, StringConstraints(min_length=1, max_length=MAX_ID)]
     plan: Annotated[list[Step], Field(max_length=MAX_PLAN_STEPS)]
     mutation: Annotated[str, StringConstraints(max_length=200)] | None = None  # how a wrong plan was made
     label: Annotated[str, StringConstraints(max_length=200)] | None = None

@@ -8,19 +8,28 @@ from quarc.tasks.model import TABLE_ORDER
 
 
 def plot_all(table: dict, rows, out: Path) -> list[str]:
+    """The plots' file names (none for a run with no planner's episode: nothing to draw)."""
+    planners = list(table)
+    if not planners:
+        return []
     import matplotlib  # heavy, and an extra: only when a run writes its plots
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # after choosing the Agg backend
+    # planner names are labels as they are written: "$x$" is no formula, "_x" is no hidden artist
+    with matplotlib.rc_context({"text.parse_math": False}):
+        return _plot(planners, table, rows, out)
+
+
+def _plot(planners, table, rows, out: Path) -> list[str]:
+    import matplotlib.pyplot as plt  # after choosing the Agg backend (plot_all)
 
     written = []
-    planners = list(table)
     cats = [c.title for c in TABLE_ORDER] + ["Average"]
     fig, ax = plt.subplots(figsize=(10, 4.5), dpi=100)
     width = 0.8 / max(1, len(planners))
     for i, p in enumerate(planners):
         vals = [(table[p].get(c) or {}).get("rate") or 0.0 for c in cats]
-        ax.bar([k + i * width for k in range(len(cats))], vals, width, label=p)
+        ax.bar([k + i * width for k in range(len(cats))], vals, width, label=" " + p if p.startswith("_") else p)
     ax.set_xticks([k + width * (len(planners) - 1) / 2 for k in range(len(cats))])
     ax.set_xticklabels([c.replace(" ", "\n") for c in cats], fontsize=8)
     ax.set_ylabel("success (%)")

@@ -8,11 +8,15 @@ verdict with its reasons, and the episode's video when one was recorded.
 
 from __future__ import annotations
 
+import base64
+import hashlib
 import json
 from html import escape
 from pathlib import Path
+from urllib.parse import quote
 
 from quarc.eval.results import episode_id, file_id, invalid_tasks
+from quarc.eval.rows import outcome
 from quarc.eval.variant_scores import html as variants_html
 from quarc.eval.table import constraint_order
 from quarc.tasks.model import TABLE_ORDER
@@ -21,6 +25,7 @@ _CSS = """
 body{font-family:system-ui,sans-serif;margin:1.5em;max-width:1200px;color:#222}
 table{border-collapse:collapse;margin:.5em 0}td,th{border:1px solid #ccc;padding:.25em .5em;text-align:left;font-size:.9em}
 th{background:#f3f3f3}.ok{color:#11772b;font-weight:600}.fail{color:#b00020;font-weight:600}
+.error{color:#8a5a00;font-weight:600}
 .step{border:1px solid #ddd;border-radius:6px;padding:.6em;margin:.8em 0;display:flex;gap:1em}
 .step img{width:480px;height:auto;border:1px solid #ccc}.meta{flex:1;min-width:0}
 pre{white-space:pre-wrap;background:#f7f7f7;padding:.5em;font-size:.8em;max-height:30em;overflow:auto}
@@ -33,13 +38,30 @@ document.body.dataset.imagesLoaded=im.filter(function(i){return i.complete&&i.na
 </script>"""
 
 
+_SCRIPT_HASH = base64.b64encode(hashlib.sha256(_SCRIPT[len("<script>"):-len("</script>")].encode()).digest()).decode()
+#: The pages' content security policy (a meta tag: the pages are opened from disk): as the web
+#: app's, nothing from elsewhere, and no script but the page's own one (by its hash), so that no
+#: markup a task, planner or model name might smuggle in could run.
+CSP = ("default-src 'none'; img-src 'self'; media-src 'self'; style-src 'unsafe-inline'; "
+       f"script-src 'sha256-{_SCRIPT_HASH}'; base-uri 'none'; form-action 'none'")
+
+
 def _page(title: str, body: str) -> str:
-    return (f"<!doctype html><html lang=en><head><meta charset=utf-8><title>{escape(title)}</title>"
+    return (f"<!doctype html><html lang=en><head><meta charset=utf-8>"
+            f"<meta http-equiv=\"Content-Security-Policy\" content=\"{escape(CSP)}\"><title>{escape(title)}</title>"
             f"<style>{_CSS}</style></head><body>{body}{_SCRIPT}</body></html>\n")
 
 
-def _verdict(ok: bool) -> str:
-    return '<span class="ok">success</span>' if ok else '<span class="fail">failure</span>'
+def href(path: str) -> str:
+    """A relative path of the run folder as an attribute value: URL-quoted (a ``%`` of a file
+    name is ``%25``, ``?`` and ``#`` stay in the path), then HTML-escaped."""
+    return escape(quote(path), quote=True)
+
+
+def _verdict(kind: str) -> str:
+    """A verdict (:func:`quarc.eval.rows.outcome`): an error is shown as one, never as a failure."""
+    cls = {"success": "ok", "failure": "fail", "error": "error"}[kind]
+    return f'<span class="{cls}">{kind}</span>'
 
 
 def table_html(table: dict) -> str:
@@ -101,11 +123,11 @@ def write_report(out: Path, rows, summary: dict, cfg) -> Path:
         page = f"episodes/{file_id(eid)}.html"
         _write_episode(out, r, out / page)
         reasons = "; ".join(r.get("reasons") or [])
-        items.append(f"<tr><td><a href=\"{page}\">{escape(r['task'])}</a></td><td>{escape(r['category'])}</td>"
-                     f"<td>{escape(r['planner'])}</td><td>{r['seed']}</td><td>{_verdict(r['success'])}</td>"
-                     f"<td>{r['steps']}/{r.get('reference_steps', '')}</td><td>{r['model_calls']}</td>"
+        items.append(f"<tr><td><a href=\"{href(page)}\">{escape(r['task'])}</a></td><td>{escape(r['category'])}</td>"
+                     f"<td>{escape(r['planner'])}</td><td>{_e(r['seed'])}</td><td>{_verdict(outcome(r))}</td>"
+                     f"<td>{_e(r['steps'])}/{_e(r.get('reference_steps', ''))}</td><td>{_e(r['model_calls'])}</td>"
                      f"<td>{escape(reasons)}</td></tr>")
-    plots = "".join(f'<img src="{escape(p)}" alt="{escape(p)}" style="max-width:48%">' for p in summary.get("plots", []))
+    plots = "".join(f'<img src="{href(p)}" alt="{escape(p)}" style="max-width:48%">' for p in summary.get("plots", []))
     per = summary.get("planners", {})
     per_rows = "".join(
         f"<tr><td>{escape(p)}</td><td>{v['success']}/{v.get('scored', v['episodes'])}</td><td>{v['model_calls']}</td>"
@@ -144,12 +166,17 @@ def _invalid_html(out: Path) -> str:
             f"not run and not scored.</p><ul>{lis}</ul></div>")
 
 
+def _e(v) -> str:
+    """Any value of a trace as HTML text (traces are files: a number there may be anything)."""
+    return escape(str(v))
+
+
 def _cost(c) -> str:
     return "-" if c is None else f"${c:.4f}"
 
 
 def _img(src: str | None, alt: str) -> str:
-    return f'<img src="../{escape(src)}" alt="{escape(alt)}">' if src else "<div><i>no image</i></div>"
+    return f'<img src="../{href(src)}" alt="{escape(alt)}">' if src else "<div><i>no image</i></div>"
 
 
 def _write_episode(out: Path, row: dict, path: Path) -> None:
@@ -177,27 +204,27 @@ def episode_body(tr: dict) -> str:
         f"<p><b>Instruction:</b> {escape(tr['instruction'])}</p>",
         f"<p><b>Objects:</b> {escape(', '.join(tr['objects']))}</p>",
         f"<p><b>Planner:</b> {escape(tr['planner'])} &nbsp; <b>model:</b> {escape(str(tr.get('model')))} &nbsp; "
-        f"<b>seed:</b> {tr['seed']}</p>",
+        f"<b>seed:</b> {_e(tr['seed'])}</p>",
     ]
     for f in tr.get("injected") or ():  # --faults: what the harness did, not the planner
-        parts.append(f"<p class=\"fault\"><b>Injected fault</b> at step {f['step']} ({escape(f['fault'])}, "
+        parts.append(f"<p class=\"fault\"><b>Injected fault</b> at step {_e(f['step'])} ({escape(f['fault'])}, "
                      f"{escape(f['skill'])}): {escape(f['effect'])}</p>")
     for p in tr.get("perturbed") or ():  # --perturb: what the planner's object list got wrong
         parts.append(f"<p class=\"fault\"><b>Perturbed object list</b> ({escape(p['perturbation'])}): "
                      f"{escape(p['detail'])}</p>")
     if v:
         parts += [
-            f"<h2 id=\"verdict\">Verdict: {_verdict(v['success'])}</h2>",
-            f"<p>{v['steps']} steps, reference {v['reference_steps']}</p>",
+            f"<h2 id=\"verdict\">Verdict: {_verdict('error' if tr.get('error') else 'success' if v['success'] else 'failure')}</h2>",
+            f"<p>{_e(v['steps'])} steps, reference {_e(v['reference_steps'])}</p>",
             "<ul id=\"reasons\">" + "".join(f"<li>{escape(x)}</li>" for x in v["reasons"]) + "</ul>",
         ]
     if tr.get("reference") is not None:  # not while a person may be playing the task
         parts.append(f"<p><b>Reference answer:</b> {escape(' '.join(tr['reference']))}</p>")
     parts.append(f"<p><b>Executed:</b> {escape(' '.join(s['skill'] for s in tr['steps']))}</p>")
     if tr.get("system_prompt"):
-        parts.append(f"<p><a href=\"../{escape(tr['system_prompt'])}\">system prompt</a></p>")
+        parts.append(f"<p><a href=\"../{href(tr['system_prompt'])}\">system prompt</a></p>")
     if tr.get("video"):
-        parts.append(f"<video controls width=640 src=\"../{escape(tr['video'])}\"></video>")
+        parts.append(f"<video controls width=640 src=\"../{href(tr['video'])}\"></video>")
     if tr.get("error"):
         parts.append(f"<p class=fail>error: {escape(tr['error'])}</p>")
     for s in tr["steps"]:
@@ -211,7 +238,7 @@ def _step_html(s: dict) -> str:
     o = s.get("outcome") or {}
     t = s.get("trace") or {}
     infeasible = o and not o.get("feasible", True)
-    lines = [f"<h3>Step {s['index']}: {escape(s['skill'])}</h3>"]
+    lines = [f"<h3>Step {_e(s['index'])}: {escape(s['skill'])}</h3>"]
     if o:
         lines.append(f"<p><b>effect:</b> {escape(o.get('effect', ''))}"
                      + (" <span class=fail>(executed although infeasible)</span>" if infeasible else "") + "</p>")
@@ -227,7 +254,7 @@ def _step_html(s: dict) -> str:
         status = "feasible" if a["feasible"] else "; ".join(f["message"] for f in a["failures"])
         lines.append(f"<p><span class=tag>affordance</span>{escape(a['skill'])}: {escape(status)}</p>")
     if t.get("replans"):
-        lines.append(f"<p><span class=tag>replans</span>{t['replans']}</p>")
+        lines.append(f"<p><span class=tag>replans</span>{_e(t['replans'])}</p>")
     for key, label in (("buffer_before", "buffer before"), ("buffer_after", "buffer after")):
         if t.get(key):
             lines.append(f"<p><span class=tag>{label}</span><code>{escape(json.dumps(t[key]))}</code></p>")
@@ -238,13 +265,13 @@ def _step_html(s: dict) -> str:
         lines.append(f"<p><span class=tag>policy</span>{escape(t['policy'])}</p>")
     for c in t.get("calls", []):
         lines.append(
-            f"<details><summary>{escape(c['purpose'])}: {c['prompt_tokens']}+{c['completion_tokens']} tokens, "
-            f"{c['latency_s']} s{' (cached)' if c.get('cached') else ''}"
+            f"<details><summary>{escape(c['purpose'])}: {_e(c['prompt_tokens'])}+{_e(c['completion_tokens'])} tokens, "
+            f"{_e(c['latency_s'])} s{' (cached)' if c.get('cached') else ''}"
             f"{', image dropped' if c.get('images_dropped') else ''}</summary>"
             f"<p>prompt</p><pre>{escape(c['user'])}</pre><p>answer</p><pre class=answer>{escape(c['raw'])}</pre></details>")
     if t.get("source") and not t.get("calls"):
         lines.append(f"<p><span class=tag>planner</span>{escape(json.dumps(t))}</p>")
     cls = "step infeasible" if infeasible else "step"
-    img = _img(s.get("image"), f"the table before step {s['index']}")
-    return (f"<div class=\"{cls}\"><figure style=\"margin:0\">{img}<figcaption><small>before step {s['index']}</small>"
+    img = _img(s.get("image"), f"the table before step {_e(s['index'])}")
+    return (f"<div class=\"{cls}\"><figure style=\"margin:0\">{img}<figcaption><small>before step {_e(s['index'])}</small>"
             f"</figcaption></figure><div class=meta>{''.join(lines)}</div></div>")

@@ -19,8 +19,10 @@ it is written and when it is read. Reading skips nothing silently (:func:`read_r
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -37,8 +39,35 @@ def episode_id(planner: str, task: str, seed: int) -> str:
     return f"{planner}/{task}/{seed}"
 
 
+#: A part of an episode id kept as it is in its file name: letters, digits, ``.``, ``-`` and single
+#: inner ``_`` (``general_easy``), starting with a letter or digit (no ``.``/``..``, no hidden file).
+_PLAIN = re.compile(r"[A-Za-z0-9](?:[A-Za-z0-9.-]|_(?!_))*(?<!_)")
+#: File names stay well within the 255 bytes of most file systems (with ``.json``, ``.mp4`` ...).
+_MAX_NAME = 200
+
+
 def file_id(eid: str) -> str:
-    return eid.replace("/", "__")
+    """The file name (without suffix) of an episode id, one-to-one and safe anywhere a file
+    name, a URL path segment or an HTML attribute goes (still to be quoted for a URL).
+
+    An id whose parts are plain (:data:`_PLAIN`) joins them with ``__``:
+    ``oracle/general_easy/1/0`` -> ``oracle__general_easy__1__0``, as runs have always named
+    them; no plain part holds ``__`` or starts or ends with ``_``, so the parts can be told apart
+    again. Any other id is percent-encoded whole (every byte outside letters, digits and ``-``:
+    ``/``, ``.``, ``_`` and ``%`` included), which always yields a ``%`` that no plain name holds:
+    ``oracle/x/"><img src=x>/0`` -> ``oracle%2Fx%2F%22%3E%3Cimg%20src%3Dx%3E%2F0``. A name longer
+    than 200 characters is cut and ends with ``%_`` (which no percent-encoding writes) and 16 hex
+    digits of the id's SHA-256.
+    """
+    parts = eid.split("/")
+    if all(_PLAIN.fullmatch(p) for p in parts):
+        name = "__".join(parts)
+    else:
+        name = "".join(c if c.isascii() and (c.isalnum() or c == "-") else
+                       "".join(f"%{b:02X}" for b in c.encode("utf-8", "surrogatepass")) for c in eid) or "%"
+    if len(name) > _MAX_NAME:
+        name = name[: _MAX_NAME - 18] + "%_" + hashlib.sha256(eid.encode("utf-8", "surrogatepass")).hexdigest()[:16]
+    return name
 
 
 @dataclass(frozen=True)

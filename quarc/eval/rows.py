@@ -27,6 +27,7 @@ from pydantic import Field, ValidationError, model_validator
 
 from quarc.models.base import ModelError, ModelUnavailable
 from quarc.strict import Strict, one_line
+from quarc.tasks.limits import MAX_ID
 
 Count = Annotated[int, Field(ge=0)]
 Seconds = Annotated[float, Field(ge=0)]
@@ -46,7 +47,7 @@ Kind = Literal["eval", "replay", "trial", "invalid"]
 
 
 class ResultRow(Strict):
-    task: Annotated[str, Field(min_length=1, max_length=200)]
+    task: Annotated[str, Field(min_length=1, max_length=MAX_ID)]
     category: str | None = None
     category_key: str | None = None
     planner: str | None = None
@@ -156,3 +157,20 @@ def error_kind(exc: BaseException | None, message: str = "") -> str:
     if isinstance(exc, ModelError):
         return "model"
     return "harness"
+
+
+def outcome(row: dict) -> str:
+    """``success``, ``failure`` or ``error``: an episode that ended in an error (a dead server, a
+    crash) is no failure of the planner, and every view says so (no score counts it)."""
+    if row.get("error"):
+        return "error"
+    return "success" if row.get("success") else "failure"
+
+
+def score(rows) -> dict:
+    """``{"success": k, "scored": n, "errors": e, "rate": 100 k / n or None}`` of ``rows``: the
+    success rate over the episodes that did not end in an error (as the tables count)."""
+    kinds = [outcome(r) for r in rows]
+    k, e = kinds.count("success"), kinds.count("error")
+    n = len(kinds) - e
+    return {"success": k, "scored": n, "errors": e, "rate": round(100.0 * k / n, 1) if n else None}

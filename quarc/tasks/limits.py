@@ -24,6 +24,7 @@ MAX_AMOUNT = 2000
 MAX_BOWLS = 12
 MAX_ANSWER_STEPS = 200
 MAX_TEXT = 2000  # characters of an instruction, a name or a step of an answer
+MAX_ID = 200  # characters of a task id (a result row and a plan line hold it too)
 #: The longest text read as one skill: the longest skill name is 24 characters; loose spellings
 #: ("**Move to the white bowl.**") stay well inside. Longer text names no skill and is not
 #: matched (fuzzy matching costs time and memory in the product of the lengths).

@@ -18,7 +18,7 @@ from pydantic import AfterValidator, Field, StringConstraints, model_validator
 from quarc.strict import Strict
 from quarc.tasks.colors import colorcode_problem
 from quarc.tasks.model import CONSTRAINTS
-from quarc.tasks.limits import (BOWL_X, BOWL_Y, MAX_AMOUNT, MAX_ANSWER_STEPS, MAX_BOWLS, MAX_TEXT, num, off_table,
+from quarc.tasks.limits import (BOWL_X, BOWL_Y, MAX_AMOUNT, MAX_ID, MAX_ANSWER_STEPS, MAX_BOWLS, MAX_TEXT, num, off_table,
                                 range_text)
 
 FORMAT = "quarc-tasks/1"
@@ -135,7 +135,7 @@ class SuiteBowl(Strict):
 
 
 class SuiteTask(Strict):
-    id: NonEmptyText
+    id: Annotated[str, StringConstraints(min_length=1, max_length=MAX_ID)]
     category: Text | None = None
     instruction: Text
     answer: Answer

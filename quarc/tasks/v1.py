@@ -22,7 +22,7 @@ from pydantic import ValidationError
 from quarc.errors import TaskFormatError
 from quarc.strict import did_you_mean, one_line
 from quarc.tasks.colors import DEFAULT_COLORCODES, normalise_container_color
-from quarc.tasks.limits import BOWL_RADIUS, MIN_BOWL_GAP, num, overlap
+from quarc.tasks.limits import BOWL_RADIUS, MAX_ID, MIN_BOWL_GAP, num, overlap
 from quarc.tasks.model import Bowl, Category, InvalidTask, Task, Topping
 from quarc.tasks.schema import V1Task
 from quarc.tasks.skills import DONE, PLACEHOLDER, normalise_skill
@@ -52,6 +52,10 @@ def parse_document(doc, source: str, seed: int = 0) -> tuple[list[Task], list[In
             task_id = f"{category.key}/{index}"
             if isinstance(index, bool) or not isinstance(index, (int, str)) or not str(index).strip():
                 invalid.append(InvalidTask(task_id, f"task number {index!r} is not a number or a name", source))
+                continue
+            if len(task_id) > MAX_ID:
+                invalid.append(InvalidTask(task_id[:MAX_ID - 3] + "...", f"task id of {len(task_id)} characters "
+                                                                        f"(at most {MAX_ID})", source))
                 continue
             try:
                 tasks.append(parse_task(task_id, category, raw, source, seed))

@@ -15,6 +15,7 @@ from pathlib import Path
 from urllib.parse import quote
 
 from jinja2 import Environment, FileSystemLoader, select_autoescape
+from markupsafe import Markup
 from starlette.applications import Starlette
 from starlette.middleware import Middleware
 from starlette.middleware.trustedhost import TrustedHostMiddleware
@@ -28,6 +29,7 @@ from quarc.apps.web.guard import inside, media_type
 from quarc.apps.web.runs import Run, discover, fmt_seconds, resolve, run_url
 from quarc.eval.report import episode_body, table_html
 from quarc.eval.results import episode_id, file_id
+from quarc.eval.rows import outcome
 from quarc.eval.table import success_table
 
 HERE = Path(__file__).parent
@@ -54,6 +56,7 @@ class WebApp:
         self.csrf = secrets.token_urlsafe(24)
         self.env = Environment(loader=FileSystemLoader(str(HERE / "templates")), autoescape=select_autoescape(["html"]))
         self.env.globals["fmt"] = fmt_seconds
+        self.env.globals["verdict"] = _verdict_span
         self._play_episodes: dict[int, str] = {}  # desk episode number -> episode id, seen while it ran
         self._finished_html: dict[str, tuple] = {}  # run id -> (rows version, table and episode list)
 
@@ -267,11 +270,19 @@ class _SecurityHeaders:
         await self.app(scope, receive, send_with_headers)
 
 
-def create_app(root: str | Path, desk=None, play_run: str | None = None, remote: bool = False) -> Starlette:
+def _verdict_span(row: dict) -> Markup:
+    """A row's verdict as the report shows it: an error is an error, never a failure."""
+    kind = outcome(row)
+    return Markup('<span class="{}">{}</span>').format({"success": "ok", "failure": "fail", "error": "error"}[kind], kind)
+
+
+def create_app(root: str | Path, desk=None, play_run: str | None = None, remote: bool = False,
+               host: str | None = None) -> Starlette:
     """The app serving the runs under ``root``; with ``desk``, also the play page for ``play_run``.
 
     Unless ``remote``, requests must name a loopback host (a page of another site that resolves
-    its name to 127.0.0.1 cannot read the runs).
+    its name to 127.0.0.1 cannot read the runs): the usual names and ``host``, the address it
+    serves on (``--host 127.0.0.2`` is loopback too, and its URL is the one printed).
     """
     state = WebApp(root, desk, play_run)
 
@@ -294,7 +305,9 @@ def create_app(root: str | Path, desk=None, play_run: str | None = None, remote:
     ]
     middleware = [Middleware(_SecurityHeaders)]
     if not remote:
-        middleware.append(Middleware(TrustedHostMiddleware, allowed_hosts=LOOPBACK_HOSTS))
+        own = [host.strip("[]"), f"[{host.strip('[]')}]"] if host else []
+        allowed = LOOPBACK_HOSTS + [h for h in own if h not in LOOPBACK_HOSTS]
+        middleware.append(Middleware(TrustedHostMiddleware, allowed_hosts=allowed))
     app = Starlette(routes=routes, middleware=middleware)
     app.state.web = state
     return app

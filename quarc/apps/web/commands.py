@@ -83,7 +83,7 @@ def cmd_serve(args) -> int:
     if not folder.is_dir():
         raise QuarcError(f"{folder} is not a folder (pass a folder of runs, or one run folder)")
     sock = bind(args.host, args.port)
-    app = create_app(folder, remote=not is_loopback(args.host))
+    app = create_app(folder, remote=not is_loopback(args.host), host=args.host)
     print(f"quarc: serving {folder} at {url_of(sock)} (Ctrl-C to stop)", flush=True)
     Server(app, sock).run()
     return 0
@@ -134,7 +134,8 @@ def serve_eval(cfg, host: str, port: int, allow_remote: bool, open_browser: bool
     rid = out.resolve().name
     desk = DESK if human else None
     sock = bind(host, port)
-    server = Server(create_app(out, desk=desk, play_run=rid if human else None, remote=not is_loopback(host)), sock)
+    server = Server(create_app(out, desk=desk, play_run=rid if human else None, remote=not is_loopback(host),
+                               host=host), sock)
     server.start()
     url = url_of(sock, "/play" if human else run_url(rid))
     print(f"quarc: {'play at' if human else 'serving the run at'} {url}", flush=True)

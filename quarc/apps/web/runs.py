@@ -18,6 +18,7 @@ from quarc.apps.web.guard import inside
 from quarc.apps.web.redact import public_config
 from quarc.eval.live import LIVE_DIR, live_episodes, process_alive, read_live_episode, read_run_marker
 from quarc.eval.results import episode_id, file_id, read_results
+from quarc.eval.rows import score
 
 MAX_DEPTH = 4
 
@@ -150,10 +151,10 @@ class Run:
     def progress(self, now: float | None = None) -> dict:
         now = time.time() if now is None else now
         done, total = len(self.rows), self.total
-        ok = sum(bool(r.get("success")) for r in self.rows)
-        out = {"done": done, "total": total, "left": None if total is None else max(0, total - done), "success": ok,
-               "rate": round(100.0 * ok / done, 1) if done else None, "elapsed_s": None, "eta_s": None,
-               "running": len(self.live)}
+        sc = score(self.rows)  # errors apart: they are no failures and no score (as table.md counts)
+        out = {"done": done, "total": total, "left": None if total is None else max(0, total - done),
+               "success": sc["success"], "scored": sc["scored"], "errors": sc["errors"], "rate": sc["rate"],
+               "elapsed_s": None, "eta_s": None, "running": len(self.live)}
         if self.status == "running" and self.marker:
             elapsed = max(0.0, now - float(self.marker.get("started", now)))
             new = done - int(self.marker.get("done_at_start", 0))
