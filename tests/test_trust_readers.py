@@ -355,3 +355,14 @@ def test_the_cli_refuses_a_bomb_with_exit_2(tmp_path):
     r = subprocess.run([sys.executable, "-m", "quarc", "tasks", "list", "--tasks", str(p)], capture_output=True,
                        text=True, timeout=60)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1 and "expands" in r.stderr
+
+
+def test_bench_readers_times_the_sources_and_the_refusal(tmp_path):
+    from quarc.apps.cli import main
+
+    out = tmp_path / "readers.json"
+    assert main(["bench", "readers", "--tasks", "quarc", "--repeat", "1", "--json", str(out)]) == 0
+    res = json.loads(out.read_text())
+    q = res["sources"]["quarc"]
+    assert q["tasks"] == 150 and q["parse"]["best_ms"] > 0 and q["load_tasks"]["best_ms"] > 0
+    assert 0 < res["billion_laughs"]["refused_ms"] < 500 and res["billion_laughs"]["peak_kb"] < 5000

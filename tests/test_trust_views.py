@@ -220,6 +220,16 @@ def test_the_report_command_on_a_run_of_errors_only_is_quiet(tmp_path):
     assert "Warning" not in r.stderr and "warn" not in r.stderr.lower(), r.stderr
 
 
+def test_the_report_command_on_a_run_of_corrupt_rows_only_prints_no_warning(tmp_path):
+    pytest.importorskip("matplotlib")
+    out = _errored_run(tmp_path)
+    (out / "results.jsonl").write_text('{"torn": \n', "utf-8")
+    r = subprocess.run([sys.executable, "-W", "default", "-m", "quarc", "report", str(out)], capture_output=True,
+                       text=True, timeout=120)
+    assert "Warning" not in r.stderr and "legend" not in r.stderr, r.stderr
+    assert (out / "report.html").is_file()
+
+
 @pytest.mark.parametrize("name", ["$x_$", "_hidden"])
 def test_planner_names_are_plot_labels_as_written(tmp_path, name):
     """A planner (a plugin's) named ``$x_$`` crashed the plots (a formula that does not parse);
@@ -304,3 +314,13 @@ def test_the_web_app_shows_errors_as_errors(tmp_path):
         assert "1 error" in live
     finally:
         server.stop()
+
+
+def test_compare_counts_an_errored_pair_apart():
+    from quarc.apps.web.compare import compare_rows, tally
+
+    ok = {"task": "general_easy/1", "seed": 0, "category": "Semantic Reasoning", "success": True, "plan": ["DONE"]}
+    bad = dict(ok, success=False, error="server gone", plan=[])
+    pairs, _, _ = compare_rows([ok, dict(ok, task="general_easy/2")], [bad, dict(ok, task="general_easy/2", success=False)])
+    t = tally(pairs)
+    assert t["error"] == 1 and t["only A"] == 1 and t["neither"] == 0

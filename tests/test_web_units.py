@@ -60,7 +60,7 @@ def test_compare_rows_matches_task_and_seed():
     pairs, only_a, only_b = compare_rows(a, b)
     assert [(c.task, c.divergence) for c in pairs] == [("obstacles/1", 2), ("obstacles/2", None)]
     assert [r["task"] for r in only_a] == ["obstacles/3"] and [(r["task"], r["seed"]) for r in only_b] == [("obstacles/1", 1)]
-    assert tally(pairs) == {"both": 0, "only A": 1, "only B": 1, "neither": 0, "same plan": 1}
+    assert tally(pairs) == {"both": 0, "only A": 1, "only B": 1, "neither": 0, "error": 0, "same plan": 1}
 
 
 # --- the path guard -------------------------------------------------------------------------

@@ -157,6 +157,22 @@ def cmd_planners(args) -> int:
     return 0
 
 
+def cmd_bench_readers(args) -> int:
+    from quarc.apps.bench_readers import bench_readers  # only for this command
+
+    res = bench_readers(args.tasks or ["quarc", "quarc-plus"], args.repeat)
+    for src, r in res["sources"].items():
+        print(f"{src}: {r['tasks']} tasks, {r['bytes']:,} bytes: read and validated {r['parse']['best_ms']} ms "
+              f"(median {r['parse']['median_ms']}), load_tasks {r['load_tasks']['best_ms']} ms "
+              f"(median {r['load_tasks']['median_ms']})", file=sys.stderr)
+    b = res["billion_laughs"]
+    print(f"billion laughs ({b['levels']} levels): refused in {b['refused_ms']} ms, peak {b['peak_kb']} kB",
+          file=sys.stderr)
+    with open_output(args.json) as f:
+        f.write(json.dumps(res, indent=1) + "\n")
+    return 0
+
+
 def add_parsers(sub, bench_sub) -> None:
     def tasks_arg(q):
         q.add_argument("--tasks", default="quarc", help="suite name (quarc, quarc-plus), task file or folder (default: quarc)")
@@ -194,3 +210,9 @@ def add_parsers(sub, bench_sub) -> None:
 
     q = sub.add_parser("planners", help="list the registered planners")
     q.set_defaults(func=cmd_planners)
+
+    b = bench_sub.add_parser("readers", help="the cost of reading task sources, and of refusing a YAML alias bomb")
+    b.add_argument("--tasks", action="append", help="a task source (repeatable; default: quarc and quarc-plus)")
+    b.add_argument("--repeat", type=positive_int, default=5, help="timed reads per source (default 5)")
+    b.add_argument("--json", default="-", type=output_file, help="output JSON path, or - for stdout (default)")
+    b.set_defaults(func=cmd_bench_readers)

@@ -25,6 +25,7 @@ import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from urllib.parse import quote
 
 from quarc.eval.rows import REQUIRED, parse_row, row_line
 
@@ -41,7 +42,8 @@ def episode_id(planner: str, task: str, seed: int) -> str:
 
 #: A part of an episode id kept as it is in its file name: letters, digits, ``.``, ``-`` and single
 #: inner ``_`` (``general_easy``), starting with a letter or digit (no ``.``/``..``, no hidden file).
-_PLAIN = re.compile(r"[A-Za-z0-9](?:[A-Za-z0-9.-]|_(?!_))*(?<!_)")
+_PART = r"[A-Za-z0-9](?:[A-Za-z0-9.-]|_(?!_))*(?<!_)"
+_PLAIN = re.compile(f"{_PART}(?:/{_PART})*")
 #: File names stay well within the 255 bytes of most file systems (with ``.json``, ``.mp4`` ...).
 _MAX_NAME = 200
 
@@ -59,12 +61,11 @@ def file_id(eid: str) -> str:
     than 200 characters is cut and ends with ``%_`` (which no percent-encoding writes) and 16 hex
     digits of the id's SHA-256.
     """
-    parts = eid.split("/")
-    if all(_PLAIN.fullmatch(p) for p in parts):
-        name = "__".join(parts)
-    else:
-        name = "".join(c if c.isascii() and (c.isalnum() or c == "-") else
-                       "".join(f"%{b:02X}" for b in c.encode("utf-8", "surrogatepass")) for c in eid) or "%"
+    if _PLAIN.fullmatch(eid):
+        name = eid.replace("/", "__")
+    else:  # quote() leaves "_.-~" as they are: those are encoded too
+        name = quote(eid, safe="", errors="surrogatepass").replace("_", "%5F").replace(".", "%2E").replace(
+            "~", "%7E") or "%"
     if len(name) > _MAX_NAME:
         name = name[: _MAX_NAME - 18] + "%_" + hashlib.sha256(eid.encode("utf-8", "surrogatepass")).hexdigest()[:16]
     return name

@@ -4,9 +4,9 @@ Work and memory are bounded before anything is built from a file, and a file ove
 refused with one line naming the bound (never with the input it expands to):
 
 - a file larger than :data:`MAX_FILE_BYTES` is refused before it is read;
-- YAML is composed first (the node graph, linear in the text) and measured: the document it
+- YAML is measured first from its parse events (one pass, linear in the text): the document it
   expands to (aliases counted as often as they are used) may hold at most
-  :data:`MAX_YAML_NODES` nodes and nest :data:`MAX_DEPTH` levels; a recursive alias is
+  :data:`MAX_YAML_NODES` values and nest :data:`MAX_DEPTH` levels; a recursive alias is
   refused. A "billion laughs" file of a few lines expands to 10**9 nodes and is refused in
   microseconds, where building it took minutes and gigabytes. Anchors and aliases within the
   bounds are read as YAML defines them;
@@ -87,16 +87,17 @@ def _int(text: str) -> int:
 # --- JSON ------------------------------------------------------------------------------------------------
 def depth_problem(obj) -> str | None:
     """Why the parsed JSON value ``obj`` nests too deeply, or None (iterative: no recursion)."""
-    stack = [(obj, 1)]
-    while stack:
-        o, d = stack.pop()
-        if d > MAX_DEPTH:
-            return f"nested more than {MAX_DEPTH} levels deep"
-        if isinstance(o, dict):
-            stack.extend((v, d + 1) for v in o.values())
-        elif isinstance(o, list):
-            stack.extend((v, d + 1) for v in o)
-    return None
+    level = [obj] if isinstance(obj, (dict, list)) else []
+    for _ in range(MAX_DEPTH):  # level by level: only the containers are walked
+        if not level:
+            return None
+        nxt = []
+        for o in level:
+            for v in (o.values() if type(o) is dict else o):
+                if type(v) is dict or type(v) is list:
+                    nxt.append(v)
+        level = nxt
+    return f"nested more than {MAX_DEPTH} levels deep" if level else None
 
 
 def load_json(text: str, **kw):
@@ -113,65 +114,59 @@ def load_json(text: str, **kw):
 
 
 # --- YAML ------------------------------------------------------------------------------------------------
-def _measure(root) -> str | None:
-    """Why the composed YAML node graph ``root`` expands to too much, or None.
+_OPEN = (yaml.SequenceStartEvent, yaml.MappingStartEvent)
+_CLOSE = (yaml.SequenceEndEvent, yaml.MappingEndEvent)
 
-    The expanded size and depth of every node are computed once (a node reached through many
-    aliases is one node of the graph), so the check is linear in the graph, not in its expansion.
+
+def _measure(text: str, loader_cls) -> str | None:
+    """Why the YAML ``text`` nests too deeply or expands to too much, or None: one pass over its
+    parse events, before anything is composed or built.
+
+    A collection's expanded size (its values, aliases counted each time they are used) is summed
+    as it closes and kept under its anchor, so that an alias adds its anchor's size in one step:
+    the pass is linear in the text, whatever it expands to. libyaml's parser is a state machine;
+    its composer recurses in C (a few thousand ``[`` overflowed the stack), so the depth is
+    checked here, first.
     """
-    size: dict[int, int] = {}
-    depth: dict[int, int] = {}
-    on_path: set[int] = set()
-    stack = [(root, False)]
-    while stack:
-        node, done = stack.pop()
-        key = id(node)
-        kids = _children(node)
-        if done:
-            on_path.discard(key)
-            size[key] = 1 + sum(size[id(k)] for k in kids)
-            depth[key] = 1 + max((depth[id(k)] for k in kids), default=0)
-            if size[key] > MAX_YAML_NODES:
-                return (f"it expands to more than {MAX_YAML_NODES:,} values (aliases counted each time they are "
-                        "used: a 'billion laughs' document?)")
-            if depth[key] > MAX_DEPTH:
-                return f"it is nested more than {MAX_DEPTH} levels deep"
-            continue
-        if key in size:
-            continue
-        if key in on_path:
-            return "an alias refers to a node that contains it (a recursive document)"
-        on_path.add(key)
-        if len(on_path) > MAX_DEPTH:
-            return f"it is nested more than {MAX_DEPTH} levels deep"
-        stack.append((node, True))
-        stack.extend((k, False) for k in kids if id(k) not in size)
-    return None
-
-
-def _children(node) -> list:
-    if isinstance(node, yaml.MappingNode):
-        return [x for pair in node.value for x in pair]
-    if isinstance(node, yaml.SequenceNode):
-        return list(node.value)
-    return []
-
-
-def _nesting_problem(text: str, loader_cls) -> str | None:
-    """Why ``text`` nests too deeply, from its parse events (libyaml's parser is a state machine;
-    its composer recurses in C and overflows the stack on a few thousand ``[``)."""
     loader = loader_cls(text)
-    depth = 0
+    sizes: dict[str, int] = {}  # anchor -> expanded size of its node
+    stack: list[list] = []  # open collections: [size so far, anchor]
+    top = 0
     try:
         while (ev := loader.get_event()) is not None:
-            if isinstance(ev, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
-                depth += 1
-                if depth > MAX_DEPTH:
+            kind = type(ev)
+            if kind is yaml.ScalarEvent:
+                size = 1
+                if ev.anchor is not None:
+                    sizes[ev.anchor] = 1
+            elif kind in _OPEN:
+                stack.append([1, ev.anchor])
+                if ev.anchor is not None:
+                    sizes.pop(ev.anchor, None)  # open: an alias to it now is recursive
+                if len(stack) > MAX_DEPTH:
                     return f"it is nested more than {MAX_DEPTH} levels deep"
-            elif isinstance(ev, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
-                depth -= 1
-            elif isinstance(ev, yaml.StreamEndEvent):
-                return None
+                continue
+            elif kind in _CLOSE:
+                size, anchor = stack.pop()
+                if anchor is not None:
+                    sizes[anchor] = size
+            elif kind is yaml.AliasEvent:
+                size = sizes.get(ev.anchor)
+                if size is None:
+                    if any(a == ev.anchor for _, a in stack):
+                        return "an alias refers to a node that contains it (a recursive document)"
+                    size = 1  # an unknown anchor: the composer says so
+            else:
+                continue
+            if stack:
+                stack[-1][0] += size
+                size = stack[-1][0]
+            else:
+                top += size
+                size = top
+            if size > MAX_YAML_NODES:
+                return (f"it expands to more than {MAX_YAML_NODES:,} values (aliases counted each time they are "
+                        "used: a 'billion laughs' document?)")
     finally:
         loader.dispose()
     return None
@@ -179,22 +174,12 @@ def _nesting_problem(text: str, loader_cls) -> str | None:
 
 def load_yaml(text: str, loader_cls):
     """The single YAML document of ``text`` built with ``loader_cls`` (a SafeLoader subclass),
-    after its nesting and its node graph were measured; ``yaml.YAMLError`` for a document over
-    the bounds."""
-    why = _nesting_problem(text, loader_cls)
+    after its nesting and expansion were measured; ``yaml.YAMLError`` for a document over the
+    bounds (or not YAML)."""
+    why = _measure(text, loader_cls)
     if why:
         raise yaml.YAMLError(why)
-    loader = loader_cls(text)
-    try:
-        node = loader.get_single_node()
-        if node is None:
-            return None
-        why = _measure(node)
-        if why:
-            raise yaml.YAMLError(why)
-        return loader.construct_document(node)
-    finally:
-        loader.dispose()
+    return yaml.load(text, Loader=loader_cls)  # noqa: S506 - a SafeLoader subclass
 
 
 def _construct_int(loader, node):

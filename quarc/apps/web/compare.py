@@ -48,6 +48,10 @@ class TaskComparison:
 
     @property
     def outcome(self) -> str:
+        """``both``, ``only A``, ``only B``, ``neither`` succeeded, or ``error``: an episode that
+        ended in an error on either side is no failure and no comparison of the planners."""
+        if self.a.get("error") or self.b.get("error"):
+            return "error"
         sa, sb = bool(self.a.get("success")), bool(self.b.get("success"))
         return "both" if sa and sb else "only A" if sa else "only B" if sb else "neither"
 
@@ -72,7 +76,7 @@ def compare_rows(rows_a, rows_b) -> tuple[list[TaskComparison], list[dict], list
 
 
 def tally(pairs) -> dict:
-    out = {"both": 0, "only A": 0, "only B": 0, "neither": 0, "same plan": 0}
+    out = {"both": 0, "only A": 0, "only B": 0, "neither": 0, "error": 0, "same plan": 0}
     for c in pairs:
         out[c.outcome] += 1
         out["same plan"] += c.divergence is None
