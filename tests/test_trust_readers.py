@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from quarc.errors import PlanFileError, QuarcError, TaskSourceError
@@ -326,14 +326,16 @@ def test_property_a_plan_file_holds_any_strings(tmp_path_factory, s, ascii_only)
 
 
 @FAST
-@given(_text, st.sampled_from([".yaml", ".json"]))
-def test_property_a_task_file_reads_any_instruction_text(tmp_path_factory, s, suffix):
-    """A task's instruction may hold any text (YAML and JSON can say every string): the task is
-    read with the instruction as written (stripped), or refused for its content (empty), never for
-    how the format wrote it."""
+@given(_text, st.sampled_from([".yaml", ".json"]), st.booleans())
+def test_property_a_task_file_reads_any_instruction_text(tmp_path_factory, s, suffix, raw):
+    """A task's instruction may hold any text (YAML and JSON can say every string), escaped or
+    written as it is: the task is read with the instruction as written (stripped)."""
+    if raw and suffix == ".yaml":  # in YAML 1.1, NEL, LS and PS written raw are line breaks (folded)
+        assume(not set(s) & set("\x85\u2028\u2029"))
     task = dict(copy.deepcopy(SUITE_TASK), instruction="Put bubble " + s)
     v1 = dict(copy.deepcopy(V1_TASK), instruction="Put bubble " + s)
-    text = json.dumps(_suite(task)) if suffix == ".json" else yaml.safe_dump(_v1(v1), allow_unicode=True)
+    text = (json.dumps(_suite(task), ensure_ascii=not raw) if suffix == ".json"
+            else yaml.safe_dump(_v1(v1), allow_unicode=raw))
     p = tmp_path_factory.mktemp("tasks") / f"t{suffix}"
     p.write_bytes(text.encode("utf-8"))
     ts = load_tasks(p)
