@@ -368,3 +368,21 @@ def test_bench_readers_times_the_sources_and_the_refusal(tmp_path):
     q = res["sources"]["quarc"]
     assert q["tasks"] == 150 and q["parse"]["best_ms"] > 0 and q["load_tasks"]["best_ms"] > 0
     assert 0 < res["billion_laughs"]["refused_ms"] < 500 and res["billion_laughs"]["peak_kb"] < 5000
+
+
+@pytest.mark.parametrize("odd", ["\u2028", "\u2029", "\x85", "\r", "\x0b\x0c\x1c"])
+def test_a_replay_export_is_read_whatever_its_answers_hold(tmp_path, odd):
+    """``models export`` writes answers as they are (``ensure_ascii=False``): a model's answer with
+    U+2028 in it split its line and the export could not be replayed."""
+    from quarc.models import create
+    from quarc.models.base import Completion, GenerationParams, Message
+    from quarc.models.cache import CacheStore, request_record
+
+    db = tmp_path / "c.sqlite"
+    msgs = [Message("user", f"say{odd}it")]
+    record = request_record({"backend": "x", "model": "m"}, msgs, GenerationParams())
+    CacheStore(db).put(record, Completion(text=f"grasp_spoon{odd}DONE", model="m"))
+    out = tmp_path / "run.jsonl"
+    assert CacheStore(db).export_jsonl(out) == 1
+    r = create(f"replay:{out}")
+    assert r.recorded == 1

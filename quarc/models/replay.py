@@ -32,7 +32,9 @@ def _load(path: Path) -> list[dict]:
     if head.startswith(b"SQLite format 3"):
         return list(CacheStore(path, readonly=True).records())
     out = []
-    for n, line in enumerate(path.read_text("utf-8").splitlines(), 1):
+    # JSON Lines: only "\n" ends a line (the export writes text as it is: an answer may hold U+2028);
+    # a byte order mark may open the file
+    for n, line in enumerate(path.read_text("utf-8").removeprefix("\ufeff").split("\n"), 1):
         if not line.strip():
             continue
         try:
