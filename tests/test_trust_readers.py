@@ -386,3 +386,20 @@ def test_a_replay_export_is_read_whatever_its_answers_hold(tmp_path, odd):
     assert CacheStore(db).export_jsonl(out) == 1
     r = create(f"replay:{out}")
     assert r.recorded == 1
+
+
+def test_readme_states_the_command_line_ranges_of_the_code():
+    from quarc.apps import argtypes
+
+    text = _readme()
+    m = re.search(r"`--image-size WxH` with sides (\d+)\.\.(\d+)", text)
+    assert m and (int(m.group(1)), int(m.group(2))) == (argtypes.MIN_SIDE, argtypes.MAX_SIDE)
+    m = re.search(r"`--paraphrases`, `--jitter` (\d+)\.\.(\d+)", text)
+    assert m and int(m.group(2)) == argtypes.MAX_VARIANTS
+    for bad in (str(argtypes.MIN_SIDE - 1), str(argtypes.MAX_SIDE + 1)):
+        with pytest.raises(Exception):
+            argtypes.image_size(f"{bad}x100")
+    assert argtypes.image_size(f"{argtypes.MAX_SIDE}x{argtypes.MIN_SIDE}") == (argtypes.MAX_SIDE, argtypes.MIN_SIDE)
+    assert argtypes.variant_count(str(argtypes.MAX_VARIANTS)) == argtypes.MAX_VARIANTS
+    with pytest.raises(Exception):
+        argtypes.variant_count(str(argtypes.MAX_VARIANTS + 1))
