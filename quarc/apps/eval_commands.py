@@ -226,16 +226,16 @@ def cmd_report(args) -> int:
     say = lambda m: print(m, file=sys.stderr)  # noqa: E731
     read_run_record(out)  # a folder that holds no run is refused before it is locked (or made)
     with run_lock(out, "report"):  # the report is written into the run: not while a run writes it
-        return _report(out, say)
+        return _report(out, say, args.compare_paper)
 
 
-def _report(out: Path, say) -> int:
+def _report(out: Path, say, compare_paper: bool = False) -> int:
     rec, rc_cfg = read_run_record(out)
     cfg = EvalConfig(**rc_cfg.model_dump())
     rows = read_results(out / "results.jsonl", expected=_episodes_or_none(cfg, say))
     for w in rows.warnings:  # the same lines --resume reports (and sets aside)
         say(f"warning: {w}")
-    summary = write_outputs(cfg, rows, out, log=say, compare_paper=args.compare_paper)
+    summary = write_outputs(cfg, rows, out, log=say, compare_paper=compare_paper)
     summary["not_run"] = max(0, rec.episodes - len(rows))
     _print_tables(summary, cfg)
     print(f"\nreport:  {summary['report']}")
