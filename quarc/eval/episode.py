@@ -6,6 +6,7 @@ import time
 import traceback
 from dataclasses import dataclass, field
 
+from quarc.eval.noreturn import NoReturn
 from quarc.eval.rows import error_kind
 from quarc.planners.base import Observation, Planner, encode_png
 from quarc.tasks.model import Task
@@ -53,6 +54,7 @@ class Episode:
     error_kind: str | None = None  # quarc.eval.rows.ErrorKind of ``error``
     injected: list[dict] | None = None  # with --faults: the faults that struck (quarc.world.faults.Injected)
     perturbed: list[dict] | None = None  # with --perturb: what the object list got wrong
+    reachability: dict = field(default_factory=dict)  # unsolvable_from / unsolvable_unknown (quarc.eval.noreturn)
 
     @property
     def plan(self) -> list[str]:
@@ -64,7 +66,7 @@ class Episode:
             "planner": self.planner, "success": self.verdict.success, "reasons": list(self.verdict.reasons),
             "steps": self.verdict.steps, "reference_steps": self.verdict.reference_steps, "plan": self.plan,
             "done": self.done, "error": self.error, "wall_s": round(self.wall_s, 4),
-            "model_calls": self.model_calls, "tokens": self.tokens,
+            "model_calls": self.model_calls, "tokens": self.tokens, **self.reachability,
         }
 
 
@@ -82,11 +84,13 @@ class EpisodeLoop:
     fault that strikes adds its recovery steps to the step limit and to the judge's allowance).
     ``objects`` and ``perturbed``: the object list the planner is given instead of the task's
     (a perturbed detector, :func:`quarc.world.perception.perceive`) and what it gets wrong.
+    ``no_return``: after each executed step, decide whether the goal is still reachable within
+    the judge's allowance (:mod:`quarc.eval.noreturn`; on by default).
     """
 
     def __init__(self, task: Task, world=None, step_limit: int | None = None, extra_steps: int = EXTRA_STEPS,
                  image_size: tuple[int, int] | None = None, image_sink=None, faults: FaultPlan | None = None,
-                 objects: list[str] | None = None, perturbed: list[dict] | None = None):
+                 objects: list[str] | None = None, perturbed: list[dict] | None = None, no_return: bool = True):
         self.task = task
         self.world = world or SymbolicWorld(task)
         self.limit = step_limit if step_limit is not None else task.reference_steps + extra_steps
@@ -107,6 +111,8 @@ class EpisodeLoop:
         self.error_kind: str | None = None
         self.model_calls = self.tokens = 0
         self._image: tuple[str | None, float] = (None, 0.0)  # the last observation's image path, render time
+        self.no_return = NoReturn(self.goal, task.colors, reference=task.answer) if no_return else None
+        self.no_return_s = 0.0  # time spent deciding it
 
     @property
     def over(self) -> bool:
@@ -160,8 +166,19 @@ class EpisodeLoop:
                 self.extra_steps += more
             rec = StepRecord(index, skill, outcome, trace or {}, plan_s, time.perf_counter() - te, t_render, path,
                              tuple(verify(skill, before, self.world.state, self.world.layout)))
+            self._follow_reachability(index, skill, before)
         self.steps.append(rec)
         return rec
+
+    def _follow_reachability(self, index: int, skill: str, before) -> None:
+        """Whether the goal is still reachable after step ``index``, within the judge's allowance
+        (reference steps + extra steps, less the steps taken)."""
+        if self.no_return is None:
+            return
+        t0 = time.perf_counter()
+        budget = self.task.reference_steps + self.extra_steps - index
+        self.no_return.after(index, skill, before, self.world.state, budget)
+        self.no_return_s += time.perf_counter() - t0
 
     def fail(self, error: str, error_trace: str | None = None, kind: str | None = None) -> None:
         """End the episode with ``error`` as its first reason (a planner that raised); ``kind`` is
@@ -184,9 +201,10 @@ class EpisodeLoop:
             _, final_image, _ = self._render(len(steps) + 1)
         verdict = self.verdict()
         injected = [i.to_dict() for i in self.faults.injected] if self.faults is not None else None
+        reach = self.no_return.to_row() if self.no_return is not None else {}
         return Episode(self.task, planner, steps, verdict, self.done, self.error, time.perf_counter() - self.t0,
                        self.model_calls, self.tokens, self.error_trace, final_image, self.error_kind,
-                       injected, self.perturbed)
+                       injected, self.perturbed, reach)
 
 
 def run_episode(

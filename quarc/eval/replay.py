@@ -70,4 +70,5 @@ def result_row(ep: Episode, notes=()) -> dict:
         "notes": list(notes),
         "effects": [s.outcome.effect for s in ep.steps if s.outcome is not None],
         **tags(ep.task),
+        **ep.reachability,
     }

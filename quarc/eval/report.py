@@ -12,6 +12,7 @@ import json
 from html import escape
 from pathlib import Path
 
+from quarc.eval import efficiency as F
 from quarc.eval.results import episode_id, file_id, invalid_tasks
 from quarc.eval.variant_scores import html as variants_html
 from quarc.eval.table import constraint_order
@@ -121,6 +122,7 @@ def write_report(out: Path, rows, summary: dict, cfg) -> Path:
         + (f"<h2>By constraint</h2><p>A task counts in every constraint it carries.</p>"
            f"{constraint_html(summary['constraints'])}" if summary.get("constraints") else "")
         + robustness_html(summary)
+        + F.efficiency_html(summary.get("efficiency") or {}) + F.unsolvable_html(summary.get("unsolvable") or [])
         + (variants_html(summary["variants"]["planners"], summary["variants"]["k"]) if summary.get("variants") else "") +
         "<h2>Planners</h2><table><tr><th>planner</th><th>success</th><th>model calls</th><th>calls/step</th>"
         f"<th>tokens</th><th>cost</th><th>discrepancies</th><th>replans</th><th>errors</th></tr>{per_rows}</table>"
@@ -191,6 +193,7 @@ def episode_body(tr: dict) -> str:
             f"<p>{v['steps']} steps, reference {v['reference_steps']}</p>",
             "<ul id=\"reasons\">" + "".join(f"<li>{escape(x)}</li>" for x in v["reasons"]) + "</ul>",
         ]
+    parts.append(F.unsolvable_episode_html(tr))
     if tr.get("reference") is not None:  # not while a person may be playing the task
         parts.append(f"<p><b>Reference answer:</b> {escape(' '.join(tr['reference']))}</p>")
     parts.append(f"<p><b>Executed:</b> {escape(' '.join(s['skill'] for s in tr['steps']))}</p>")

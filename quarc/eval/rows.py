@@ -45,6 +45,14 @@ REQUIRED = {
 Kind = Literal["eval", "replay", "trial", "invalid"]
 
 
+class Unsolvable(Strict):
+    """The step after which the goal could no longer be reached (:mod:`quarc.eval.noreturn`)."""
+
+    step: Annotated[int, Field(ge=1)]
+    skill: Annotated[str, Field(min_length=1)]
+    bowl: str | None = None  # the bowl of a move, or the bowl the hand was at
+
+
 class ResultRow(Strict):
     task: Annotated[str, Field(min_length=1, max_length=200)]
     category: str | None = None
@@ -84,6 +92,8 @@ class ResultRow(Strict):
     perturbed: list[dict[str, Any]] | None = None  # what the planner's object list got wrong
     backend_config: dict[str, Any] | None = None  # trial rows: the model's settings (no secrets)
     steps_trace: list[dict[str, Any]] | None = None  # trial rows: every step with its trace
+    unsolvable_from: Unsolvable | None = None  # absent while the goal stayed reachable (and in older rows)
+    unsolvable_unknown: list[Annotated[int, Field(ge=1)]] | None = None  # steps the search's cap left undecided
 
     @model_validator(mode="after")
     def _consistent(self):

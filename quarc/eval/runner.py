@@ -291,6 +291,7 @@ def _row_and_trace(cfg: EvalConfig, ep, eid: str, seed: int, out: Path, wall: fl
         "steps": [s.to_dict() for s in ep.steps], "final_image": ep.final_image,
         "video": str(Path(video).relative_to(out)) if video and Path(video).exists() else None,
         **robustness_fields(cfg, ep),
+        **ep.reachability,
     }
     if system:  # stored once per hash; each call in the trace names its system_hash
         p = out / "prompts" / f"{prompt_hash(system)}.txt"
@@ -314,6 +315,7 @@ def _row_and_trace(cfg: EvalConfig, ep, eid: str, seed: int, out: Path, wall: fl
         "infeasible_executed": sum(1 for s in ep.steps if s.outcome is not None and not s.outcome.feasible),
         **tags(ep.task),
         **robustness_fields(cfg, ep),
+        **ep.reachability,
     }
 
 

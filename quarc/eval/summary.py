@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from quarc.eval import efficiency as F
 from quarc.eval.plots import plot_all
 from quarc.eval.report import write_report
 from quarc.eval.results import invalid_tasks, write_json_atomic
@@ -32,8 +33,13 @@ def summarise(rows, planners) -> dict:
             "errors": sum(1 for r in eps if r.get("error")),
             "scored": sum(1 for r in eps if not r.get("error")),
             "wall_s": round(sum(r.get("wall_s", 0.0) for r in eps), 2),
+            "unsolvable": sum(1 for r in eps if r.get("unsolvable_from")),
         }
     out = {"table": table, "planners": per, "episodes": len(rows)}
+    out["efficiency"] = F.efficiency_table(rows, planners)
+    unsolvable = F.unsolvable_list(rows)
+    if unsolvable:  # episodes after whose step no plan reached the goal (quarc.eval.noreturn)
+        out["unsolvable"] = unsolvable
     by_constraint = constraint_table(rows, planners)
     if by_constraint:  # tagged tasks only (quarc-plus); v1 and quarc summaries stay as they were
         out["constraints"] = by_constraint
@@ -68,6 +74,8 @@ def write_outputs(cfg, rows, out: Path, log=print) -> dict:
     md += robustness_markdown(summary.get("recovery"), summary.get("perturbation")) if planners else ""
     if variants:
         md += "\n" + R.markdown(variants, summary["variants"]["k"])
+    if planners:
+        md += F.efficiency_markdown(summary["efficiency"]) + F.unsolvable_markdown(summary.get("unsolvable", []))
     (out / "table.md").write_text(md + "\n")
     try:
         summary["plots"] = plot_all(summary["table"], rows, out)

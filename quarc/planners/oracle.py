@@ -10,6 +10,7 @@ the one its plan predicted.
 from __future__ import annotations
 
 from collections import deque
+from typing import NamedTuple
 
 from quarc.planners.base import Decision, Observation, Planner
 from quarc.planners.options import OracleOptions
@@ -26,7 +27,10 @@ from quarc.tasks.skills import (
 from quarc.world.state import WorldState
 
 
-def _dead(goal: Goal, s: WorldState) -> bool:
+def dead_end(goal: Goal, s: WorldState, prune_load: bool = True) -> bool:
+    """Whether ``s`` can no longer reach ``goal``. With ``prune_load`` also food on the spoon from
+    a bowl the goal does not draw from: a pruning for the oracle's shortest plans, not a dead end
+    (the food can go back into its own bowl), so the point-of-no-return check leaves it out."""
     if s.planner_spills:
         return True
     want = goal.scoop_map
@@ -38,7 +42,7 @@ def _dead(goal: Goal, s: WorldState) -> bool:
         if hi is not None and c > hi:
             return True
     sources = {k[0] for k in want}
-    if s.load is not None and s.load.source not in sources:
+    if prune_load and s.load is not None and s.load.source not in sources:
         return True
     if not goal.uses_door and s.door_ops:
         return True
@@ -47,6 +51,15 @@ def _dead(goal: Goal, s: WorldState) -> bool:
     if s.dumbwaiter is not None and s.dumbwaiter != goal.dumbwaiter:
         return True
     return False
+
+
+class SearchResult(NamedTuple):
+    """What one search found: a plan (ending in DONE), or None with ``exhausted`` True when no
+    plan within the budget exists and False when the cap on states stopped the search first."""
+
+    plan: list[str] | None
+    exhausted: bool
+    states: int
 
 
 def search(
@@ -58,35 +71,68 @@ def search(
     max_states: int = 200_000,
 ) -> list[str] | None:
     """A shortest list of feasible skills, ending in DONE, that takes ``start`` to ``goal``."""
-    skills = [GRASP_SPOON] + [move_skill(c) for c in colors] + [
+    return search_result(start, goal, colors, max_steps, layout, max_states).plan
+
+
+#: The skills that work on the bowl the hand is at (what is worth doing right after a move).
+_AT_HAND = frozenset({SCOOP, DROP_FOOD, PULL_BOWL_CLOSER, PUT_BOWL_INTO_DUMBWAITER})
+
+
+def skills_of(colors) -> list[str]:
+    """The skills the search expands (stirring never serves a goal, so it is left out)."""
+    return [GRASP_SPOON] + [move_skill(c) for c in colors] + [
         SCOOP, DROP_FOOD, PUT_SPOON_BACK, PULL_BOWL_CLOSER, OPEN_DUMBWAITER,
-        PUT_BOWL_INTO_DUMBWAITER, CLOSE_DUMBWAITER, START_DUMBWAITER, STIR,
+        PUT_BOWL_INTO_DUMBWAITER, CLOSE_DUMBWAITER, START_DUMBWAITER,
     ]
+
+
+def search_result(
+    start: WorldState,
+    goal: Goal,
+    colors,
+    max_steps: int,
+    layout: Layout = DEFAULT_LAYOUT,
+    max_states: int = 200_000,
+    prune_load: bool = True,
+    after_move: bool = True,
+) -> SearchResult:
+    """:func:`search`, saying whether a failure is proved (every state within ``max_steps``
+    expanded) or the cap of ``max_states`` distinct states was hit. ``prune_load``: see
+    :func:`dead_end` (False: only states that truly cannot reach the goal are pruned).
+
+    ``after_move=False`` expands, after a move, only the skills that use the bowl at hand: any
+    other skill after a move leaves the state it leaves from the move's own start (a second move
+    replaces the first; the spoon, the door and the dumbwaiter do not depend on where the hand
+    is and send it away), which the breadth-first order has met one step earlier, so the same
+    states are found in the same order, with less work."""
+    skills = skills_of(colors)
+    at_hand = [k for k in skills if k in _AT_HAND]
     queue: deque[tuple[WorldState, tuple[str, ...]]] = deque([(start, ())])
     seen = {start.key()}
     while queue:
         s, plan = queue.popleft()
         if not effect_failures(goal, s):
-            return [*plan, DONE]
+            return SearchResult([*plan, DONE], True, len(seen))
         if len(plan) + 2 > max_steps:  # one more skill plus DONE would exceed the budget
             continue
-        for skill in skills:
-            if skill == STIR or (move_target(skill) is not None and s.hand_at == move_target(skill)):
-                continue  # stirring never serves a goal; moving to where the hand is does nothing
+        moved = bool(plan) and move_target(plan[-1]) is not None
+        for skill in (at_hand if moved and not after_move else skills):
+            if move_target(skill) is not None and s.hand_at == move_target(skill):
+                continue  # moving to where the hand is does nothing
             aff = check(s, skill, layout)
             if not aff:
                 continue
             s2, _ = apply(s, skill, layout, aff)
-            if _dead(goal, s2):
+            if dead_end(goal, s2, prune_load):
                 continue
             k = s2.key()
             if k in seen:
                 continue
             seen.add(k)
             if len(seen) > max_states:
-                return None
+                return SearchResult(None, False, len(seen))
             queue.append((s2, (*plan, skill)))
-    return None
+    return SearchResult(None, True, len(seen))
 
 
 class OraclePlanner(Planner):

@@ -26,6 +26,7 @@ from quarc.apps.web import compare as cmp
 from quarc.apps.web.play import play_choose, play_page
 from quarc.apps.web.guard import inside, media_type
 from quarc.apps.web.runs import Run, discover, fmt_seconds, resolve, run_url
+from quarc.eval.efficiency import COLUMNS as EFFICIENCY_COLUMNS, cells as efficiency_cells, efficiency_table, unsolvable_list
 from quarc.eval.report import episode_body, table_html
 from quarc.eval.results import episode_id, file_id
 from quarc.eval.table import success_table
@@ -103,8 +104,19 @@ def _finished_part(app: WebApp, run: Run) -> str:
     rows_ok = [r for r in rows if isinstance(r.get("category"), str)]
     table = table_html(success_table(rows_ok, run.planners)) if rows_ok else "<p>No episode has finished yet.</p>"
     html = app.env.get_template("run_rows.html").render(rows=rows, table=table, plots=plots, base=run_url(run.id))
+    html += _efficiency_part(app, run, rows_ok)
     app._finished_html[run.id] = (key, html)
     return html
+
+
+def _efficiency_part(app: WebApp, run: Run, rows: list[dict]) -> str:
+    """Efficiency beside success, and the episodes that became unsolvable (quarc.eval.efficiency)."""
+    if not rows:
+        return ""
+    return app.env.get_template("run_efficiency.html").render(
+        table=efficiency_table(rows, run.planners), columns=EFFICIENCY_COLUMNS, cells=efficiency_cells,
+        unsolvable=unsolvable_list(rows), base=run_url(run.id),
+        fid=lambda u: file_id(episode_id(u["planner"], u["task"], u["seed"])))
 
 
 def _run_context(app: WebApp, run: Run) -> dict:
