@@ -9,7 +9,7 @@ import pytest
 
 from helpers import bowl, task
 from quarc.tasks.skills import KINDS, MOVE_TO_BOWL, kind
-from quarc.world.affordance import Affordance, Failure
+from quarc.world.affordance import FINAL, Affordance, Failure
 from quarc.world.dynamics import apply
 from quarc.world.preconditions import check
 from quarc.world.specs import spec_for, specs
@@ -50,21 +50,21 @@ CASES = [
     ("put back loaded", "put_spoon_back", state(NEAR, spoon=HAND, load=LOAD),
      [("food_on_hand", "move to a bowl and drop the food first")],
      "the spoon is back in the tool holder; the food on it fell beside the holder"),
-    ("put back blocked", "put_spoon_back", state(BY_HOLDER, spoon=HAND),
-     [("obstacle_blocked_holder", "move to the red bowl and pull it closer to the middle of the table first")],
+    ("put back blocked", "put_spoon_back", state(BY_HOLDER, spoon=HAND),  # pulling needs the gripper empty
+     [("obstacle_blocked_holder", f"{FINAL}: choose another skill")],
      "the spoon is back in the tool holder; the arm knocked over the red bowl"),
 
     ("move", "move_to_red_bowl", state(NEAR), [], "the hand is at the red bowl"),
     ("move no bowl", "move_to_pink_bowl", state(NEAR),
-     [("bowl_exists", "choose a bowl from the object list")], "no effect: there is no pink bowl on the table"),
+     [("bowl_exists", "no skill can undo this: choose a bowl from the object list")], "no effect: there is no pink bowl on the table"),
     ("move in dumbwaiter", "move_to_red_bowl", state(replace(NEAR)).with_bowl(
         replace(initial_state(task([NEAR], ["DONE"])).bowls[0], in_dumbwaiter=True)),
-     [("bowl_exists", "choose a bowl on the table")], "no effect: the red bowl is inside the dumbwaiter"),
+     [("bowl_exists", "no skill can undo this: choose a bowl on the table")], "no effect: the red bowl is inside the dumbwaiter"),
     ("move knocked", "move_to_red_bowl", state(NEAR).with_bowl(
         replace(initial_state(task([NEAR], ["DONE"])).bowls[0], knocked=True, contents=())),
-     [("bowl_exists", "choose another bowl")], "no effect: the red bowl has been knocked over"),
+     [("bowl_exists", "no skill can undo this: choose another bowl")], "no effect: the red bowl has been knocked over"),
     ("move out of reach", "move_to_white_bowl", state(OUT),
-     [("reachable", "choose another bowl")], "no effect: the white bowl is out of the arm's reach (0.90 m away)"),
+     [("reachable", "no skill can undo this: choose another bowl")], "no effect: the white bowl is out of the arm's reach (0.90 m away)"),
 
     ("scoop", "scoop", state(NEAR, spoon=HAND, hand_at="red"), [], "the spoon holds bubble from the red bowl"),
     ("scoop no spoon", "scoop", state(NEAR, hand_at="red"),
@@ -77,7 +77,7 @@ CASES = [
      [("reachable", "put the spoon back, then move to the white bowl and pull it closer first")],
      "the spoon could not reach into the white bowl and flicked food onto the table"),
     ("scoop empty bowl", "scoop", state(EMPTY, spoon=HAND, hand_at="blue"),
-     [("bowl_has_food", "choose a bowl with food")], "no effect: the blue bowl is empty"),
+     [("bowl_has_food", "no skill can undo this: choose a bowl with food")], "no effect: the blue bowl is empty"),
 
     ("stir", "stir", state(NEAR, spoon=HAND, hand_at="red"), [], "the red bowl is stirred"),
     ("stir no spoon", "stir", state(FAR, hand_at="white"),
@@ -91,7 +91,7 @@ CASES = [
      [("reachable", "put the spoon back, then move to the white bowl and pull it closer first")],
      "the spoon could not reach into the white bowl and flicked food onto the table"),
     ("stir empty bowl", "stir", state(EMPTY, spoon=HAND, hand_at="blue"),
-     [("bowl_has_food", "choose a bowl with food")], "no effect: the blue bowl is empty"),
+     [("bowl_has_food", "no skill can undo this: choose a bowl with food")], "no effect: the blue bowl is empty"),
 
     ("drop", "drop_food", state(NEAR, EMPTY, spoon=HAND, hand_at="blue", load=LOAD), [],
      "bubble from the red bowl dropped into the blue bowl"),
@@ -102,7 +102,9 @@ CASES = [
     ("drop at no bowl", "drop_food", state(NEAR, spoon=HAND, load=LOAD),
      [("close_to_target", "move to the bowl that should get the food first")], "the food fell onto the table"),
     ("drop too far", "drop_food", state(NEAR, FARTHER, spoon=HAND, hand_at="white", load=LOAD),
-     [("reachable", "pull the white bowl closer (with an empty gripper) first")],
+     [("reachable", "move to the red bowl, drop the food into it, put the spoon back, open the dumbwaiter, move to "
+                    "the red bowl, put it into the dumbwaiter, move to the white bowl, then pull it closer to the middle "
+                    "of the table first")],
      "the food landed short of the white bowl"),
 
     ("pull", "pull_bowl_closer", state(FAR, hand_at="white"), [], "the white bowl is in the middle of the table"),
@@ -111,9 +113,9 @@ CASES = [
     ("pull at no bowl", "pull_bowl_closer", state(FAR),
      [("close_to_target", "move to the bowl to pull first")], "no effect: the hand is not at a bowl"),
     ("pull out of reach", "pull_bowl_closer", state(OUT, hand_at="white"),
-     [("reachable", "choose another bowl")], "no effect: the white bowl is out of reach"),
+     [("reachable", "no skill can undo this: choose another bowl")], "no effect: the white bowl is out of reach"),
     ("pull onto a bowl", "pull_bowl_closer", state(FAR, ON_STAGING, hand_at="white"),
-     [("staging_free", "leave the white bowl where it is or move the blue bowl first")],
+     [("staging_free", "open the dumbwaiter, move to the blue bowl, then put it into the dumbwaiter first")],
      "the white bowl is in the middle of the table; it knocked over the blue bowl"),
 
     ("into dumbwaiter", "put_bowl_into_dumbwaiter", state(NEAR, hand_at="red", door_open=True), [],
@@ -123,11 +125,11 @@ CASES = [
     ("into at no bowl", "put_bowl_into_dumbwaiter", state(NEAR, door_open=True),
      [("close_to_target", "move to the bowl to put into the dumbwaiter first")], "no effect: the hand is not at a bowl"),
     ("into out of reach", "put_bowl_into_dumbwaiter", state(OUT, hand_at="white", door_open=True),
-     [("reachable", "pull it closer first")], "no effect: the white bowl is out of reach"),
+     [("reachable", f"{FINAL}: choose another skill")], "no effect: the white bowl is out of reach"),
     ("into gone up", "put_bowl_into_dumbwaiter", state(NEAR, hand_at="red", door_open=True, lift_started=True),
-     [("dumbwaiter_opened", "stop here")], "no effect: the dumbwaiter has already gone up"),
+     [("dumbwaiter_opened", "no skill can undo this: stop here")], "no effect: the dumbwaiter has already gone up"),
     ("into full", "put_bowl_into_dumbwaiter", state(NEAR, hand_at="red", door_open=True, dumbwaiter="green"),
-     [("dumbwaiter_opened", "start the dumbwaiter")], "no effect: the dumbwaiter already holds the green bowl"),
+     [("dumbwaiter_opened", "no skill can undo this: start the dumbwaiter")], "no effect: the dumbwaiter already holds the green bowl"),
     ("into closed door", "put_bowl_into_dumbwaiter", state(NEAR, hand_at="red"),
      [("dumbwaiter_opened", "open the dumbwaiter first")], "the red bowl hit the closed door and tipped over"),
 
@@ -152,7 +154,7 @@ CASES = [
      [("dumbwaiter_opened", "go on with the next step")], "no effect: the dumbwaiter has already been started"),
 
     ("done", "DONE", state(NEAR, spoon=HAND, load=LOAD), [], "done"),
-    ("not a skill", "fly_away", state(NEAR), [("skill", "choose a skill from the skill set")],
+    ("not a skill", "fly_away", state(NEAR), [("skill", "no skill can undo this: choose a skill from the skill set")],
      "no effect: 'fly_away' is not a skill"),
 ]
 

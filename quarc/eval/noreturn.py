@@ -47,7 +47,7 @@ def _still_works(plan: list[str], s: WorldState, goal: Goal, budget: int, layout
     if not plan or plan[-1] != DONE or len(plan) > budget:
         return False
     for skill in plan[:-1]:
-        aff = check(s, skill, layout)
+        aff = check(s, skill, layout, explain=False)
         if not aff:
             return False
         s, _ = apply(s, skill, layout, aff)

@@ -119,7 +119,7 @@ def search_result(
         for skill in (at_hand if moved and not after_move else skills):
             if move_target(skill) is not None and s.hand_at == move_target(skill):
                 continue  # moving to where the hand is does nothing
-            aff = check(s, skill, layout)
+            aff = check(s, skill, layout, explain=False)
             if not aff:
                 continue
             s2, _ = apply(s, skill, layout, aff)

@@ -8,14 +8,28 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+#: In a remedy: a move to some bowl (the fix names the bowl by its role: "the bowl to scoop from").
+ANY_MOVE = "move_to_*"
+#: The words a fix begins with when no skill can remove its condition (``Failure.final``).
+FINAL = "no skill can undo this"
+
 
 @dataclass(frozen=True)
 class Failure:
+    """One precondition that does not hold. ``fix`` is what the feedback tells the planner; what
+    it names is in ``remedy`` (the skills, in order, :data:`ANY_MOVE` for a move to a bowl named
+    by its role; None when the fix names no skills), ``final`` (nothing the skill set can do
+    removes the condition; the fix says so) or ``moot`` (what the skill would do is done
+    already). :func:`quarc.world.fixes.truthful` makes every fix true in the state at hand."""
+
     skill: str
     predicate: str  # one of predicates.PREDICATES, or "bowl_exists", "bowl_has_food", "staging_free", "skill"
     reason: str
     fix: str
     bowls: tuple[str, ...] = ()  # bowls involved (the blocker, the far bowl, ...)
+    remedy: tuple[str, ...] | None = None
+    final: bool = False
+    moot: bool = False
 
     def __str__(self) -> str:
         return f"Cannot do {self.skill} because {self.reason}; {self.fix}."

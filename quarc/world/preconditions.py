@@ -9,6 +9,7 @@ planner puts into its next prompt.
 from __future__ import annotations
 
 from quarc.world.affordance import Affordance, Failure
+from quarc.world.fixes import truthful
 from quarc.world.layout import DEFAULT_LAYOUT, Layout
 from quarc.world.specs import spec_for
 from quarc.world.specs.base import Situation, not_a_skill
@@ -17,9 +18,12 @@ from quarc.world.state import WorldState
 __all__ = ["Affordance", "Failure", "check"]
 
 
-def check(s: WorldState, skill: str, layout: Layout = DEFAULT_LAYOUT) -> Affordance:
-    """Evaluate the preconditions of ``skill`` (a canonical skill name) in state ``s``."""
+def check(s: WorldState, skill: str, layout: Layout = DEFAULT_LAYOUT, explain: bool = True) -> Affordance:
+    """Evaluate the preconditions of ``skill`` (a canonical skill name) in state ``s``. With
+    ``explain`` (the default) every fix is made true in ``s`` (:func:`quarc.world.fixes.truthful`);
+    searches that read only feasibility pass False."""
     spec = spec_for(skill)
     if spec is None:
         return Affordance(skill, (not_a_skill(skill),))
-    return spec.check(Situation.of(skill, s, layout))
+    aff = spec.check(Situation.of(skill, s, layout))
+    return truthful(aff, s, layout) if explain and not aff.feasible else aff

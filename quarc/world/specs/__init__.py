@@ -63,5 +63,11 @@ def attempt(skill: str, state: WorldState, layout: Layout, affordance: Affordanc
     sit = Situation.of(skill, state, layout)
     if spec is None:
         return Attempt(None, sit, affordance or Affordance(skill, (not_a_skill(skill),)), unknown(skill))
-    aff = spec.check(sit) if affordance is None else affordance
+    if affordance is None:
+        from quarc.world.fixes import truthful  # fixes simulates with the specs: imported when used
+
+        aff = spec.check(sit)
+        aff = aff if aff.feasible else truthful(aff, state, layout)
+    else:
+        aff = affordance
     return Attempt(spec, sit, aff, spec.course(sit, aff))

@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 from enum import Enum
 from typing import Callable, NamedTuple
 
-from quarc.world.affordance import Affordance, Failure
+from quarc.world.affordance import FINAL, Affordance, Failure
 from quarc.world.layout import Layout
 from quarc.world.predicates import food_on_hand, spoon_on_hand, target
 from quarc.world.state import BowlState, WorldState
@@ -126,7 +126,7 @@ def when(condition: Callable[[Situation], bool], need: Need) -> Need:
 
 
 def not_a_skill(skill: str) -> Failure:
-    return Failure(skill, "skill", f"{skill!r} is not a skill", "choose a skill from the skill set")
+    return Failure(skill, "skill", f"{skill!r} is not a skill", f"{FINAL}: choose a skill from the skill set", final=True)
 
 
 def unknown(skill: str) -> Course:

@@ -5,7 +5,8 @@ from __future__ import annotations
 from dataclasses import replace
 
 from quarc.world import predicates as P
-from quarc.world.affordance import Affordance, Failure
+from quarc.tasks import skills as S
+from quarc.world.affordance import ANY_MOVE, FINAL, Affordance, Failure
 from quarc.world.specs.base import Course, Effect, Need, Situation, nothing
 from quarc.world.specs.effects import load_words, take
 from quarc.world.state import Spill
@@ -28,25 +29,29 @@ def not_holding(sit: Situation) -> bool:
     return not sit.holding
 
 
-def holds_spoon(fix: str = "grasp the spoon first") -> Need:
-    """The spoon is in the gripper."""
+def holds_spoon(fix: str = "grasp the spoon first", moot: bool = False) -> Need:
+    """The spoon is in the gripper (``moot``: the skill's own aim is that it is not)."""
 
     def need(sit: Situation) -> Failure | None:
-        return None if sit.holding else Failure(sit.skill, "spoon_on_hand", NOT_HOLDING, fix)
+        if sit.holding:
+            return None
+        return Failure(sit.skill, "spoon_on_hand", NOT_HOLDING, fix, remedy=None if moot else (S.GRASP_SPOON,), moot=moot)
 
     return need
 
 
 def hand_free(sit: Situation) -> Failure | None:
     """The gripper is empty."""
-    return Failure(sit.skill, "spoon_on_hand", HOLDING, "put the spoon back first") if sit.holding else None
+    if not sit.holding:
+        return None
+    return Failure(sit.skill, "spoon_on_hand", HOLDING, "put the spoon back first", remedy=(S.PUT_SPOON_BACK,))
 
 
 def spoon_empty(reason: str, fix: str) -> Need:
-    """No food on the spoon (when there is one in the gripper)."""
+    """No food on the spoon (when there is one in the gripper): the fix drops it into a bowl."""
 
     def need(sit: Situation) -> Failure | None:
-        return Failure(sit.skill, "food_on_hand", reason, fix) if sit.loaded else None
+        return Failure(sit.skill, "food_on_hand", reason, fix, remedy=(ANY_MOVE, S.DROP_FOOD)) if sit.loaded else None
 
     return need
 
@@ -55,20 +60,24 @@ def at_bowl(what: str) -> Need:
     """The hand is at a bowl (``what``: the bowl the fix tells the planner to move to)."""
 
     def need(sit: Situation) -> Failure | None:
-        return Failure(sit.skill, "close_to_target", NOT_AT_BOWL, f"move to {what} first") if sit.target is None else None
+        if sit.target is not None:
+            return None
+        return Failure(sit.skill, "close_to_target", NOT_AT_BOWL, f"move to {what} first", remedy=(ANY_MOVE,))
 
     return need
 
 
-def in_reach(reason, fix) -> Need:
+def in_reach(reason, fix, remedy=None) -> Need:
     """The bowl at hand is within the skill's reach; ``reason`` and ``fix`` give the words for a
-    situation (the bowl is ``sit.target``)."""
+    situation (the bowl is ``sit.target``), ``remedy`` the skills the fix names (None: the fix
+    names none, as "choose another bowl")."""
 
     def need(sit: Situation) -> Failure | None:
         t = sit.target
         if t is None or sit.layout.reachable(sit.skill, t.x, t.y):
             return None
-        return Failure(sit.skill, "reachable", reason(sit), fix(sit), (t.color,))
+        return Failure(sit.skill, "reachable", reason(sit), fix(sit), (t.color,),
+                       remedy=remedy(sit) if remedy is not None else None)
 
     return need
 
@@ -77,7 +86,8 @@ def bowl_has_food(sit: Situation) -> Failure | None:
     t = sit.target
     if t is None or t.has_food:
         return None
-    return Failure(sit.skill, "bowl_has_food", f"the {t.color} bowl is empty", "choose a bowl with food", (t.color,))
+    return Failure(sit.skill, "bowl_has_food", f"the {t.color} bowl is empty", "choose a bowl with food", (t.color,),
+                   remedy=(ANY_MOVE,))
 
 
 def _blocked(sit: Situation, predicate: str, blockers: list[str], what: str) -> Failure | None:
@@ -85,7 +95,8 @@ def _blocked(sit: Situation, predicate: str, blockers: list[str], what: str) -> 
         return None
     c = blockers[0]
     return Failure(sit.skill, predicate, f"the {c} bowl stands in the way of {what}",
-                   f"move to the {c} bowl and pull it closer to the middle of the table first", tuple(blockers))
+                   f"move to the {c} bowl and pull it closer to the middle of the table first", tuple(blockers),
+                   remedy=(S.move_skill(c), S.PULL_BOWL_CLOSER))
 
 
 def holder_clear(sit: Situation) -> Failure | None:
@@ -128,8 +139,12 @@ def spoon_work_needs(verb: str) -> tuple[Need, ...]:
         steps = "put the spoon back, then move to" if sit.holding else "move to"
         return f"{steps} the {sit.target.color} bowl and pull it closer first"
 
+    def pull_skills(sit: Situation) -> tuple[str, ...]:
+        back = (S.PUT_SPOON_BACK,) if sit.holding else ()
+        return (*back, S.move_skill(sit.target.color), S.PULL_BOWL_CLOSER)
+
     return (holds_spoon(), spoon_empty("the spoon already holds food", "drop it into a bowl first"),
-            at_bowl(f"the bowl to {verb}"), in_reach(too_far, pull_first), bowl_has_food)
+            at_bowl(f"the bowl to {verb}"), in_reach(too_far, pull_first, pull_skills), bowl_has_food)
 
 
 def spoon_work_course(sit: Situation, aff: Affordance, full_spoon_stops: bool) -> Course:
@@ -175,7 +190,8 @@ def door_not_already(opened: bool) -> Need:
     def need(sit: Situation) -> Failure | None:
         if sit.state.door_open != opened:
             return None
-        return Failure(sit.skill, "dumbwaiter_opened", f"the dumbwaiter door is already {word}", "go on with the next step")
+        return Failure(sit.skill, "dumbwaiter_opened", f"the dumbwaiter door is already {word}", "go on with the next step",
+                       moot=True)
 
     return need
 

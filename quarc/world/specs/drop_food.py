@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from quarc.tasks import skills as S
-from quarc.world.affordance import Failure
+from quarc.world.affordance import ANY_MOVE, Failure
 from quarc.world.specs.base import DO, Course, Effect, Situation, SkillSpec, nothing, when
 from quarc.world.specs.common import at_bowl, holding, holds_spoon, in_reach
 from quarc.world.faults import PART_MISS
@@ -47,7 +47,9 @@ def partly_missed(topping: str, source: str, color: str, missed: int) -> str:
 
 
 def _loaded(sit: Situation) -> Failure | None:
-    return None if sit.loaded else Failure(sit.skill, "food_on_hand", "the spoon is empty", "scoop food first")
+    if sit.loaded:
+        return None
+    return Failure(sit.skill, "food_on_hand", "the spoon is empty", "scoop food first", remedy=(ANY_MOVE, S.SCOOP))
 
 
 def _course(sit, aff) -> Course:
@@ -80,7 +82,8 @@ SPEC = SkillSpec(
     description="tip the food on the spoon into the bowl the hand is at",
     needs=(holds_spoon(), when(holding, _loaded), at_bowl("the bowl that should get the food"),
            in_reach(lambda sit: f"the {sit.target.color} bowl is too far to drop food into ({sit.distance:.2f} m away)",
-                    lambda sit: f"pull the {sit.target.color} bowl closer (with an empty gripper) first")),
+                    lambda sit: f"pull the {sit.target.color} bowl closer (with an empty gripper) first",
+                    lambda sit: ((S.PUT_SPOON_BACK,) if sit.holding else ()) + (S.move_skill(sit.target.color), S.PULL_BOWL_CLOSER))),
     course=_course,
     effect=_effect,
     ways=(DO, SHORT, NO_BOWL, PART_MISS),

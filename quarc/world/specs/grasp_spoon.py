@@ -20,7 +20,7 @@ SLIPPED = "the spoon slipped out of the gripper and is still in the tool holder;
 
 
 def _in_holder(sit: Situation) -> Failure | None:
-    return Failure(sit.skill, "spoon_on_hand", ALREADY, "go on with the next step") if sit.holding else None
+    return Failure(sit.skill, "spoon_on_hand", ALREADY, "go on with the next step", moot=True) if sit.holding else None
 
 
 def _effect(sit, course, aff):

@@ -6,7 +6,7 @@ import math
 from dataclasses import replace
 
 from quarc.tasks import skills as S
-from quarc.world.affordance import Failure
+from quarc.world.affordance import FINAL, Failure
 from quarc.world.specs.base import GO, Effect, Situation, SkillSpec, nothing
 
 
@@ -14,14 +14,14 @@ def _bowl_there(sit: Situation) -> Failure | None:
     color = S.move_target(sit.skill)
     b = sit.state.bowl(color)
     if b is None:
-        return Failure(sit.skill, "bowl_exists", f"there is no {color} bowl on the table", "choose a bowl from the object list")
+        return Failure(sit.skill, "bowl_exists", f"there is no {color} bowl on the table", f"{FINAL}: choose a bowl from the object list", final=True)
     if b.in_dumbwaiter:
-        return Failure(sit.skill, "bowl_exists", f"the {color} bowl is inside the dumbwaiter", "choose a bowl on the table", (color,))
+        return Failure(sit.skill, "bowl_exists", f"the {color} bowl is inside the dumbwaiter", f"{FINAL}: choose a bowl on the table", (color,), final=True)
     if b.knocked:
-        return Failure(sit.skill, "bowl_exists", f"the {color} bowl has been knocked over", "choose another bowl", (color,))
+        return Failure(sit.skill, "bowl_exists", f"the {color} bowl has been knocked over", f"{FINAL}: choose another bowl", (color,), final=True)
     if not sit.layout.reachable(sit.skill, b.x, b.y):
         return Failure(sit.skill, "reachable", f"the {color} bowl is out of the arm's reach ({math.hypot(b.x, b.y):.2f} m away)",
-                       "choose another bowl", (color,))
+                       f"{FINAL}: choose another bowl", (color,), final=True)
     return None
 
 

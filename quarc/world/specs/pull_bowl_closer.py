@@ -28,7 +28,8 @@ def _staging_free(sit: Situation) -> Failure | None:
     if not others:
         return None
     return Failure(sit.skill, "staging_free", f"the {others[0]} bowl already stands in the middle of the table",
-                   f"leave the {t.color} bowl where it is or move the {others[0]} bowl first", tuple(others))
+                   f"leave the {t.color} bowl where it is or move the {others[0]} bowl first", tuple(others),
+                   remedy=None)
 
 
 def stopped_short(color: str, x: float, y: float) -> str:

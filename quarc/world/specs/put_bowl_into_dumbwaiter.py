@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from quarc.tasks import skills as S
-from quarc.world.affordance import Failure
+from quarc.world.affordance import FINAL, Failure
 from quarc.world.specs.base import DO, Course, Effect, Situation, SkillSpec, nothing
 from quarc.world.specs.common import at_bowl, gripper_blocked, hand_free, in_reach
 from quarc.world.specs.effects import knock
@@ -32,11 +32,13 @@ def holds_already(color: str) -> str:
 def _ready(sit: Situation) -> Failure | None:
     s = sit.state
     if s.lift_started:
-        return Failure(sit.skill, "dumbwaiter_opened", GONE_UP, "stop here")
+        return Failure(sit.skill, "dumbwaiter_opened", GONE_UP, f"{FINAL}: stop here", final=True)
     if s.dumbwaiter is not None:
-        return Failure(sit.skill, "dumbwaiter_opened", holds_already(s.dumbwaiter), "start the dumbwaiter")
+        return Failure(sit.skill, "dumbwaiter_opened", holds_already(s.dumbwaiter), f"{FINAL}: start the dumbwaiter",
+                       (s.dumbwaiter,), final=True)
     if not s.door_open:
-        return Failure(sit.skill, "dumbwaiter_opened", "the dumbwaiter door is closed", "open the dumbwaiter first")
+        return Failure(sit.skill, "dumbwaiter_opened", "the dumbwaiter door is closed", "open the dumbwaiter first",
+                       remedy=(S.OPEN_DUMBWAITER,))
     return None
 
 
@@ -66,7 +68,8 @@ SPEC = SkillSpec(
     name=S.PUT_BOWL_INTO_DUMBWAITER,
     description="with an empty gripper, put the bowl the hand is at into the dumbwaiter",
     needs=(hand_free, at_bowl("the bowl to put into the dumbwaiter"),
-           in_reach(lambda sit: f"the {sit.target.color} bowl is out of the gripper's reach", lambda sit: "pull it closer first"),
+           in_reach(lambda sit: f"the {sit.target.color} bowl is out of the gripper's reach", lambda sit: "pull it closer first",
+                    lambda sit: (S.PULL_BOWL_CLOSER,)),
            _ready),
     course=_course,
     effect=_effect,

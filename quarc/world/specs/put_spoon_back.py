@@ -36,7 +36,7 @@ def _effect(sit, course, aff):
 SPEC = SkillSpec(
     name=S.PUT_SPOON_BACK,
     description="return the spoon to the tool holder",
-    needs=(holds_spoon("go on with the next step"),
+    needs=(holds_spoon("go on with the next step", moot=True),
            spoon_empty("there is food on the spoon", "move to a bowl and drop the food first"),
            when(holding, holder_clear)),
     course=lambda sit, aff: GO if sit.holding else nothing(NOT_HOLDING),

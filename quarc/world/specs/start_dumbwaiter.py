@@ -17,7 +17,9 @@ def went_up(dumbwaiter: str | None) -> str:
 
 
 def _not_started(sit) -> Failure | None:
-    return Failure(sit.skill, "dumbwaiter_opened", STARTED, "go on with the next step") if sit.state.lift_started else None
+    if not sit.state.lift_started:
+        return None
+    return Failure(sit.skill, "dumbwaiter_opened", STARTED, "go on with the next step", moot=True)
 
 
 def _effect(sit, course, aff):
