@@ -238,3 +238,22 @@ def test_web_run_page_shows_them(tmp_path):
     html = _finished_part(WebApp(tmp_path), Run("run1", folder))
     assert 'id="efficiency-table"' in html and "<td>0.556</td>" in html and "<td>+2.00</td>" in html
     assert "unsolvable after step 2: pull_bowl_closer at the yellow bowl" in html
+
+
+def test_steps_left_never_exceeds_what_the_reference_still_takes(builtin_tasks, plus):
+    """The bound that cuts the search is sound: along every reference it is at most the steps
+    the reference still takes (DONE included), and it is exact at the end."""
+    from quarc.planners.oracle import steps_left
+    from quarc.world.dynamics import apply
+
+    tight = 0
+    for t in builtin_tasks + plus:
+        g, s, a = goal_for(t), initial_state(t), list(t.answer)
+        for i, skill in enumerate(a):
+            left = steps_left(g, s)
+            assert left <= len(a) - i, (t.id, i, skill)
+            tight += left == len(a) - i
+            if skill != "DONE":
+                s = apply(s, skill)[0]
+        assert steps_left(g, s) == 1
+    assert tight > 300  # it is not a bound that never bites

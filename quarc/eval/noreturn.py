@@ -20,7 +20,7 @@ lengthens a plan (it must go back into its own bowl), so a plan exists without i
 
 from __future__ import annotations
 
-from quarc.planners.oracle import dead_end, search_result
+from quarc.planners.oracle import dead_end, search_result, steps_left
 from quarc.tasks.skills import DONE, move_target
 from quarc.world.dynamics import apply
 from quarc.world.goal import Goal
@@ -81,7 +81,7 @@ class NoReturn:
             self.unsolvable_from = {"step": index, "skill": skill, "bowl": bowl}
 
     def _reachable(self, skill: str, s: WorldState, budget: int) -> bool | None:
-        if budget < 1 or dead_end(self.goal, s, prune_load=False):
+        if budget < steps_left(self.goal, s) or dead_end(self.goal, s, prune_load=False):
             self.plan = None
             return False
         old = self.plan or []
@@ -92,7 +92,7 @@ class NoReturn:
                 self.plan = cand
                 return True
         self.searches += 1
-        found = search_result(s, self.goal, self.colors, budget, self.layout, self.cap, after_move=False)
+        found = search_result(s, self.goal, self.colors, budget, self.layout, self.cap, after_move=False, bound=True)
         self.states += found.states
         self.plan = found.plan
         if found.plan is not None:

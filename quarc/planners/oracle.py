@@ -24,7 +24,7 @@ from quarc.tasks.skills import (
     CLOSE_DUMBWAITER, DONE, DROP_FOOD, GRASP_SPOON, OPEN_DUMBWAITER, PULL_BOWL_CLOSER,
     PUT_BOWL_INTO_DUMBWAITER, PUT_SPOON_BACK, SCOOP, START_DUMBWAITER, STIR, move_skill, move_target,
 )
-from quarc.world.state import WorldState
+from quarc.world.state import HAND, WorldState
 
 
 def dead_end(goal: Goal, s: WorldState, prune_load: bool = True) -> bool:
@@ -51,6 +51,26 @@ def dead_end(goal: Goal, s: WorldState, prune_load: bool = True) -> bool:
     if s.dumbwaiter is not None and s.dumbwaiter != goal.dumbwaiter:
         return True
     return False
+
+
+def steps_left(goal: Goal, s: WorldState) -> int:
+    """A lower bound on the skills (DONE included) any plan needs from ``s`` to ``goal``: a scoop
+    and a drop for every spoonful still missing (less the scoop of a spoonful on the spoon that
+    one of them can use), a grasp when the spoon is needed and not held, putting the goal's bowl
+    into the dumbwaiter and starting it when still to do, and DONE. Moves are not counted."""
+    got = s.scoops()
+    missing = {key: max(0, goal.allowed(key)[0] - got.get(key, 0)) for key, _ in goal.scoops}
+    n = 2 * sum(missing.values()) + 1
+    ld = s.load
+    if ld is not None and any(c and k[0] == ld.source and k[2] == ld.topping for k, c in missing.items()):
+        n -= 1
+    elif any(missing.values()) and s.spoon != HAND:
+        n += 1
+    if goal.dumbwaiter is not None and s.dumbwaiter != goal.dumbwaiter:
+        n += 1
+    if goal.started and not s.lift_started:
+        n += 1
+    return n
 
 
 class SearchResult(NamedTuple):
@@ -95,6 +115,7 @@ def search_result(
     max_states: int = 200_000,
     prune_load: bool = True,
     after_move: bool = True,
+    bound: bool = False,
 ) -> SearchResult:
     """:func:`search`, saying whether a failure is proved (every state within ``max_steps``
     expanded) or the cap of ``max_states`` distinct states was hit. ``prune_load``: see
@@ -104,7 +125,8 @@ def search_result(
     other skill after a move leaves the state it leaves from the move's own start (a second move
     replaces the first; the spoon, the door and the dumbwaiter do not depend on where the hand
     is and send it away), which the breadth-first order has met one step earlier, so the same
-    states are found in the same order, with less work."""
+    states are found in the same order, with less work. ``bound``: cut a state from which even
+    :func:`steps_left` does not fit in the budget (sound: a failure is still proved)."""
     skills = skills_of(colors)
     at_hand = [k for k in skills if k in _AT_HAND]
     queue: deque[tuple[WorldState, tuple[str, ...]]] = deque([(start, ())])
@@ -124,6 +146,8 @@ def search_result(
                 continue
             s2, _ = apply(s, skill, layout, aff)
             if dead_end(goal, s2, prune_load):
+                continue
+            if bound and len(plan) + 1 + steps_left(goal, s2) > max_steps:
                 continue
             k = s2.key()
             if k in seen:
