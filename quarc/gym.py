@@ -197,7 +197,8 @@ class QuarcEnv(gym.Env):
                 extra["faults"] = FaultPlan(dict(self.faults), s, self.task.id)
             if self.perturb:
                 extra["objects"], extra["perturbed"] = perceive(self.task, dict(self.perturb), s)
-        self.loop = EpisodeLoop(self.task, self.world, extra_steps=self.extra_steps, **extra)
+        # no point-of-no-return search per step: an agent's random steps would make one at nearly every step
+        self.loop = EpisodeLoop(self.task, self.world, extra_steps=self.extra_steps, no_return=False, **extra)
         self._ended = False
         return self._obs(), self._info()
 
