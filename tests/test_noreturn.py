@@ -257,3 +257,40 @@ def test_steps_left_never_exceeds_what_the_reference_still_takes(builtin_tasks, 
                 s = apply(s, skill)[0]
         assert steps_left(g, s) == 1
     assert tight > 300  # it is not a bound that never bites
+
+
+def test_an_eval_run_records_and_shows_the_deadlock(plus, tmp_path):
+    """End to end: ``quarc eval`` of a planner that makes the issue's deadlock, symbolic world."""
+    from quarc.eval.runner import EvalConfig, run_eval
+    from quarc.planners import register
+    from quarc.planners.registry import PLANNERS
+    from quarc.planners.scripted import ScriptedPlanner
+
+    t, empty, far = _deadlock(plus)
+
+    class Deadlock(ScriptedPlanner):
+        name = "deadlock"
+
+        def reset(self, task):
+            self.plan = [f"move_to_{empty}_bowl", "pull_bowl_closer", f"move_to_{far}_bowl", "pull_bowl_closer"]
+            super().reset(task)
+
+    register("deadlock", Deadlock, "test planner")
+    try:
+        cfg = EvalConfig(tasks="quarc-plus", planners=["deadlock", "oracle"], task_ids=[t.id], sim="symbolic",
+                         image_size=None, out=str(tmp_path / "run"), progress=False, cache="off")
+        run_eval(cfg, log=lambda m: None)
+    finally:
+        PLANNERS.unregister("deadlock")
+    out = tmp_path / "run"
+    rows = {r["planner"]: r for r in map(json.loads, (out / "results.jsonl").read_text().splitlines())}
+    assert rows["deadlock"]["unsolvable_from"] == {"step": 2, "skill": "pull_bowl_closer", "bowl": empty}
+    assert "unsolvable_from" not in rows["oracle"] and rows["oracle"]["success"]
+    text = f"unsolvable after step 2: pull_bowl_closer at the {empty} bowl"
+    assert text in (out / "table.md").read_text() and text in (out / "report.html").read_text()
+    trace = json.loads((out / rows["deadlock"]["trace"]).read_text())
+    assert trace["unsolvable_from"]["step"] == 2
+    page = next((out / "episodes").glob("deadlock__*.html")).read_text()
+    assert 'id="unsolvable-from"' in page and text in page
+    s = json.loads((out / "summary.json").read_text())
+    assert s["planners"]["deadlock"]["unsolvable"] == 1 and s["efficiency"]["oracle"]["Average"]["spl"] > 0
