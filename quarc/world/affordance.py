@@ -35,8 +35,12 @@ class Failure:
         return f"Cannot do {self.skill} because {self.reason}; {self.fix}."
 
     def to_dict(self) -> dict:
-        return {"skill": self.skill, "predicate": self.predicate, "reason": self.reason,
-                "fix": self.fix, "bowls": list(self.bowls), "message": str(self)}
+        out = {"skill": self.skill, "predicate": self.predicate, "reason": self.reason,
+               "fix": self.fix, "bowls": list(self.bowls), "message": str(self)}
+        if self.remedy is not None:
+            out["remedy"] = list(self.remedy)
+        out.update({k: True for k in ("final", "moot") if getattr(self, k)})
+        return out
 
 
 @dataclass(frozen=True)
