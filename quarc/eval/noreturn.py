@@ -21,7 +21,7 @@ lengthens a plan (it must go back into its own bowl), so a plan exists without i
 from __future__ import annotations
 
 from quarc.planners.oracle import dead_end, search_result, steps_left
-from quarc.tasks.skills import DONE, move_target
+from quarc.tasks.skills import DONE, DROP_FOOD, PULL_BOWL_CLOSER, PUT_BOWL_INTO_DUMBWAITER, SCOOP, STIR, move_target
 from quarc.world.dynamics import apply
 from quarc.world.goal import Goal
 from quarc.world.judge import effect_failures
@@ -29,6 +29,8 @@ from quarc.world.layout import DEFAULT_LAYOUT, Layout
 from quarc.world.preconditions import check
 from quarc.world.state import WorldState
 
+#: The skills that act on the bowl the hand is at (the bowl an ``unsolvable_from`` names for them).
+AT_BOWL = frozenset({SCOOP, DROP_FOOD, STIR, PULL_BOWL_CLOSER, PUT_BOWL_INTO_DUMBWAITER})
 #: Distinct states one search may expand before it gives up and answers "unknown".
 STATE_CAP = 20_000
 
@@ -77,7 +79,7 @@ class NoReturn:
         if verdict is None:
             self.unknown.append(index)
         elif not verdict:
-            bowl = move_target(skill) or before.hand_at
+            bowl = move_target(skill) or (before.hand_at if skill in AT_BOWL else None)
             self.unsolvable_from = {"step": index, "skill": skill, "bowl": bowl}
 
     def _reachable(self, skill: str, s: WorldState, budget: int) -> bool | None:
