@@ -4,8 +4,9 @@ A :class:`~quarc.world.affordance.Failure` of a precondition names its fix in ``
 skills, in order). :func:`truthful` checks that fix in the symbolic model from the state at hand:
 each named skill must be feasible when its turn comes (a move to a bowl named by its role, such
 as "the bowl to scoop from", may go to any bowl on the table), and afterwards the failed
-condition must hold (checked with the hand back at the bowl it was at, if that bowl is still on
-the table). A fix that passes stays as it is. Otherwise a breadth-first search of feasible
+condition must hold, read off the resulting state (:func:`resolved`: the same bowl at hand and
+within reach; the blocking bowl out of the way; the staging spot free with the bowl to pull
+still on the table; ...). A fix that passes stays as it is. Otherwise a breadth-first search of feasible
 skills looks for another way to remove the condition (states told apart by what preconditions
 read, not by amounts of food; at most :data:`DEPTH` skills and :data:`STATES` states); the fix
 then names that way, or says that no skill can undo the condition (the search visited every
