@@ -28,6 +28,7 @@ from quarc.apps.web.play import play_choose, play_page
 from quarc.apps.web.guard import inside, media_type
 from quarc.apps.web.runs import Run, discover, fmt_seconds, resolve, run_url
 from quarc.eval import paper
+from quarc.eval.efficiency import COLUMNS as EFFICIENCY_COLUMNS, cells as efficiency_cells, efficiency_table, unsolvable_list
 from quarc.eval.report import episode_body, table_html
 from quarc.eval.results import episode_id, file_id
 from quarc.eval.rows import outcome
@@ -109,6 +110,7 @@ def _finished_part(app: WebApp, run: Run) -> str:
     beside = _beside_paper(run, rows_ok)
     html = app.env.get_template("run_rows.html").render(rows=rows, table=table, beside=beside, plots=plots,
                                                         base=run_url(run.id))
+    html += _efficiency_part(app, run, rows_ok)
     app._finished_html[run.id] = (key, html)
     return html
 
@@ -126,6 +128,16 @@ def _beside_paper(run: Run, rows: list[dict]) -> str:
         return ""
     entries = paper.comparison(success_table(rows, planners), rows)
     return paper.html(entries, paper.where(c["tasks"], str(c.get("sim", "?")), str(c.get("physics", "?"))))
+
+
+def _efficiency_part(app: WebApp, run: Run, rows: list[dict]) -> str:
+    """Efficiency beside success, and the episodes that became unsolvable (quarc.eval.efficiency)."""
+    if not rows:
+        return ""
+    return app.env.get_template("run_efficiency.html").render(
+        table=efficiency_table(rows, run.planners), columns=EFFICIENCY_COLUMNS, cells=efficiency_cells,
+        unsolvable=unsolvable_list(rows), base=run_url(run.id),
+        fid=lambda u: file_id(episode_id(u["planner"], u["task"], u["seed"])))
 
 
 def _run_context(app: WebApp, run: Run) -> dict:
