@@ -40,8 +40,9 @@ def test_outputs_of_a_run(tmp_path):
     assert s["table"]["oracle"]["Average"] == {"success": 10, "episodes": 10, "rate": 100.0, "errors": 0}
     table = (tmp_path / "table.md").read_text()
     assert "| Collision Avoidance | 100.0 (2/2) | 100.0 (2/2) |" in table
-    for png in ("success_by_category.png", "calls_per_step.png"):
-        assert (tmp_path / png).read_bytes()[:4] == b"\x89PNG"
+    assert (tmp_path / "success_by_category.png").read_bytes()[:4] == b"\x89PNG"
+    assert not (tmp_path / "calls_per_step.png").exists()  # model-free planners: no empty model-calls plot
+    assert summary["plots"] == ["success_by_category.png"]
     assert (tmp_path / "report.html").is_file() and summary["report"].endswith("report.html")
     pages = list((tmp_path / "episodes").glob("*.html"))
     assert len(pages) == 20

@@ -72,7 +72,7 @@ def test_index_shows_the_table_and_the_episodes(run, tmp_path):
     table = re.search(r'<table id="results-table">(.*?)</table>', dom, re.S).group(1)
     assert "Collision Avoidance" in table and "100.0%" in table and "0.0%" in table
     assert dom.count('href="episodes/') == 2
-    assert 'data-images-loaded="2"' in dom  # both plots displayed
+    assert 'data-images-loaded="1"' in dom  # the success plot (model-free planners: no model-calls plot)
 
 
 def test_episode_page_shows_steps_images_and_reasons(run, tmp_path):

@@ -104,7 +104,7 @@ def test_run_list_run_and_episode_pages_show_what_the_report_shows(page, server,
     table = page.inner_text("#results-table")
     assert "Collision Avoidance" in table and "100.0%" in table
     total, loaded = _images_loaded(page)
-    assert total == loaded == 2  # the two plots
+    assert total == loaded == 1  # the success plot (model-free planners: no model-calls plot)
     page.click('#episodes tr[data-episode="reference__obstacles__1__0"] a')
     page.wait_for_url("**/episodes/reference__obstacles__1__0.html")
     assert "Verdict:" in page.inner_text("#verdict") and "success" in page.inner_text("#verdict")
@@ -112,8 +112,8 @@ def test_run_list_run_and_episode_pages_show_what_the_report_shows(page, server,
     text = page.inner_text("main")
     assert "effect:" in text and "Reference answer:" in text and "move_to_white_bowl" in text
     total, loaded = _images_loaded(page)
-    if SIM == "mujoco":
-        assert total == loaded == 10  # the image before each step, and the final state
+    if SIM == "mujoco":  # the stepper: the image before each step and the final state; the first shown
+        assert total == 10 and loaded >= 1
     else:
         assert total == loaded == 0
     screenshot(page, tmp_path, "episode")

@@ -276,3 +276,31 @@ def test_bench_live_measures_both_ways():
 
     res = bench_live(repeats=1)
     assert res["steps"] == 47 and res["bytes_per_step"] > 0 and res["ms_per_step_with"] > 0
+
+
+def test_play_says_the_run_is_finished_once_no_episode_is_left(tmp_path):
+    """Between a human run's last row and the end of its writer (summary, plots, report), the
+    verdict page says the run is finished, not that a next episode is coming."""
+    pytest.importorskip("starlette")
+    from starlette.testclient import TestClient
+
+    from quarc.apps.web.app import create_app
+    from quarc.eval.runner import EvalConfig, run_eval
+
+    out = tmp_path / "human"
+    run_eval(EvalConfig(tasks="quarc", planners=["reference"], task_ids=["distance/1"], sim="symbolic",
+                        image_size=None, out=str(out), progress=False, cache="off"), log=lambda m: None)
+    rows = [dict(json.loads(x), planner="human") for x in (out / "results.jsonl").read_text().splitlines()]
+    (out / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+
+    class Desk:  # the desk as it is while the last episode's verdict is written
+        def snapshot(self):
+            return {"phase": "executing", "turn": None, "episode": 1, "task_id": "distance/1", "last": None,
+                    "attached": True}
+
+    client = TestClient(create_app(out, desk=Desk(), play_run="human"), base_url="http://127.0.0.1")
+    with run_marker(out, 1, 0, 1):  # the writer is still at work
+        r = client.get("/play?part=live")
+    assert r.status_code == 200 and 'id="verdict"' in r.text
+    assert "The run is finished." in r.text and "next episode" not in r.text
+    assert r.headers["X-Quarc-Live"] == "0"  # nothing more to wait for

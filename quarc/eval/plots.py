@@ -16,22 +16,24 @@ def plot_all(table: dict, rows, out: Path) -> list[str]:
     written = []
     planners = list(table)
     cats = [c.title for c in TABLE_ORDER] + ["Average"]
-    fig, ax = plt.subplots(figsize=(10, 4.5), dpi=100)
+    fig, ax = plt.subplots(figsize=(11, 4.5), dpi=100)
     width = 0.8 / max(1, len(planners))
     for i, p in enumerate(planners):
         vals = [(table[p].get(c) or {}).get("rate") or 0.0 for c in cats]
         ax.bar([k + i * width for k in range(len(cats))], vals, width, label=p)
     ax.set_xticks([k + width * (len(planners) - 1) / 2 for k in range(len(cats))])
-    ax.set_xticklabels([c.replace(" ", "\n") for c in cats], fontsize=8)
+    ax.set_xticklabels([c.replace(" ", "\n") for c in cats], fontsize=9)
     ax.set_ylabel("success (%)")
     ax.set_ylim(0, 100)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=9, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)  # beside, not on, the bars
     ax.set_title("Success per category")
     fig.tight_layout()
     fig.savefig(out / "success_by_category.png")
     plt.close(fig)
     written.append("success_by_category.png")
 
+    if not any(r.get("model_calls") for r in rows):  # model-free planners only: no empty plot
+        return written
     fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
     per = []
     for p in planners:

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import secrets
-from html import escape
 from pathlib import Path
 from urllib.parse import quote
 
@@ -23,11 +22,11 @@ from starlette.responses import FileResponse, HTMLResponse, JSONResponse, Redire
 from starlette.routing import Route
 
 from quarc.apps.web import compare as cmp
-from quarc.apps.web.play import play_choose, play_page
+from quarc.apps.web import views
+from quarc.apps.web.play import play_choose, play_page, play_start, suites_offered
 from quarc.apps.web.guard import inside, media_type
 from quarc.apps.web.runs import Run, discover, fmt_seconds, resolve, run_url
 from quarc.eval import paper
-from quarc.eval.report import episode_body, table_html
 from quarc.eval.results import episode_id, file_id
 from quarc.eval.table import success_table
 
@@ -48,19 +47,24 @@ LOOPBACK_HOSTS = ["127.0.0.1", "localhost", "::1", "[::1]"]
 class WebApp:
     """State shared by the routes: the folder served, the templates, and the play desk if any."""
 
-    def __init__(self, root: str | Path, desk=None, play_run: str | None = None):
+    def __init__(self, root: str | Path, desk=None, play_run: str | None = None, launcher=None, remote: bool = False):
         self.root = Path(root)
         self.desk = desk
         self.play_run = play_run
+        self.launcher = launcher  # quarc serve: the desk a game started from the index plays at
+        self.remote = remote
+        self.play_thread = None
+        self.play_error: str | None = None
         self.csrf = secrets.token_urlsafe(24)
         self.env = Environment(loader=FileSystemLoader(str(HERE / "templates")), autoescape=select_autoescape(["html"]))
         self.env.globals["fmt"] = fmt_seconds
+        self.env.globals["categories"] = views.CATEGORIES
         self._play_episodes: dict[int, str] = {}  # desk episode number -> episode id, seen while it ran
         self._finished_html: dict[str, tuple] = {}  # run id -> (rows version, table and episode list)
 
     def page(self, name: str, status: int = 200, **ctx) -> HTMLResponse:
         """Render template ``name``; ``live`` in ``ctx`` (the page changes still) also goes in X-Quarc-Live."""
-        ctx.setdefault("play", self.desk is not None)
+        ctx.setdefault("play", self.desk is not None or self.launcher is not None)
         html = self.env.get_template(name).render(**ctx)
         headers = {"X-Quarc-Live": "1" if ctx["live"] else "0"} if "live" in ctx else {}
         return HTMLResponse(html, status_code=status, headers=headers)
@@ -73,16 +77,20 @@ class WebApp:
         return Run(rid, p) if p is not None else None
 
 
-def _not_found(what: str = "not found") -> Response:
-    return Response(what + "\n", status_code=404, media_type="text/plain")
+def error_page(app: WebApp, message: str, detail: str = "", back: str | None = None, back_label: str = "",
+               status: int = 404) -> Response:
+    """A page that says what is not there, with the site's header and a way back."""
+    return app.page("error.html", status=status, message=message, detail=detail, back=back, back_label=back_label,
+                    title=message)
 
 
 def _run_summary(run: Run) -> dict:
     c = run.config
-    model = c.get("model") if any(r.get("model") for r in run.rows) else "none (model-free planners)"
+    rows = [r for r in run.rows if isinstance(r.get("planner"), str)]
     world = str(c.get("sim", "?")) + (f" ({c.get('physics')})" if c.get("sim") == "mujoco" else "")
     return {"id": run.id, "url": run_url(run.id), "status": run.status, "tasks": c.get("tasks", "?"), "world": world,
-            "planners": run.planners, "model": model, "progress": run.progress()}
+            "planners": run.planners, "model": views.model_of(c, rows, run.planners), "progress": run.progress(),
+            "marks": views.marks(c)}
 
 
 # --- pages ----------------------------------------------------------------------------------
@@ -90,21 +98,43 @@ def runs_page(app: WebApp, request: Request) -> Response:
     runs = [_run_summary(Run(rid, p)) for rid, p in app.runs().items()]
     live = any(r["status"] == "running" for r in runs)
     name = "runs_part.html" if request.query_params.get("part") == "live" else "runs.html"
-    return app.page(name, live=live, runs=runs, root=str(app.root), title="runs")
+    ctx = {"live": live, "runs": runs, "root": str(app.root), "title": "runs"}
+    if name == "runs.html" and app.launcher is not None:
+        from quarc.world.faults import FAULTS
+        from quarc.world.perception import PERTURBATIONS
+
+        ctx["launch"] = {"suites": suites_offered(), "faults": sorted(FAULTS), "perturbations": sorted(PERTURBATIONS),
+                         "csrf": app.csrf, "remote": app.remote, "busy": app.play_thread is not None
+                         and app.play_thread.is_alive(), "error": request.query_params.get("error")}
+    return app.page(name, **ctx)
 
 
-def _finished_part(app: WebApp, run: Run) -> str:
-    """The success table, plots and episode list: rendered again only when results.jsonl changed."""
+def _view_args(request: Request) -> tuple[str | None, bool, int]:
+    q = request.query_params
+    try:
+        page = int(q.get("page") or 1)
+    except ValueError:
+        page = 1
+    return q.get("sort"), q.get("desc") == "1", page
+
+
+def _finished_part(app: WebApp, run: Run, sort: str | None = None, desc: bool = False, page: int = 1) -> str:
+    """Every table of the report, the plots and one page of the episode list: rendered again only
+    when results.jsonl (or the plots) changed."""
     plots = [p for p in ("success_by_category.png", "calls_per_step.png") if (run.path / p).is_file()]
-    key = (run.version, tuple(run.planners), tuple(plots), run.compared_to_paper)
+    if not any(r.get("model_calls") for r in run.rows):  # an older run's empty model-calls plot
+        plots = [p for p in plots if p != "calls_per_step.png"]
+    stamps = tuple((run.path / p).stat().st_mtime_ns for p in plots)
+    key = (run.version, tuple(run.planners), tuple(plots), stamps, run.compared_to_paper, sort, desc, page)
     hit = app._finished_html.get(run.id)
     if hit is not None and hit[0] == key:
         return hit[1]
-    rows = [dict(r, fid=file_id(episode_id(r["planner"], r["task"], r["seed"]))) for r in run.sorted_rows()]
+    rows = run.sorted_rows()
     rows_ok = [r for r in rows if isinstance(r.get("category"), str)]
-    table = table_html(success_table(rows_ok, run.planners)) if rows_ok else "<p>No episode has finished yet.</p>"
+    tables = views.tables(rows_ok, run.planners, run.config) if rows_ok else {}
     beside = _beside_paper(run, rows_ok)
-    html = app.env.get_template("run_rows.html").render(rows=rows, table=table, beside=beside, plots=plots,
+    html = app.env.get_template("run_rows.html").render(tables=tables, beside=beside, plots=plots,
+                                                        episodes=views.episode_list(rows, sort, desc, page),
                                                         base=run_url(run.id))
     app._finished_html[run.id] = (key, html)
     return html
@@ -125,7 +155,7 @@ def _beside_paper(run: Run, rows: list[dict]) -> str:
     return paper.html(entries, paper.where(c["tasks"], str(c.get("sim", "?")), str(c.get("physics", "?"))))
 
 
-def _run_context(app: WebApp, run: Run) -> dict:
+def _run_context(app: WebApp, run: Run, request: Request | None = None) -> dict:
     base = run_url(run.id)
     running = []
     for lv in run.live:
@@ -133,12 +163,16 @@ def _run_context(app: WebApp, run: Run) -> dict:
         running.append({"fid": lv.fid, "task": lv.header.get("task"), "planner": lv.header.get("planner"),
                         "seed": lv.header.get("seed"), "n": len(lv.steps), "latest": last["skill"] if last else None,
                         "effect": ((last or {}).get("outcome") or {}).get("effect", "")})
-    return {"run": run, "base": base, "running": running, "finished": _finished_part(app, run),
-            "progress": run.progress(), "info": _run_summary(run), "live": run.status == "running"}
+    sort, desc, page = _view_args(request) if request is not None else (None, False, 1)
+    query = "".join(f"&{k}={quote(str(v))}" for k, v in (("sort", sort), ("desc", "1" if desc else None),
+                                                          ("page", page if page > 1 else None)) if v)
+    return {"run": run, "base": base, "running": running, "finished": _finished_part(app, run, sort, desc, page),
+            "progress": run.progress(), "info": _run_summary(run), "live": run.status == "running" or run.outputs_pending,
+            "query": query, "has_report": (run.path / "report.html").is_file()}
 
 
 def run_page(app: WebApp, request: Request, run: Run) -> Response:
-    ctx = _run_context(app, run)
+    ctx = _run_context(app, run, request)
     part = request.query_params.get("part")
     if part == "live":  # progress and the running episodes: changes with every step
         return app.page("run_part.html", **ctx)
@@ -152,35 +186,37 @@ def _episode_view(run: Run, fid: str) -> dict | None:
     row = run.row(fid)
     if row is not None:
         tr = run.trace(row)
-        body = episode_body(tr) if tr else (f"<h1>{_esc(row['task'])}</h1><p class=fail>"
-                                            f"{_esc(row.get('error') or 'the trace of this episode is missing')}</p>")
-        return {"body": body, "live": False, "title": f"{row['task']} {row['planner']}"}
+        if tr is None:
+            return {"tr": None, "missing_task": row["task"], "live": False, "title": f"{row['task']} {row['planner']}",
+                    "missing_why": row.get("error") or "the trace of this episode is missing"}
+        return {"tr": tr, "live": False, "title": f"{row['task']} {row['planner']}",
+                "unsolvable_from": row.get("unsolvable_from")}
     lv = run.live_episode(fid)
     if lv is not None:
         last = lv.steps[-1]["skill"] if lv.steps else None
-        return {"body": episode_body(run.live_trace(lv)), "live": True, "nsteps": len(lv.steps), "latest": last,
+        return {"tr": run.live_trace(lv), "live": True, "nsteps": len(lv.steps), "latest": last,
                 "current_image": run.current_image(lv), "title": f"{lv.header.get('task')} (running)"}
     trace_file = inside(run.path, f"traces/{fid}.json")
     if trace_file is not None:  # written, its result row not yet appended: keep watching
         try:
             tr = json.loads(trace_file.read_text("utf-8"))
-            return {"body": episode_body(tr), "live": run.status == "running", "title": tr.get("task", fid)}
-        except (OSError, json.JSONDecodeError, UnicodeDecodeError, KeyError, TypeError):
+        except (OSError, json.JSONDecodeError, UnicodeDecodeError):
             return None
+        if isinstance(tr, dict) and isinstance(tr.get("steps"), list) and "task" in tr:
+            return {"tr": tr, "live": run.status == "running", "title": str(tr.get("task", fid))}
     return None
-
-
-def _esc(text) -> str:
-    return escape(str(text))
 
 
 def episode_page(app: WebApp, request: Request, run: Run, fid: str) -> Response:
     view = _episode_view(run, fid)
-    if view is None:
-        return _not_found("no such episode")
     base = run_url(run.id)
+    if view is None:
+        return error_page(app, "No such episode", f"The run {run.id} has no episode {fid}.", base,
+                          f"the episodes of {run.id}")
     url = f"{base}episodes/{quote(fid)}.html"
-    ctx = {"nsteps": 0, "latest": None, "current_image": None, **view, "run": run, "base": base, "url": url}
+    ctx = {"nsteps": 0, "latest": None, "current_image": None, "unsolvable_from": None, **view, "run": run,
+           "base": base, "url": url}
+    ctx["steps"] = views.steps_view(ctx["tr"]) if ctx.get("tr") else []
     if request.query_params.get("part") == "live":
         return app.page("episode_part.html", **ctx)
     return app.page("episode.html", **ctx)
@@ -192,7 +228,8 @@ def run_file(app: WebApp, run: Run, rest: str) -> Response:
     p = inside(run.path, rest)
     mt = media_type(p) if p is not None else None
     if mt is None:
-        return _not_found()
+        return error_page(app, "No such file", f"The run {run.id} has no file {rest} that this app serves.",
+                          run_url(run.id), f"the run {run.id}")
     # a run's files do not change once written (plots at most once more): the browser may keep
     # them and ask again (ETag) instead of fetching each image whenever a live part is redrawn
     return FileResponse(p, media_type=mt, headers={"Cache-Control": "no-cache"})
@@ -203,15 +240,19 @@ def runs_dispatch(app: WebApp, request: Request) -> Response:
     runs = app.runs()
     hit = resolve(runs, path)
     if hit is None:
-        return _not_found("no such run")
+        return error_page(app, "No such run", f"There is no run {path.split('/')[0]} under {app.root}.")
     rid, rest = hit
     run = Run(rid, runs[rid])
     if path == rid:
         return RedirectResponse(run_url(rid), status_code=307)
     if rest == "":
         return run_page(app, request, run)
-    if rest == "report.html":
-        return RedirectResponse(run_url(rid), status_code=307)
+    if rest == "report.html":  # the static report quarc eval wrote, as it is on disk
+        p = inside(run.path, rest)
+        if p is None:
+            return error_page(app, "No static report", f"The run {rid} has no report.html yet (quarc report "
+                              "writes it).", run_url(rid), f"the run {rid}")
+        return FileResponse(p, media_type="text/html; charset=utf-8", headers={"Cache-Control": "no-cache"})
     if rest.startswith("episodes/") and rest.endswith(".html"):
         return episode_page(app, request, run, rest[len("episodes/"):-len(".html")])
     return run_file(app, run, rest)
@@ -228,15 +269,24 @@ def compare_page(app: WebApp, request: Request) -> Response:
             sel = {"a": two.id, "pa": two.planners[0], "b": two.id, "pb": two.planners[1]}
         else:
             sel = {"a": ids[0], "pa": None, "b": ids[min(1, len(ids) - 1)], "pb": None}
+    missing = []
     for side in ("a", "b"):
         r = runs.get(sel[side] or "")
-        if r is not None and sel["p" + side] not in r.planners:
+        if r is None:
+            continue
+        if not sel["p" + side]:  # nothing asked: the run's first planner
             sel["p" + side] = r.planners[0] if r.planners else None
-    choices = sorted({p for r in runs.values() for p in r.planners})
-    ctx = {"run_ids": ids, "planner_choices": choices, "sel": sel, "result": None, "error": None, "title": "compare"}
+        elif sel["p" + side] not in r.planners:  # asked for one the run lacks: said, never swapped
+            missing.append(f"{side.upper()}: the run {r.id} has no planner {sel['p' + side]} "
+                           f"(its planners: {', '.join(r.planners) or 'none yet'})")
+    offered = {rid: r.planners for rid, r in runs.items()}
+    ctx = {"run_ids": ids, "offered": offered, "offered_json": json.dumps(offered), "sel": sel, "result": None,
+           "error": None, "missing": missing, "title": "compare"}
     ra, rb = runs.get(sel["a"] or ""), runs.get(sel["b"] or "")
     if q.get("a") and (ra is None or rb is None):
-        ctx["error"] = "no such run"
+        ctx["error"] = "no such run: " + ", ".join(x for x in (sel["a"], sel["b"]) if x not in runs)
+        return app.page("compare.html", status=404, **ctx)
+    if missing:
         return app.page("compare.html", status=404, **ctx)
     if ra is not None and rb is not None and sel["pa"] and sel["pb"]:
         rows_a = [r for r in ra.sorted_rows() if r["planner"] == sel["pa"]]
@@ -246,10 +296,12 @@ def compare_page(app: WebApp, request: Request) -> Response:
             c.fid_a = file_id(episode_id(c.a["planner"], c.a["task"], c.a["seed"]))
             c.fid_b = file_id(episode_id(c.b["planner"], c.b["task"], c.b["seed"]))
         label_a, label_b = f"{ra.id} · {sel['pa']}", f"{rb.id} · {sel['pb']}"
-        ta = success_table([dict(r, planner=label_a) for r in rows_a], [label_a])
-        tb = success_table([dict(r, planner=label_b) for r in rows_b], [label_b])
+        ok_a = [dict(r, planner=label_a) for r in rows_a if isinstance(r.get("category"), str)]
+        ok_b = [dict(r, planner=label_b) for r in rows_b if isinstance(r.get("category"), str)]
         ctx["result"] = {"pairs": pairs, "only_a": only_a, "only_b": only_b, "tally": cmp.tally(pairs),
-                         "label_a": label_a, "label_b": label_b, "table_a": table_html(ta), "table_b": table_html(tb),
+                         "label_a": label_a, "label_b": label_b,
+                         "table_a": success_table(ok_a, [label_a]), "table_b": success_table(ok_b, [label_b]),
+                         "marks_a": views.marks(ra.config), "marks_b": views.marks(rb.config),
                          "base_a": run_url(ra.id), "base_b": run_url(rb.id)}
     return app.page("compare.html", **ctx)
 
@@ -257,7 +309,7 @@ def compare_page(app: WebApp, request: Request) -> Response:
 def static(app: WebApp, request: Request) -> Response:
     name = request.path_params["name"]
     if name not in STATIC:
-        return _not_found()
+        return Response("not found\n", status_code=404, media_type="text/plain")
     return FileResponse(HERE / "static" / name, media_type=STATIC[name])
 
 
@@ -285,13 +337,15 @@ class _SecurityHeaders:
         await self.app(scope, receive, send_with_headers)
 
 
-def create_app(root: str | Path, desk=None, play_run: str | None = None, remote: bool = False) -> Starlette:
-    """The app serving the runs under ``root``; with ``desk``, also the play page for ``play_run``.
+def create_app(root: str | Path, desk=None, play_run: str | None = None, remote: bool = False,
+               launcher=None) -> Starlette:
+    """The app serving the runs under ``root``; with ``desk``, also the play page for ``play_run``;
+    with ``launcher`` (a desk, ``quarc serve``), a form on the index that starts playing a task.
 
     Unless ``remote``, requests must name a loopback host (a page of another site that resolves
     its name to 127.0.0.1 cannot read the runs).
     """
-    state = WebApp(root, desk, play_run)
+    state = WebApp(root, desk, play_run, launcher=launcher, remote=remote)
 
     def sync(fn):
         def endpoint(request):
@@ -301,12 +355,16 @@ def create_app(root: str | Path, desk=None, play_run: str | None = None, remote:
     async def choose(request):
         return await play_choose(state, request)
 
+    async def start(request):
+        return await play_start(state, request)
+
     routes = [
         Route("/", sync(runs_page)),
         Route("/runs/{path:path}", sync(runs_dispatch)),
         Route("/compare", sync(compare_page)),
         Route("/play", sync(play_page)),
         Route("/play/choose", choose, methods=["POST"]),
+        Route("/play/start", start, methods=["POST"]),
         Route("/static/{name}", sync(static)),
         Route("/favicon.ico", lambda request: Response(status_code=204)),
     ]

@@ -84,7 +84,10 @@ def cmd_serve(args) -> int:
     if not folder.is_dir():
         raise QuarcError(f"{folder} is not a folder (pass a folder of runs, or one run folder)")
     sock = bind(args.host, args.port)
-    app = create_app(folder, remote=not is_loopback(args.host))
+    from quarc.apps.web.runs import discover
+
+    one_run = list(discover(folder).values()) == [folder]  # a run folder itself: no play/ inside it
+    app = create_app(folder, remote=not is_loopback(args.host), launcher=None if one_run else DESK)
     print(f"quarc: serving {folder} at {url_of(sock)} (Ctrl-C to stop)", flush=True)
     Server(app, sock).run()
     return 0

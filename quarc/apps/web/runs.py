@@ -138,6 +138,23 @@ class Run:
         return isinstance(summary, dict) and bool(summary.get("paper"))
 
     @property
+    def outputs_pending(self) -> bool:
+        """Whether a run that has just finished is still writing its summary, plots and report
+        (``quarc eval`` writes them after its last row): its page keeps polling until they are
+        there. A run whose last row is older than a minute is not waited for."""
+        if self.status != "finished":
+            return False
+        try:
+            rows_at = (self.path / "results.jsonl").stat().st_mtime
+        except OSError:
+            return False
+        try:
+            report_at = (self.path / "report.html").stat().st_mtime
+        except OSError:
+            report_at = 0.0
+        return report_at < rows_at and time.time() - rows_at < 60.0
+
+    @property
     def total(self) -> int | None:
         n = self.record.get("episodes")
         return n if isinstance(n, int) else None

@@ -1,0 +1,158 @@
+"""What the app's pages show of a run, in words: its marks, its model, every table of the report
+(computed by the same eval functions that write ``summary.json``), the episode list sorted and
+paged, and one episode's steps prepared for the stepper.
+
+Nothing here computes a score of its own: the tables come from :func:`quarc.eval.summary.summarise`
+and :func:`quarc.eval.variant_scores.variant_scores`, as the report's do.
+"""
+
+from __future__ import annotations
+
+import json
+
+from quarc.eval import variant_scores as V
+from quarc.eval.results import episode_id, file_id
+from quarc.eval.summary import summarise
+from quarc.eval.table import constraint_order
+from quarc.tasks.model import TABLE_ORDER
+
+#: The success table's rows, in the paper's order.
+CATEGORIES = [c.title for c in TABLE_ORDER]
+#: Episodes per page of a run's episode list (a 1,350-episode run paints in well under a second).
+PAGE_SIZE = 100
+#: Columns the episode list sorts by: name -> key of a row.
+SORTS = {
+    "task": lambda r: (str(r["task"]), r["seed"]),
+    "category": lambda r: (_cat_index(r), str(r["task"]), r["seed"]),
+    "planner": lambda r: (str(r["planner"]), _cat_index(r), str(r["task"]), r["seed"]),
+    "seed": lambda r: (r["seed"], str(r["task"])),
+    "verdict": lambda r: (bool(r.get("success")), _cat_index(r), str(r["task"])),
+    "steps": lambda r: (r.get("steps") or 0, str(r["task"])),
+    "calls": lambda r: (r.get("model_calls") or 0, str(r["task"])),
+}
+
+
+def _cat_index(r: dict) -> int:
+    c = r.get("category")
+    return CATEGORIES.index(c) if c in CATEGORIES else len(CATEGORIES)
+
+
+def _rate(v) -> str:
+    return f"{v * 100:g}%" if isinstance(v, (int, float)) and 0 <= v <= 1 else str(v)
+
+
+def marks(config: dict) -> list[dict]:
+    """What makes a run other than plain episodes: faults, perturbations, paraphrases, jitter."""
+    out = []
+    faults = config.get("faults") or {}
+    if isinstance(faults, dict) and faults:
+        out.append({"kind": "faults", "text": "faults " + ", ".join(f"{k} {_rate(v)}" for k, v in faults.items())})
+    perturb = config.get("perturb") or {}
+    if isinstance(perturb, dict) and perturb:
+        out.append({"kind": "perturb",
+                    "text": "perturbed object lists " + ", ".join(f"{k} {_rate(v)}" for k, v in perturb.items())})
+    for key, word in (("paraphrases", "paraphrases"), ("jitter", "jittered layouts")):
+        n = config.get(key)
+        if isinstance(n, int) and n > 0:
+            out.append({"kind": key, "text": f"{n} {word}"})
+    return out
+
+
+def _needs_model(planner: str) -> bool:
+    from quarc.planners.registry import needs_model
+
+    try:
+        return needs_model(planner)
+    except Exception:  # a plugin's planner that is not installed here: it may use one
+        return True
+
+
+def model_of(config: dict, rows: list[dict], planners: list[str]) -> str:
+    """The model the run's planners use, ``-`` when none does. Before the first row (a run killed
+    early) it is the one ``config.json`` names, if a planner of the run needs a model."""
+    if rows:
+        names = sorted({str(r["model"]) for r in rows if r.get("model")})
+        if names:
+            return ", ".join(names)
+        if all(not _needs_model(p) for p in planners):
+            return "-"
+    named = config.get("model")
+    return str(named) if named and any(_needs_model(p) for p in planners) else "-"
+
+
+def planner_model(planner: str, rows: list[dict], config: dict) -> str:
+    names = sorted({str(r["model"]) for r in rows if r["planner"] == planner and r.get("model")})
+    if names:
+        return ", ".join(names)
+    return str(config.get("model")) if _needs_model(planner) and config.get("model") else "-"
+
+
+def variant_count(config: dict) -> int:
+    def n(key):
+        v = config.get(key)
+        return v if isinstance(v, int) and v > 0 else 1
+
+    return n("paraphrases") * n("jitter")
+
+
+def tables(rows: list[dict], planners: list[str], config: dict) -> dict:
+    """Every table of the report for ``rows``: what :func:`summarise` and :func:`variant_scores` give."""
+    planners = [p for p in planners if any(r["planner"] == p for r in rows)]
+    if not planners:
+        return {}
+    s = summarise(rows, planners)
+    out = {"table": s["table"], "planners": s["planners"], "constraints": s.get("constraints"),
+           "constraint_rows": constraint_order(s["constraints"]) if s.get("constraints") else [],
+           "recovery": s.get("recovery"), "perturbation": s.get("perturbation"),
+           "models": {p: planner_model(p, rows, config) for p in planners}}
+    variants = V.variant_scores(rows, planners)
+    if variants:
+        k = variant_count(config)
+        out["variants"] = {"k": k, "planners": variants, "cell": V.cell,
+                           "categories": V._rows(variants, "categories"),
+                           "constraints": V._rows(variants, "constraints")}
+    return out
+
+
+def episode_list(rows: list[dict], sort: str | None, desc: bool, page: int) -> dict:
+    """The page ``page`` (1-based) of the episodes, sorted by ``sort`` (default: planner, then the
+    success table's category order)."""
+    key = SORTS.get(sort or "planner", SORTS["planner"])
+    ordered = sorted(rows, key=key, reverse=desc)
+    pages = max(1, -(-len(ordered) // PAGE_SIZE))
+    page = min(max(1, page), pages)
+    shown = [dict(r, fid=file_id(episode_id(r["planner"], r["task"], r["seed"])))
+             for r in ordered[(page - 1) * PAGE_SIZE:page * PAGE_SIZE]]
+    return {"rows": shown, "page": page, "pages": pages, "total": len(ordered), "sort": sort if sort in SORTS else "",
+            "desc": desc, "first": (page - 1) * PAGE_SIZE + 1 if shown else 0,
+            "last": (page - 1) * PAGE_SIZE + len(shown)}
+
+
+def steps_view(tr: dict) -> list[dict]:
+    """Each step of a trace as the stepper shows it."""
+    out = []
+    struck: dict = {}
+    for f in tr.get("injected") or []:
+        if isinstance(f, dict):
+            struck.setdefault(f.get("step"), []).append(f)
+    for s in tr.get("steps") or []:
+        o = s.get("outcome") or {}
+        t = s.get("trace") or {}
+        affordance = [{"skill": a.get("skill"), "feasible": a.get("feasible"),
+                       "why": "; ".join(f.get("message", "") for f in a.get("failures") or [])}
+                      for a in t.get("affordance") or []]
+        record = json.dumps(t, indent=1, default=str) if t.get("source") and not t.get("calls") else None
+        out.append({"index": s.get("index"), "skill": s.get("skill"), "image": s.get("image"),
+                    "effect": o.get("effect", ""), "has_outcome": bool(o),
+                    "infeasible": bool(o) and not o.get("feasible", True),
+                    "failures": [f.get("message", "") for f in o.get("failures") or []],
+                    "description": t.get("description"),
+                    "vote": json.dumps(t["vote"]) if t.get("vote") else None,
+                    "discrepancy": json.dumps(t["discrepancy"]) if t.get("discrepancy") else None,
+                    "affordance": affordance, "replans": t.get("replans"),
+                    "buffer_before": json.dumps(t["buffer_before"]) if t.get("buffer_before") else None,
+                    "buffer_after": json.dumps(t["buffer_after"]) if t.get("buffer_after") else None,
+                    "feedback": list(t.get("feedback") or []), "policy": t.get("policy"),
+                    "calls": list(t.get("calls") or []), "record": record, "source": t.get("source"),
+                    "faults": struck.get(s.get("index"), [])})
+    return out
