@@ -1,8 +1,8 @@
 """The web app in a real browser (Debian's chromium through Playwright) against the real
 ``quarc serve`` / ``quarc play`` / ``quarc eval --serve`` on a free loopback port.
 
-``QUARC_SCREENSHOTS=docs/images python -m pytest tests/test_web_browser.py`` also rewrites the
-README's screenshots (docs/images/web-*.png).
+``QUARC_SCREENSHOTS=docs/images python -m pytest tests/test_web_browser.py`` also rewrites two
+screenshots of docs/web.md (web-runs.png, web-live.png); docs/screenshots.py makes the others.
 """
 
 import http.client
@@ -116,7 +116,7 @@ def test_run_list_run_and_episode_pages_show_what_the_report_shows(page, server,
         assert total == 10 and loaded >= 1
     else:
         assert total == loaded == 0
-    screenshot(page, tmp_path, "episode")
+    screenshot(page, tmp_path, "t-episode")
     page.click("text=all episodes")  # the report's own link goes back to the run
     page.wait_for_url("**/runs/tiny/")
 
@@ -140,7 +140,7 @@ def test_compare_marks_the_first_divergence(page, server, tmp_path):
     assert "both succeeded 1" in page.inner_text("#tally")
     sides = page.locator(".side table")
     assert sides.count() == 2 and all("100.0%" in t for t in sides.all_inner_texts())
-    screenshot(page, tmp_path, "compare")
+    screenshot(page, tmp_path, "t-compare")
 
 
 # --- live -----------------------------------------------------------------------------------
@@ -291,7 +291,7 @@ def test_a_person_plays_a_task_to_success_and_it_matches_replay(page, tmp_path):
         if SIM == "mujoco":
             total, loaded = _images_loaded(page)
             assert total == loaded == 1
-        screenshot(page, tmp_path, "play")
+        screenshot(page, tmp_path, "t-play")
         seen = set()
         for skill in answer:
             if SIM == "mujoco":

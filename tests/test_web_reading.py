@@ -148,7 +148,7 @@ def test_compare_shows_the_reasons_the_faults_and_where_it_became_unsolvable(pag
         assert "unsolvable from step 2" in b.inner_text()
     assert "success" in task.locator("td.side-a").inner_text()
     assert page.locator('h2 .mark[data-mark="faults"]').count() == 1  # B's header says faults were on
-    screenshot(page, tmp_path, "compare")
+    screenshot(page, tmp_path, "t-compare")
 
 
 # --- defect 4: a live run's plots without a reload; the end of a human run -----------------
@@ -268,7 +268,7 @@ def test_the_episode_stepper_shows_one_frame_at_a_time(page, server, runs, tmp_p
         assert shot.evaluate("() => document.images[0].naturalWidth") == 480  # the image as recorded
         shot.close()
     page.fill("#step-slider", "1")
-    screenshot(page, tmp_path, "episode")
+    screenshot(page, tmp_path, "t-episode")
     # a step's feedback and the fault that struck it are beside its frame
     page.goto(server.url + "runs/faulted/episodes/reference__distance__1__0.html")
     trace = json.loads((runs / "faulted" / "traces" / "reference__distance__1__0.json").read_text())
@@ -293,7 +293,7 @@ def test_runs_with_faults_and_variants_are_marked_in_the_index_and_the_run_heade
     page.goto(server.url + "runs/faulted/")
     assert page.locator('h1 .mark[data-mark="faults"]').count() == 1
     assert page.locator('#episodes .mark[data-mark="faults"]').count() >= 1  # the episodes a fault struck
-    screenshot(page, tmp_path, "run")
+    screenshot(page, tmp_path, "t-run")
 
 
 def test_error_pages_have_the_site_header_and_a_way_back(page, server):
@@ -345,7 +345,7 @@ def test_play_is_started_from_the_index_with_faults_as_on_the_command_line(page,
         page.wait_for_url("**/play")
         page.wait_for_selector("#turn", timeout=60000)
         assert "distance/1" in page.inner_text("h1")
-        screenshot(page, tmp_path, "play")
+        screenshot(page, tmp_path, "t-play")
         _done(page)
         page.wait_for_selector("#verdict", timeout=60000)
         page.wait_for_function("() => document.querySelector('#next').textContent.includes('The run is finished')",

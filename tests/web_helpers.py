@@ -17,7 +17,8 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
                  "--disable-component-update", "--disable-sync"]
 ROOT = Path(__file__).resolve().parent.parent
-#: Set QUARC_SCREENSHOTS=docs/images to regenerate the README's screenshots.
+#: Set QUARC_SCREENSHOTS=docs/images to regenerate the screenshots the browser tests make for
+#: docs/web.md (the runs list, a live run); docs/screenshots.py makes the run, episode, compare and play pages.
 SHOTS = os.environ.get("QUARC_SCREENSHOTS")
 FAKE_KEY = "sk-test-NEVER-SHOWN-0123456789abcdefghij"
 
@@ -82,7 +83,8 @@ class Quarc:
 
 
 def screenshot(page, tmp_path: Path, name: str) -> Path:
-    """A screenshot of ``page``; with $QUARC_SCREENSHOTS also a small PNG ``web-<name>.png`` there."""
+    """A screenshot of ``page`` (that it is not blank is checked); with $QUARC_SCREENSHOTS also a small
+    PNG ``web-<name>.png`` there, unless ``name`` starts with ``t-``."""
     from PIL import Image
 
     raw = tmp_path / f"{name}.png"
@@ -90,7 +92,7 @@ def screenshot(page, tmp_path: Path, name: str) -> Path:
     img = Image.open(raw).convert("RGB")
     lo, hi = img.convert("L").getextrema()
     assert hi - lo > 100, f"the {name} screenshot is blank"
-    if SHOTS:
+    if SHOTS and not name.startswith("t-"):  # t-: a test's own look at a page docs/screenshots.py shows
         folder = Path(SHOTS) if Path(SHOTS).is_absolute() else ROOT / SHOTS
         folder.mkdir(parents=True, exist_ok=True)
         out = folder / f"web-{name}.png"
