@@ -304,3 +304,29 @@ def test_play_says_the_run_is_finished_once_no_episode_is_left(tmp_path):
     assert r.status_code == 200 and 'id="verdict"' in r.text
     assert "The run is finished." in r.text and "next episode" not in r.text
     assert r.headers["X-Quarc-Live"] == "0"  # nothing more to wait for
+
+
+def test_playing_from_the_index_is_offered_only_on_loopback_and_from_the_apps_own_page(tmp_path):
+    pytest.importorskip("starlette")
+    from starlette.testclient import TestClient
+
+    from quarc.apps.web.app import create_app
+    from quarc.planners.human import Desk
+
+    desk = Desk()
+    body = {"tasks": "quarc", "task": "distance/1", "sim": "symbolic"}
+    remote = TestClient(create_app(tmp_path, remote=True, launcher=desk), base_url="http://192.0.2.7")
+    assert 'id="launch-off"' in remote.get("/").text and 'id="launch"' not in remote.get("/").text
+    assert remote.post("/play/start", data=dict(body, csrf=remote.app.state.web.csrf)).status_code == 403
+    local = TestClient(create_app(tmp_path, launcher=desk), base_url="http://127.0.0.1")
+    assert 'id="launch"' in local.get("/").text
+    assert local.post("/play/start", data=dict(body, csrf="stale")).status_code == 403
+    foreign = local.post("/play/start", data=dict(body, csrf=local.app.state.web.csrf),
+                         headers={"Origin": "http://evil.example"})
+    assert foreign.status_code == 403
+    bad = local.post("/play/start", data=dict(body, task="distance/99", csrf=local.app.state.web.csrf),
+                     follow_redirects=False)
+    assert bad.status_code == 303 and "did%20you%20mean" in bad.headers["location"]
+    assert not (tmp_path / "play").exists() and local.app.state.web.play_thread is None  # nothing started
+    plain = TestClient(create_app(tmp_path), base_url="http://127.0.0.1")  # eval --serve, play: no form
+    assert 'id="launch"' not in plain.get("/").text and plain.post("/play/start", data=body).status_code == 404
