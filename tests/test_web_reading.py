@@ -288,7 +288,7 @@ def test_runs_with_faults_and_variants_are_marked_in_the_index_and_the_run_heade
     assert page.locator('#run-list tr[data-run="faulted"] .mark[data-mark="faults"]').inner_text() == \
         "faults scoop-empty 100%"
     assert page.locator('#run-list tr[data-run="variants"] .mark[data-mark="paraphrases"]').inner_text() == \
-        "2 paraphrases"
+        "2 phrasings per task"
     assert page.locator('#run-list tr[data-run="tiny"] .mark').count() == 0
     page.goto(server.url + "runs/faulted/")
     assert page.locator('h1 .mark[data-mark="faults"]').count() == 1

@@ -51,10 +51,10 @@ def marks(config: dict) -> list[dict]:
     if isinstance(perturb, dict) and perturb:
         out.append({"kind": "perturb",
                     "text": "perturbed object lists " + ", ".join(f"{k} {_rate(v)}" for k, v in perturb.items())})
-    for key, word in (("paraphrases", "paraphrases"), ("jitter", "jittered layouts")):
+    for key, word in (("paraphrases", "phrasings"), ("jitter", "layouts")):  # the task's own among them
         n = config.get(key)
-        if isinstance(n, int) and n > 0:
-            out.append({"kind": key, "text": f"{n} {word}"})
+        if isinstance(n, int) and n > 1:
+            out.append({"kind": key, "text": f"{n} {word} per task"})
     return out
 
 
