@@ -74,15 +74,16 @@ def _short(value, n: int = 60) -> str:
     return text if len(text) <= n else text[: n - 3] + "..."
 
 
-def one_line(err: ValidationError, where: str = "") -> str:
-    """The errors of ``err`` as one line: ``where: path.to.field: message (got value)``."""
+def one_line(err: ValidationError, where: str = "", echo: bool = True) -> str:
+    """The errors of ``err`` as one line: ``where: path.to.field: message (got value)``; with
+    ``echo=False`` only the value's type is named (options that may hold a credential)."""
     parts = []
     seen = set()
     for e in err.errors(include_url=False):
         loc = _loc(e["loc"])
         msg = e["msg"]
         if e["type"] not in ("unknown_key", "value_error", "missing", "assertion_error") and "input" in e:
-            msg += f" (got {_short(e['input'])})"
+            msg += f" (got {_short(e['input'])})" if echo else f" (got a value of type {type(e['input']).__name__})"
         if e["type"] == "literal_error" and isinstance(e.get("input"), str):  # "hgh" -> did you mean 'high'
             known = re.findall(r"'([^']*)'", str((e.get("ctx") or {}).get("expected", "")))
             msg += did_you_mean(e["input"].lower(), known) or did_you_mean(e["input"], known)

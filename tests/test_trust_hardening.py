@@ -421,3 +421,15 @@ def test_a_short_password_leaves_its_url_but_is_not_scrubbed_from_every_text(tmp
     assert public_url("http://bob:user@h/v1") == "http://h/v1"  # taken out of the URL...
     p = write_atomic(tmp_path / "t.json", '{"role": "user"}')
     assert p.read_text() == '{"role": "user"}'  # ...but a word of a trace stays a word
+
+
+@pytest.mark.parametrize("option", ["extra_body=sk-thisisasecret1234", "timeout=sk-thisisasecret1234"])
+def test_a_mistyped_model_option_is_refused_without_echoing_its_value(tmp_path, capsys, option):
+    """A credential given to the wrong option (a string where a dictionary or a number belongs) is
+    refused with one line that names the option and the value's type, never the value."""
+    rc = main(["eval", "--planner", "cot", "--model", "gpt-4o", "--base-url", "http://127.0.0.1:9/v1",
+               "--model-option", option, "--sim", "symbolic", "--out", str(tmp_path / "run")])
+    err = capsys.readouterr().err
+    assert rc == 2 and err.count("\n") == 1 and option.split("=")[0] in err
+    assert "thisisasecret" not in err and "type str" in err
+    assert not (tmp_path / "run").exists()

@@ -84,5 +84,5 @@ def check_backend_options(backend: str, options: dict) -> dict:
     try:
         m = schema.model_validate(options)
     except ValidationError as e:
-        raise QuarcError(one_line(e, f"model backend {backend!r}")) from None
+        raise QuarcError(one_line(e, f"model backend {backend!r}", echo=False)) from None  # a value may be a key
     return {k: getattr(m, k) for k in options}
