@@ -37,6 +37,7 @@ from __future__ import annotations
 import math
 import random
 from dataclasses import dataclass, field, replace
+from enum import Enum
 
 from quarc.suites.generator import (MIN_GAP, _bowl, _dumbwaiter_tail, _Palette, _scoop_steps, _spot, _spot_where, draw_tasks,
                                   raw_task, signature)
@@ -240,173 +241,270 @@ def _close_amounts(rng) -> tuple[int, int]:
     raise Reject("no close amounts")
 
 
-def compose(rng: random.Random, layout: Layout, tags: tuple[str, ...]):
-    """One draft of a task combining ``tags``: (bowls, instruction, plan, wrong plans, orders, tags)."""
+class Role(str, Enum):
+    """What a bowl placed in a special spot (or named by the spatial phrase) is in the orders."""
+
+    SOURCE = "source"  # the first order's source
+    TARGET = "target"  # the first order's target
+    TARGET2 = "target2"  # the second order's target
+    OTHER = "other"  # no order's bowl
+
+
+@dataclass(frozen=True)
+class Combo:
+    """The constraints a draft combines, and what follows from them for the reference."""
+
+    multi: bool
+    far: bool
+    holder: bool
+    door: bool
+    quantity: bool
+    relative: bool
+
+    @classmethod
+    def of(cls, want: set) -> Combo:
+        return cls("multi" in want, "reach" in want, "holder" in want, "door" in want, "quantity" in want,
+                   "relative" in want)
+
+    @property
+    def removal(self) -> bool:
+        """The holder blocker is sent up in the dumbwaiter (another bowl must be pulled too)."""
+        return self.holder and (self.far or self.door)
+
+    @property
+    def blocker(self) -> bool:
+        """A bowl blocks the holder and is pulled to the staging spot."""
+        return self.holder and not self.removal
+
+
+@dataclass
+class Draft:
+    """A task being composed: the scene, the reference's parts, and the bowls the orders use."""
+
+    combo: Combo
+    want: set
+    sc: Scene
+    plan: Plan
+    send: bool  # the filled bowl goes up in the dumbwaiter
+    rel_role: Role | None  # the bowl the relative phrase names (source or target), if any
+    top1: str  # the first order's topping
+    src1: Bowl | None = None
+    dst1: Bowl | None = None
+    src2: Bowl | None = None
+    dst2: Bowl | None = None
+    twin: Bowl | None = None  # the less full bowl of a quantity pair
+    low: int | None = None  # its amount, drawn with the fuller one's
+    cands: list[Bowl] = field(default_factory=list)  # the relative phrase's look-alikes
+    phrase: Phrase | None = None
+
+
+def _start(rng: random.Random, layout: Layout, tags: tuple[str, ...]) -> Draft:
+    """The draft's decisions before any bowl is placed: what is sent up, what the phrase names."""
     want = set(tags)
     sc = Scene(rng, layout)
-    multi, far, holder, door = "multi" in want, "reach" in want, "holder" in want, "door" in want
-    quantity, relative = "quantity" in want, "relative" in want
-    removal = holder and (far or door)
-    if removal:
+    c = Combo.of(want)
+    if c.removal:
         want.add("multi")
-    plan = Plan()
-    sc.pulls = far or holder or door
+    sc.pulls = c.far or c.holder or c.door
     #: the filled bowl goes up in the dumbwaiter: always with the door constraint, sometimes else
-    send = (door and not removal) or (not (removal or holder or far) and rng.random() < 0.15)
-    sc.uses_door = send or removal
+    send = (c.door and not c.removal) or (not (c.removal or c.holder or c.far) and rng.random() < 0.15)
+    sc.uses_door = send or c.removal
     # the relative phrase names the source (topping look-alikes) or the target (tofu look-alikes)
     rel_role = None
-    if relative:
-        rel_role = "source" if far else ("target" if quantity else rng.choice(["source", "target"]))
-    top1 = sc.pal.topping()
-    # --- bowls in special places first ---------------------------------------------------------
-    H = D = None
-    if removal:
+    if c.relative:
+        rel_role = Role.SOURCE if c.far else (Role.TARGET if c.quantity else rng.choice([Role.SOURCE, Role.TARGET]))
+    return Draft(c, want, sc, Plan(), send, rel_role, sc.pal.topping())
+
+
+def _other_bowl(sc: Scene, xy) -> Bowl:
+    """A bowl no order uses: of a fresh topping, or empty or of tofu pudding."""
+    if sc.rng.random() < 0.5:
+        return sc.add(xy, sc.pal.topping(), 1600)
+    return sc.add(xy, tofu=sc.rng.random() < 0.5)
+
+
+def _place_role(d: Draft, xy, role: Role) -> Bowl:
+    """The bowl at ``xy`` in ``role``, recorded as that order's bowl."""
+    rng, sc = d.sc.rng, d.sc
+    if role is Role.SOURCE:
+        d.src1 = sc.add(xy, d.top1, 1600)
+        return d.src1
+    if role is Role.TARGET:
+        d.dst1 = sc.add(xy, tofu=rng.random() < 0.7)
+        return d.dst1
+    if role is Role.TARGET2:
+        d.dst2 = sc.add(xy, tofu=rng.random() < 0.6)
+        return d.dst2
+    return _other_bowl(sc, xy)
+
+
+def _draw_roles(d: Draft) -> tuple[Role | None, Role | None]:
+    """The roles of the holder blocker and of the bowl in the door's sweep (None: no such bowl)."""
+    rng, c = d.sc.rng, d.combo
+    blocker = door = None
+    if c.blocker:
+        blocker = rng.choice([Role.TARGET, Role.TARGET, Role.SOURCE, Role.OTHER] if not (c.quantity or c.relative)
+                             else [Role.TARGET, Role.OTHER])
+        if c.multi:
+            blocker = rng.choice([Role.TARGET, Role.TARGET2, Role.OTHER])
+    if c.door:
+        door = rng.choice([Role.TARGET, Role.TARGET, Role.OTHER])
+        if c.multi:
+            door = rng.choice([Role.TARGET, Role.TARGET2, Role.OTHER])
+        if c.relative:
+            door = Role.OTHER
+    return blocker, door
+
+
+def _source_amount(d: Draft) -> int:
+    """The first source's amount: a quantity pair's fuller one (the less full one's kept for the twin)."""
+    if not d.combo.quantity:
+        return 1600
+    amount, d.low = _close_amounts(d.sc.rng)
+    return amount
+
+
+def _place_special(d: Draft) -> None:
+    """The bowls in special places: the holder blocker sent up, the far source, the holder
+    blocker pulled, the bowl in the door's sweep."""
+    rng, sc, c = d.sc.rng, d.sc, d.combo
+    if c.removal:
         kind = rng.choice(["topping", "tofu"])
-        H = sc.add(sc.holder(), sc.pal.topping() if kind == "topping" else None, 1600, tofu=kind == "tofu")
-        plan.removal = H
-    blocker_role = None
-    if holder and not removal:
-        blocker_role = rng.choice(["target", "target", "source", "other"] if not (quantity or relative)
-                                  else ["target", "other"])
-        if multi:
-            blocker_role = rng.choice(["target", "target2", "other"])
-    if door:
-        door_role = rng.choice(["target", "target", "other"])
-        if multi:
-            door_role = rng.choice(["target", "target2", "other"])
-        if relative:
-            door_role = "other"
-    src1 = twin = dst1 = dst2 = None
-    if far:
-        amount = 1600
-        if quantity:
-            amount, low = _close_amounts(rng)
-        src1 = sc.add(sc.far(), top1, amount)
-        plan.pull = src1
-    if holder and not removal:
-        xy = sc.holder()
-        if blocker_role == "source":
-            src1 = sc.add(xy, top1, 1600)
-        elif blocker_role == "target":
-            dst1 = sc.add(xy, tofu=rng.random() < 0.7)
-        elif blocker_role == "target2":
-            dst2 = sc.add(xy, tofu=rng.random() < 0.6)
-        else:
-            sc.add(xy, sc.pal.topping(), 1600) if rng.random() < 0.5 else sc.add(xy, tofu=rng.random() < 0.5)
-        H = sc.bowls[-1]
-        plan.pull = H
-    if door:
-        xy = sc.door()
-        if door_role == "target":
-            dst1 = sc.add(xy, tofu=rng.random() < 0.7)
-        elif door_role == "target2":
-            dst2 = sc.add(xy, tofu=rng.random() < 0.6)
-        else:
-            sc.add(xy, sc.pal.topping(), 1600) if rng.random() < 0.5 else sc.add(xy, tofu=rng.random() < 0.5)
-        D = sc.bowls[-1]
-        plan.door_pull = D
-    # --- the relative phrase's look-alikes -------------------------------------------------
-    cands: list[Bowl] = []
-    if relative:
-        ncand = rng.choice([2, 3, 3])
-        line = sc.line() if rng.random() < 0.5 else None
-        if rel_role == "source":
-            if src1 is not None:
-                cands.append(src1)
-            if line:
-                a, m, c = line
-                sc.add(a, sc.pal.topping(), 1600) if rng.random() < 0.5 else sc.add(a, tofu=False)
-                sc.add(c, sc.pal.topping(), 1600) if rng.random() < 0.5 else sc.add(c, tofu=False)
-                cands.append(sc.add(m, top1, 1600))
-            while len(cands) < ncand:
-                cands.append(sc.add(sc.normal(), top1, 1600))
-        else:
-            if line:
-                a, m, c = line
-                sc.add(a, sc.pal.topping(), 1600) if rng.random() < 0.5 else sc.add(a)
-                sc.add(c, sc.pal.topping(), 1600) if rng.random() < 0.5 else sc.add(c)
-                cands.append(sc.add(m, tofu=True))
-            while len(cands) < ncand:
-                cands.append(sc.add(sc.normal(), tofu=True))
-    # --- the orders ------------------------------------------------------------------------
-    if src1 is None and rel_role != "source":
-        amount = 1600
-        if quantity:
-            amount, low = _close_amounts(rng)
-        src1 = sc.add(sc.normal(), top1, amount)
-    if quantity:
-        twin = sc.add(sc.normal(), top1, low)
-    if dst1 is None and rel_role != "target":  # a bowl sent up must be one the arm can lift
-        dst1 = sc.add(sc.normal(min_radius=MIN_HANDLED_RADIUS + 0.005 if send else 0.0), tofu=rng.random() < 0.6)
-    orders_: list[tuple[str, str]] = []
-    src2 = None
-    if multi:
-        src2 = sc.add(sc.normal(), sc.pal.topping(), rng.choice([1400, 1600]))
-        if dst2 is None:  # a second bowl, or both toppings into the same one
-            dst2 = sc.add(sc.normal(), tofu=rng.random() < 0.6) if rng.random() < 0.6 or dst1 is None else dst1
-    # --- distractors up to four or five bowls ----------------------------------------------
+        d.plan.removal = sc.add(sc.holder(), sc.pal.topping() if kind == "topping" else None, 1600, tofu=kind == "tofu")
+    blocker_role, door_role = _draw_roles(d)
+    if c.far:
+        amount = _source_amount(d)
+        d.src1 = d.plan.pull = sc.add(sc.far(), d.top1, amount)
+    if blocker_role is not None:
+        d.plan.pull = _place_role(d, sc.holder(), blocker_role)
+    if door_role is not None:
+        d.plan.door_pull = _place_role(d, sc.door(), door_role)
+
+
+def _place_lookalikes(d: Draft) -> None:
+    """The relative phrase's look-alikes: bowls of the first topping (source) or of tofu pudding
+    (target), sometimes three in a row with two other bowls as the row's ends."""
+    if d.rel_role is None:
+        return
+    rng, sc = d.sc.rng, d.sc
+
+    def lookalike(xy) -> Bowl:
+        return sc.add(xy, d.top1, 1600) if d.rel_role is Role.SOURCE else sc.add(xy, tofu=True)
+
+    ncand = rng.choice([2, 3, 3])
+    line = sc.line() if rng.random() < 0.5 else None
+    if d.rel_role is Role.SOURCE and d.src1 is not None:
+        d.cands.append(d.src1)
+    if line:
+        a, m, c = line
+        for end in (a, c):
+            sc.add(end, sc.pal.topping(), 1600) if rng.random() < 0.5 else sc.add(end)
+        d.cands.append(lookalike(m))
+    while len(d.cands) < ncand:
+        d.cands.append(lookalike(sc.normal()))
+
+
+def _place_orders(d: Draft) -> None:
+    """The orders' bowls not placed yet: the first source (and its less full twin), the first
+    target, the second order's source and target."""
+    rng, sc = d.sc.rng, d.sc
+    if d.src1 is None and d.rel_role is not Role.SOURCE:
+        amount = _source_amount(d)
+        d.src1 = sc.add(sc.normal(), d.top1, amount)
+    if d.combo.quantity:
+        d.twin = sc.add(sc.normal(), d.top1, d.low)
+    if d.dst1 is None and d.rel_role is not Role.TARGET:  # a bowl sent up must be one the arm can lift
+        d.dst1 = sc.add(sc.normal(min_radius=MIN_HANDLED_RADIUS + 0.005 if d.send else 0.0), tofu=rng.random() < 0.6)
+    if d.combo.multi:
+        d.src2 = sc.add(sc.normal(), sc.pal.topping(), rng.choice([1400, 1600]))
+        if d.dst2 is None:  # a second bowl, or both toppings into the same one
+            d.dst2 = sc.add(sc.normal(), tofu=rng.random() < 0.6) if rng.random() < 0.6 or d.dst1 is None else d.dst1
+
+
+def _place_distractors(d: Draft) -> None:
+    """Bowls no order uses, up to four or five bowls; never a look-alike of the phrase's bowls."""
+    rng, sc = d.sc.rng, d.sc
     total = rng.choice([4, 5, 5])
     while len(sc.bowls) < total:
         try:
             xy = sc.distractor()
         except Reject:
             break
-        k = rng.random()
-        if relative and k < 0.5:
-            # an unrelated bowl, never a look-alike of the phrase's bowls
-            sc.add(xy, sc.pal.topping(), rng.choice([1200, 1600])) if rel_role == "target" else sc.add(xy)
-        elif k < 0.5:
-            sc.add(xy, sc.pal.topping(), rng.choice([1200, 1600]))
+        if rng.random() < 0.5:
+            sc.add(xy) if d.rel_role is Role.SOURCE else sc.add(xy, sc.pal.topping(), rng.choice([1200, 1600]))
         else:
-            sc.add(xy, tofu=rng.random() < 0.5 and not (relative and rel_role == "target"))
+            sc.add(xy, tofu=rng.random() < 0.5 and d.rel_role is not Role.TARGET)
     if len(sc.bowls) < 4:
         raise Reject("fewer than four bowls")
-    # --- the phrase ------------------------------------------------------------------------
-    phrase: Phrase | None = None
-    if relative:
-        pos0 = {b.color: (b.x, b.y) for b in sc.bowls}
-        after = dict(pos0)
-        for p in (plan.door_pull, plan.pull):
-            if p is not None:
-                after[p.color] = layout.staging_xy
-        names = [c.color for c in cands]
-        anchors = [b.color for b in sc.bowls if b not in cands]
-        found = phrases(_noun(cands[0]), names, anchors, [pos0, after], layout)
-        if rel_role == "source" and far:
-            found = [p for p in found if p.chosen == src1.color]
-        elif rel_role == "source":
-            found = [p for p in found if layout.reachable(S.SCOOP, *pos0[p.chosen])]
-        else:
-            found = [p for p in found if layout.reachable(S.DROP_FOOD, *pos0[p.chosen])]
-        if not found:
-            raise Reject("no clear spatial phrase")
-        betweens = [p for p in found if " between " in p.text]
-        if betweens and rng.random() < 0.7:  # the rarest kind of phrase, taken when the layout offers it
-            found = betweens
-        phrase = rng.choice(found)
-        pick = next(b for b in sc.bowls if b.color == phrase.chosen)
-        if rel_role == "source":
-            src1 = pick
-        else:
-            dst1 = pick
-    # counts: up to three scoops
-    if multi:
-        n1, n2 = rng.choice([(1, 1), (1, 2), (2, 1), (2, 2), (1, 3), (3, 1)])
-        plan.orders = [Order(src1, dst1, n1), Order(src2, dst2, n2)]
+
+
+def _choose_phrase(d: Draft, layout: Layout) -> None:
+    """The spatial phrase that names one look-alike (in the scene before and after the pulls),
+    and that bowl as the first order's source or target."""
+    if d.rel_role is None:
+        return
+    rng, sc, plan = d.sc.rng, d.sc, d.plan
+    pos0 = {b.color: (b.x, b.y) for b in sc.bowls}
+    after = dict(pos0)
+    for p in (plan.door_pull, plan.pull):
+        if p is not None:
+            after[p.color] = layout.staging_xy
+    names = [c.color for c in d.cands]
+    anchors = [b.color for b in sc.bowls if b not in d.cands]
+    found = phrases(_noun(d.cands[0]), names, anchors, [pos0, after], layout)
+    if d.rel_role is Role.SOURCE and d.combo.far:
+        found = [p for p in found if p.chosen == d.src1.color]
+    elif d.rel_role is Role.SOURCE:
+        found = [p for p in found if layout.reachable(S.SCOOP, *pos0[p.chosen])]
     else:
-        plan.orders = [Order(src1, dst1, rng.choice([1, 1, 2, 2, 3]))]
-    if send:
-        plan.send = dst1
-    instruction = _words(rng, sc, plan, phrase, rel_role, quantity)
-    wrong = _mistakes(plan, want, twin, phrase, rel_role, sc)
-    orders = {(o.src.color, o.dst.color, o.topping): o.n for o in plan.orders}
-    return sc.bowls, instruction, plan.steps(), wrong, orders, tuple(c for c in CONSTRAINTS if c in want)
+        found = [p for p in found if layout.reachable(S.DROP_FOOD, *pos0[p.chosen])]
+    if not found:
+        raise Reject("no clear spatial phrase")
+    betweens = [p for p in found if " between " in p.text]
+    if betweens and rng.random() < 0.7:  # the rarest kind of phrase, taken when the layout offers it
+        found = betweens
+    d.phrase = rng.choice(found)
+    pick = next(b for b in sc.bowls if b.color == d.phrase.chosen)
+    if d.rel_role is Role.SOURCE:
+        d.src1 = pick
+    else:
+        d.dst1 = pick
+
+
+def _count_orders(d: Draft) -> None:
+    """The orders, up to three scoops each, and the bowl sent up at the end."""
+    rng = d.sc.rng
+    if d.combo.multi:
+        n1, n2 = rng.choice([(1, 1), (1, 2), (2, 1), (2, 2), (1, 3), (3, 1)])
+        d.plan.orders = [Order(d.src1, d.dst1, n1), Order(d.src2, d.dst2, n2)]
+    else:
+        d.plan.orders = [Order(d.src1, d.dst1, rng.choice([1, 1, 2, 2, 3]))]
+    if d.send:
+        d.plan.send = d.dst1
+
+
+def compose(rng: random.Random, layout: Layout, tags: tuple[str, ...]):
+    """One draft of a task combining ``tags``: (bowls, instruction, plan, wrong plans, orders, tags).
+
+    The stages place the bowls in a fixed order (the random draws of a seed are those of every
+    earlier version): special places first, then the phrase's look-alikes, the orders' bowls,
+    the distractors; then the phrase, the counts and the words."""
+    d = _start(rng, layout, tags)
+    _place_special(d)
+    _place_lookalikes(d)
+    _place_orders(d)
+    _place_distractors(d)
+    _choose_phrase(d, layout)
+    _count_orders(d)
+    instruction = _words(rng, d.sc, d.plan, d.phrase, d.rel_role, d.combo.quantity)
+    wrong = _mistakes(d.plan, d.want, d.twin, d.phrase, d.rel_role, d.sc)
+    orders = {(o.src.color, o.dst.color, o.topping): o.n for o in d.plan.orders}
+    return d.sc.bowls, instruction, d.plan.steps(), wrong, orders, tuple(c for c in CONSTRAINTS if c in d.want)
 
 
 def _words(rng, sc: Scene, plan: Plan, phrase: Phrase | None, rel_role, quantity: bool) -> str:
     def src_words(o: Order, first: bool) -> str:
-        if first and phrase is not None and rel_role == "source":
+        if first and phrase is not None and rel_role == Role.SOURCE:
             return f"of {o.topping} from {phrase.text}"
         if first and quantity:
             return rng.choice([f"of {o.topping} from the fuller of the two bowls of {o.topping}",
@@ -415,7 +513,7 @@ def _words(rng, sc: Scene, plan: Plan, phrase: Phrase | None, rel_role, quantity
         return f"of {o.topping}"
 
     def dst_words(o: Order, first: bool) -> str:
-        if first and phrase is not None and rel_role == "target":
+        if first and phrase is not None and rel_role == Role.TARGET:
             return phrase.text
         return f"the {o.dst.color} bowl"
 
@@ -460,8 +558,8 @@ def _mistakes(plan: Plan, want: set, twin: Bowl | None, phrase: Phrase | None, r
     if "relative" in want and phrase is not None:
         o = plan.orders[0]
         runner = next(b for b in sc.bowls if b.color == phrase.runner)
-        swapped = Order(runner, o.dst, o.n) if rel_role == "source" else Order(o.src, runner, o.n)
-        send = runner if (plan.send is o.dst and rel_role == "target") else plan.send
+        swapped = Order(runner, o.dst, o.n) if rel_role == Role.SOURCE else Order(o.src, runner, o.n)
+        send = runner if (plan.send is o.dst and rel_role == Role.TARGET) else plan.send
         out.append(replace(plan, orders=[swapped] + plan.orders[1:], send=send).steps())
     if len(plan.orders) > 1:
         for i in range(len(plan.orders)):
