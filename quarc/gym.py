@@ -38,13 +38,15 @@ from gymnasium import error, spaces
 from pydantic import Field, ValidationError
 
 from quarc.eval.episode import EpisodeLoop
+from quarc.eval.robustness import robustness
 from quarc.planners.parsing import display, lettered
 from quarc.suites import load_tasks
 from quarc.tasks.model import Task
 from quarc.errors import QuarcError
-from quarc.world.faults import FaultPlan, check_world, parse_faults
+from quarc.world.affordance import DONE_AFFORDANCE
+from quarc.world.faults import check_world, parse_faults
 from quarc.world.judge import EXTRA_STEPS
-from quarc.world.perception import parse_perturbations, perceive
+from quarc.world.perception import parse_perturbations
 from quarc.world.predicates import evaluate
 from quarc.strict import Lenient, one_line, unknown_key_message
 from quarc.tasks.skills import DONE
@@ -63,7 +65,7 @@ _Side = Annotated[int, Field(ge=16, le=7680)]
 class _EnvArguments(Lenient):
     noun = "argument"
     tasks: Annotated[str, Field(min_length=1)]
-    sim: Literal["symbolic", "mujoco"]
+    sim: Annotated[str, Field(min_length=1)]  # a registered world (checked against WORLDS below)
     physics: Literal["fast", "full"]
     image_size: tuple[_Side, _Side]
     render_mode: Literal["rgb_array"] | None
@@ -98,6 +100,8 @@ def _check_arguments(**kw) -> None:
         _EnvArguments.model_validate(kw)
     except ValidationError as e:
         raise error.Error(one_line(e, ENV_ID)) from None
+    if kw["sim"] not in WORLDS:  # any registered world: built-in or a plugin's
+        raise error.Error(f"{ENV_ID}: sim: {unknown_key_message(kw['sim'], WORLDS.names(), 'world')}")
 
 
 class QuarcEnv(gym.Env):
@@ -112,13 +116,13 @@ class QuarcEnv(gym.Env):
             raise error.Error(f"{ENV_ID}: task must be a task id or a Task, not {type(task).__name__}")
         self.faults = _rates(faults, parse_faults, "faults")
         self.perturb = _rates(perturb, parse_perturbations, "perturb")
-        if self.faults:
-            world = WORLDS.load(sim)
-            settings = {k: v for k, v in {"physics": physics}.items() if k in getattr(world, "run_settings", ())}
-            try:
+        try:
+            world = WORLDS.load(sim)  # what it can do is what its class declares (quarc.world.interface.World)
+            if self.faults:
+                settings = {k: v for k, v in {"physics": physics}.items() if k in world.run_settings}
                 check_world(sim, world, self.faults, settings)
-            except QuarcError as e:
-                raise error.Error(f"{ENV_ID}: {e}") from None
+        except QuarcError as e:
+            raise error.Error(f"{ENV_ID}: {e}") from None
         self._tasks_source = tasks
         self._suite = None if isinstance(task, Task) else load_tasks(tasks)
         self._fixed = task if isinstance(task, Task) else (self._suite.get(task) if task else None)
@@ -126,7 +130,7 @@ class QuarcEnv(gym.Env):
         self.render_mode = render_mode
         self.action_space = spaces.Discrete(MAX_SKILLS)
         obs = {"text": spaces.Text(max_length=8192, charset=CHARSET)}
-        self._renders = sim == "mujoco"
+        self._renders = world.renders
         if self._renders:
             w, h = self.image_size
             obs["image"] = spaces.Box(0, 255, (h, w, 3), dtype=np.uint8)
@@ -198,10 +202,7 @@ class QuarcEnv(gym.Env):
         extra: dict = {}
         if self.faults or self.perturb:  # the episode's draws: the seed given, else the env's generator
             s = seed if seed is not None else int(self.np_random.integers(2 ** 31 - 1))
-            if self.faults:
-                extra["faults"] = FaultPlan(dict(self.faults), s, self.task.id)
-            if self.perturb:
-                extra["objects"], extra["perturbed"] = perceive(self.task, dict(self.perturb), s)
+            extra = robustness(self, self.task, s)  # what quarc eval gives an episode of this seed
         self.loop = EpisodeLoop(self.task, self.world, extra_steps=self.extra_steps, **extra)
         self._ended = False
         return self._obs(), self._info()
@@ -229,7 +230,7 @@ class QuarcEnv(gym.Env):
             info_extra["feedback"] = rec.outcome.affordance.feedback
             info_extra["effect"] = rec.outcome.effect
         else:
-            info_extra["affordance"] = {"skill": DONE, "feasible": True, "failures": []}
+            info_extra["affordance"] = DONE_AFFORDANCE.to_dict()
             info_extra["feedback"] = ""
             info_extra["effect"] = "done"
         truncated = not terminated and len(self.loop.steps) >= self.loop.limit

@@ -75,9 +75,12 @@ _PLUGINS_LOCK = threading.RLock()
 class Registry:
     """Names of one kind (``kind`` is used in messages: "unknown planner 'x'")."""
 
-    def __init__(self, kind: str, group: str | None = None):
+    def __init__(self, kind: str, group: str | None = None, check: Callable[[str, Any], str | None] | None = None):
+        """``check(name, obj)``, when given, is asked about every object loaded: what is wrong with
+        it (a :class:`PluginError` then), or None."""
         self.kind = kind
         self.group = group
+        self.check = check
         self._entries: dict[str, Entry] = {}
         self._plugins_loaded = group is None
 
@@ -107,6 +110,16 @@ class Registry:
                                                    f"entry point {self.group}")
             self._plugins_loaded = True
 
+    def refresh_plugins(self) -> None:
+        """Forget the names found through the entry-point group, to read it again at the next look-up
+        (after a plugin was installed into, or removed from, the running interpreter's environment)."""
+        if self.group is None:
+            return
+        with _PLUGINS_LOCK:
+            for name in [n for n, e in self._entries.items() if e.origin != "code"]:
+                del self._entries[name]
+            self._plugins_loaded = False
+
     def names(self) -> list[str]:
         self._load_plugins()
         return sorted(self._entries)
@@ -127,7 +140,12 @@ class Registry:
 
     def load(self, name: str) -> Any:
         """The object registered as ``name``, imported now if it was given as a string."""
-        return self.entry(name).load(self.kind)
+        obj = self.entry(name).load(self.kind)
+        if self.check is not None:
+            wrong = self.check(name, obj)
+            if wrong:
+                raise PluginError(f"the {self.kind} {name!r} {wrong}")
+        return obj
 
     def create(self, name: str, *args, **kwargs) -> Any:
         """``load(name)(*args, **kwargs)``."""

@@ -171,6 +171,8 @@ class _Broken:
     name = "broken"
     needs_model = False
     uses_image = False
+    needs_person = False
+    run_settings = ()
 
     def reset(self, task):
         raise ConnectionError("model server at 127.0.0.1:9 refused the connection")

@@ -72,7 +72,7 @@ def test_unknown_reset_options_are_refused(options, fragment):
         env.reset(options=options)
 
 
-@pytest.mark.parametrize("kw, fragment", [({"sim": "symbolc"}, "sim: Input should be 'symbolic' or 'mujoco'"),
+@pytest.mark.parametrize("kw, fragment", [({"sim": "symbolc"}, "sim: unknown world 'symbolc'; did you mean 'symbolic'"),
                                           ({"physics": "ful"}, "physics"),
                                           ({"extra_steps": -1}, "extra_steps"),
                                           ({"image_size": (0, 0)}, "image_size"),

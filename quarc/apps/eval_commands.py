@@ -12,22 +12,20 @@ from quarc.apps.bench_files import bench_files
 from quarc.apps.bench_loop import bench_loop
 from quarc.apps.demo import run_demo
 from quarc.apps.models_commands import add_model_arguments, model_options
-from quarc.apps.output import open_output
+from quarc.apps.output import open_output, print_tables
 from quarc.apps.web.commands import add_serve_arguments, serve_eval
 from quarc.errors import QuarcError
-from quarc.eval import paper
 from quarc.eval.paper import PRESETS, is_v1_source
 from quarc.eval.lock import run_lock
 from quarc.eval.results import read_results
-from quarc.eval.variant_scores import markdown as variants_markdown
 from quarc.eval.runconfig import PAPER_IMAGE_SIZE, check_config, read_run_record
 from quarc.eval.runner import EvalConfig, run_episodes, run_eval
 from quarc.eval.summary import write_outputs
-from quarc.eval.table import markdown, robustness_markdown
 from quarc.models.cache import default_cache_path
+from quarc.planners.registry import needs_person
 from quarc.world.faults import parse_faults
 from quarc.world.perception import parse_perturbations
-from quarc.world.worlds import WORLDS
+from quarc.world.worlds import WORLDS, takes_setting
 
 
 def add_parsers(sub, bench_sub) -> None:
@@ -190,21 +188,13 @@ def cmd_eval(args) -> int:
     check_config(cfg)  # before a server starts for it
     if args.serve:
         return serve_eval(cfg, args.host, args.port, args.allow_remote)
-    if "human" in cfg.planners:
-        raise QuarcError("the planner 'human' needs a person at the web app: add --serve (or use quarc play)")
+    people = [p for p in cfg.planners if needs_person(p)]
+    if people:
+        raise QuarcError(f"the planner {people[0]!r} needs a person at the web app: add --serve (or use quarc play)")
     summary = run_eval(cfg, log=lambda m: print(m, file=sys.stderr))
-    _print_tables(summary, cfg)
+    print_tables(summary, cfg)
     print(f"\nresults: {cfg.out}/results.jsonl\nreport:  {summary['report']}")
     return _exit_code(summary, lambda m: print(m, file=sys.stderr))
-
-
-def _print_tables(summary: dict, cfg) -> None:
-    print(markdown(summary["table"], summary.get("constraints")) + robustness_markdown(summary.get("recovery"),
-                                                                                      summary.get("perturbation")))
-    if summary.get("variants"):  # --paraphrases / --jitter: mean and worst-of-K
-        print(variants_markdown(summary["variants"]["planners"], summary["variants"]["k"]))
-    if summary.get("paper"):  # --preset paper, report --compare-paper
-        print(paper.markdown(summary["paper"], paper.where(cfg.tasks, cfg.sim, cfg.physics)))
 
 
 def _exit_code(summary: dict, say) -> int:
@@ -237,7 +227,7 @@ def _report(out: Path, say, compare_paper: bool = False) -> int:
         say(f"warning: {w}")
     summary = write_outputs(cfg, rows, out, log=say, compare_paper=compare_paper)
     summary["not_run"] = max(0, rec.episodes - len(rows))
-    _print_tables(summary, cfg)
+    print_tables(summary, cfg)
     print(f"\nreport:  {summary['report']}")
     rc = _exit_code(summary, say)
     return 1 if rows.warnings else rc
@@ -283,8 +273,8 @@ def cmd_bench_loop(args) -> int:
 def cmd_bench_sweep(args) -> int:
     from quarc.apps.bench_sweep import bench_sweep  # starts a server process; only for this command
 
-    if args.physics != "fast" and args.sim != "mujoco":
-        raise QuarcError(f"--physics {args.physics} is a MuJoCo setting; the symbolic world has no physics")
+    if args.physics != "fast" and not takes_setting(args.sim, "physics"):
+        raise QuarcError(f"--physics {args.physics} is a MuJoCo setting; the {args.sim} world takes no physics setting")
     res = bench_sweep(latency_s=args.latency, concurrency=args.concurrency, workers=args.workers, planner=args.planner,
                       tasks=args.tasks, limit=args.limit, sim=args.sim, physics=args.physics,
                       image_size=args.image_size)

@@ -24,7 +24,7 @@ from quarc.models.base import GenerationParams, Message
 from quarc.models.cache import CachedModel, CacheStore
 from quarc.models.catalogue import KNOWN_MODELS
 from quarc.models.pricing import price_table
-from quarc.models.registry import backends, create_cached
+from quarc.models.registry import backends, create_cached, default_constrain
 
 CACHE_MODES = ("off", "read", "write", "readwrite")
 
@@ -166,7 +166,7 @@ def cmd_models_try(args) -> int:
     """A few closed-loop episodes of a model planner (the whole loop on a real model)."""
     model = model_from_args(args)
     opts = {"max_replans": args.max_replans} if args.max_replans is not None else {}
-    constrain = args.constrain if args.constrain is not None else (args.model or "local").split(":")[0] == "local"
+    constrain = args.constrain if args.constrain is not None else default_constrain(args.model)
     rows = try_model(model, args.task, args.planner, args.tasks, constrain=constrain, max_tokens=args.max_tokens,
                      step_limit=args.step_limit, planner_options=opts, out=args.json)
     stats = getattr(model, "stats", None)

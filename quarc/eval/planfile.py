@@ -22,7 +22,7 @@ from pydantic import Field, StringConstraints, ValidationError
 
 from quarc.errors import PlanFileError
 from quarc.strict import Strict, one_line
-from quarc.tasks.bounded import TooLarge, jsonl_lines, load_json, read_text
+from quarc.tasks.bounded import TooLarge, jsonl_lines, load_strict_json, read_text
 from quarc.tasks.limits import MAX_ID, MAX_TEXT
 
 MAX_LINE = 1_000_000  # characters
@@ -50,25 +50,12 @@ class PlanEntry:
     line: int = 0
 
 
-def _pairs(pairs):
-    out = {}
-    for k, v in pairs:
-        if k in out:
-            raise ValueError(f"the key {k!r} is given twice")
-        out[k] = v
-    return out
-
-
-def _constant(name: str):
-    raise ValueError(f"{name} is not a number")
-
-
 def parse_plan_line(line: str, where: str) -> PlanEntry:
     """One line of a plan file; :class:`PlanFileError` naming ``where`` when it is not a plan."""
     if len(line) > MAX_LINE:
         raise PlanFileError(f"{where}: the line is {len(line)} characters long (at most {MAX_LINE})")
     try:
-        obj = load_json(line, object_pairs_hook=_pairs, parse_constant=_constant)
+        obj = load_strict_json(line)
     except json.JSONDecodeError as e:
         raise PlanFileError(f"{where}: not a JSON object: {e.msg}") from None
     except (ValueError, RecursionError) as e:

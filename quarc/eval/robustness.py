@@ -14,7 +14,9 @@ from quarc.world.perception import perceive
 
 
 def robustness(cfg, task, seed: int) -> dict:
-    """Keyword arguments of ``run_episode`` for ``task`` with ``seed`` under ``cfg``."""
+    """Keyword arguments of ``run_episode`` (or of an :class:`~quarc.eval.episode.EpisodeLoop`) for
+    ``task`` with ``seed`` under ``cfg``: anything with the run's ``faults`` and ``perturb``
+    (name -> rate), a run's configuration or the gym env."""
     out: dict = {}
     if cfg.faults:
         out["faults"] = FaultPlan(dict(cfg.faults), seed, task.id)

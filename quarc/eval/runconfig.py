@@ -28,7 +28,7 @@ from quarc.eval.paper import PRESETS
 from quarc.eval.lock import LOCK_NAME
 from quarc.files import is_scratch
 from quarc.models.registry import backend_name, check_options
-from quarc.planners.registry import factory, names, needs_model
+from quarc.planners.registry import declared, names, needs_model
 from quarc.strict import Strict, did_you_mean, one_line
 from quarc.tasks.variants import MAX_VARIANTS
 from quarc.world.faults import FAULTS, check_world
@@ -120,7 +120,7 @@ def _model_planners(planners) -> list[str]:
 
 def _takers(planners, setting: str) -> list[str]:
     """The planners of ``planners`` whose class takes the run setting ``setting`` (``run_settings``)."""
-    return [p for p in planners if setting in getattr(factory(p), "run_settings", ())]
+    return [p for p in planners if setting in declared(p).run_settings]
 
 
 _WAITING_BACKENDS = ("openai",)  # backends whose calls wait on a server (asynchronous client)
@@ -159,14 +159,16 @@ def concurrency(c) -> int:
 
 def idle_options(c: RunConfig) -> list[str]:
     """Options set to something that changes nothing in this combination (one line each). What a
-    planner takes is what its class declares in ``run_settings``; no planner is named here."""
+    planner takes is what its class declares in ``run_settings``, what the world can do what its
+    class declares (``records_video``, ``run_settings``); no planner or world is named here."""
     out = []
     if c.retry_errors and not c.resume:
         out.append("--retry-errors only acts with --resume (it reruns the errored episodes of a run)")
-    if c.video and c.sim != "mujoco":
-        out.append("--video records MuJoCo episodes; the symbolic world has no images (use --sim mujoco)")
-    if c.physics != "fast" and c.sim != "mujoco":
-        out.append(f"--physics {c.physics} is a MuJoCo setting; the symbolic world has no physics")
+    world = WORLDS.load(c.sim)  # what the world can do is what its class declares (quarc.world.interface.World)
+    if c.video and not world.records_video:
+        out.append(f"--video records MuJoCo episodes; the {c.sim} world records no video (use --sim mujoco)")
+    if c.physics != "fast" and "physics" not in world.run_settings:
+        out.append(f"--physics {c.physics} is a MuJoCo setting; the {c.sim} world takes no physics setting")
     if c.ray_address and c.backend != "ray":
         out.append("--ray-address only acts with --backend ray")
     for k in ("rpm", "tpm"):
@@ -226,7 +228,7 @@ def check_config(cfg) -> RunConfig:
         raise QuarcError("; ".join(idle))
     if c.faults:  # before any episode, not in each: a fault that could never strike is refused
         world = WORLDS.load(c.sim)
-        settings = {k: getattr(c, k) for k in getattr(world, "run_settings", ()) if hasattr(c, k)}
+        settings = {k: getattr(c, k) for k in world.run_settings if hasattr(c, k)}
         check_world(c.sim, world, c.faults, settings)
     if _model_planners(c.planners):  # the model's options, before the first episode (not in each one)
         opts = {k: v for k, v in c.model_options.items() if v is not None}

@@ -42,7 +42,7 @@ from quarc.eval.runconfig import (PAPER_IMAGE_SIZE, RUN_FORMAT, check_config, co
 from quarc.eval.summary import write_outputs
 from quarc.files import is_scratch, write_atomic, write_content_addressed
 from quarc.models.local import THREADS_ENV, cpu_count
-from quarc.models.registry import BACKENDS, backend_name, create_cached
+from quarc.models.registry import BACKENDS, backend_name, create_cached, default_constrain
 from quarc.secrets import public_options, public_url
 from quarc.planners.prompts import prompt_hash
 from quarc.planners.registry import create_for_run as create_planner
@@ -212,7 +212,7 @@ def _task_for(cfg: EvalConfig, seed: int, task_id: str):
 
 def planner_settings(cfg: EvalConfig) -> dict:
     """The run's settings a planner may take (each planner class says which in ``run_settings``)."""
-    constrain = cfg.constrain if cfg.constrain is not None else (cfg.model == "local")
+    constrain = cfg.constrain if cfg.constrain is not None else default_constrain(cfg.model)
     return {"temperature": cfg.temperature, "max_tokens": cfg.max_tokens, "constrain": constrain,
             "knowledge": cfg.knowledge,
             "max_replans": cfg.max_replans, "samples": cfg.samples}
@@ -274,7 +274,7 @@ def _run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
             return str(p.relative_to(out))
 
         video = video_part = None
-        if cfg.video and hasattr(world, "record_video"):
+        if cfg.video and world.records_video:
             video = out / "videos" / f"{file_id(eid)}.mp4"
             video_part = video.with_name(f".{video.stem}.part.mp4")  # the video once it is whole
             video.parent.mkdir(parents=True, exist_ok=True)
@@ -282,7 +282,7 @@ def _run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
         ep = run_episode(task, planner, world, extra_steps=cfg.extra_steps,
                          image_size=tuple(cfg.image_size) if cfg.image_size else None, image_sink=sink,
                          on_step=live.step, **robustness(cfg, task, seed))
-        if video is not None and hasattr(world, "stop_video"):
+        if video is not None:
             world.stop_video()
             if video_part.exists():
                 os.replace(video_part, video)

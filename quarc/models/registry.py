@@ -62,6 +62,13 @@ register("scripted", "quarc.models.scripted:make", Capabilities(vision=True, max
          "scripted:<a|b|c> answers a, then b, then c (tests)")
 
 
+def default_constrain(spec: str | None) -> bool:
+    """Whether answers are grammar-constrained when the run does not say: on for the embedded
+    model (``local`` and ``local:<argument>``; no spec is the default model), off for every other
+    backend. ``quarc eval`` and ``quarc models try`` both decide by this."""
+    return (spec or DEFAULT_MODEL).partition(":")[0] == "local"
+
+
 def backends() -> list[Backend]:
     return [Backend(e.name, e.description, e.meta.get("capabilities"), e.meta.get("takes_argument", True))
             for e in BACKENDS.entries()]

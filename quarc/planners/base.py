@@ -59,14 +59,19 @@ class Decision:
 class Planner:
     """Base class. Subclasses set ``name`` and implement :meth:`act`.
 
-    A planner says what it needs from a run: ``needs_model`` (it is given ``model=``) and
+    A planner says what it needs from a run as class attributes (its capabilities; the run and
+    the CLI decide by them, never by the planner's name): ``needs_model`` (it is given
+    ``model=``), ``uses_image`` (its observations carry the camera image), ``needs_person`` (a
+    person chooses at the web app: the run serves it, in one local worker) and
     ``run_settings``, the names of the run's settings it takes as keyword arguments (of
-    ``temperature``, ``max_tokens``, ``constrain``, ``max_replans``, ``samples``).
+    ``temperature``, ``max_tokens``, ``constrain``, ``max_replans``, ``samples``). A registered
+    factory that is not a subclass has these defaults (:mod:`quarc.planners.registry`).
     """
 
     name = "planner"
     uses_image = False
     needs_model = False
+    needs_person = False
     run_settings: tuple[str, ...] = ()
 
     def reset(self, task: Task) -> None:
@@ -75,3 +80,7 @@ class Planner:
 
     def act(self, obs: Observation) -> Decision:  # pragma: no cover - interface
         raise NotImplementedError
+
+
+#: The capabilities a planner class declares (class attributes; :class:`Planner` has defaults).
+CAPABILITIES = ("needs_model", "uses_image", "needs_person", "run_settings")

@@ -26,6 +26,7 @@ from quarc.planners.parsing import lettered
 from quarc.planners.prompts import PromptSet, render_user
 from quarc.tasks.model import Task
 from quarc.tasks.skills import DONE
+from quarc.world.affordance import DONE_AFFORDANCE
 
 
 @dataclass(frozen=True)
@@ -69,6 +70,7 @@ class Desk:
     turn: Turn | None = None
     episode: int = 0  # episodes begun on this desk
     task_id: str | None = None
+    planner: str | None = None  # the name of the planner the person plays as in this episode
     last: dict | None = None  # the last choice: {"skill", "step", "turn"}
     _numbers: int = 0
     _choice: str | None = None
@@ -87,10 +89,12 @@ class Desk:
             self.phase = "closed"
             self._cv.notify_all()
 
-    def begin(self, task_id: str) -> None:
+    def begin(self, task_id: str, planner: str | None = None) -> None:
+        """A new episode of ``task_id``, played as the planner named ``planner``."""
         with self._cv:
             self.episode += 1
             self.task_id = task_id
+            self.planner = planner
             self.turn = None
             self.last = None
             if self.phase != "closed":
@@ -139,7 +143,7 @@ class Desk:
     def snapshot(self) -> dict:
         with self._cv:
             return {"phase": self.phase, "turn": self.turn, "episode": self.episode, "task_id": self.task_id,
-                    "last": dict(self.last) if self.last else None, "attached": self.attached}
+                    "planner": self.planner, "last": dict(self.last) if self.last else None, "attached": self.attached}
 
     def wait_change(self, number: int | None, timeout: float, executing: bool = True) -> None:
         """Block (at most ``timeout`` s) until the desk has left turn ``number`` behind: a new
@@ -163,6 +167,7 @@ class HumanPlanner(Planner):
     """A person chooses every skill at a user interface attached to ``desk``."""
 
     name = "human"
+    needs_person = True
     uses_image = False  # the person sees the saved observation image (``Observation.image_path``)
 
     def __init__(self, desk: Desk | None = None, **_ignored):
@@ -171,7 +176,7 @@ class HumanPlanner(Planner):
     def reset(self, task: Task) -> None:
         super().reset(task)
         self.feedback: list[str] = []
-        self.desk.begin(task.id)
+        self.desk.begin(task.id, self.name)
 
     def _prompt(self, obs: Observation) -> str:
         return render_user(PromptSet(), CoTSCSAPlanner.mode, obs, self.feedback, obs.image_path is not None)
@@ -189,7 +194,7 @@ class HumanPlanner(Planner):
                 image_path=obs.image_path, feedback=tuple(self.feedback), rejected=tuple(rejected),
                 prompt=self._prompt(obs))
             if skill == DONE:
-                trace["affordance"].append({"skill": DONE, "feasible": True, "failures": []})
+                trace["affordance"].append(DONE_AFFORDANCE.to_dict())
                 break
             aff = obs.check(skill)  # the affordance module of cot-sc-sa
             trace["affordance"].append(aff.to_dict())

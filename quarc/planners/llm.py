@@ -36,6 +36,7 @@ from quarc.planners.prompts import PromptMode, PromptSet, pick_examples, prompt_
 from quarc.tasks.model import Task
 from quarc.tasks.skills import DONE
 from quarc.world.verify import failures
+from quarc.world.affordance import DONE_AFFORDANCE
 
 
 class ModelPlanner(Planner):
@@ -272,7 +273,7 @@ class CoTSCSAPlanner(CoTSCPlanner):
             if skill is None:
                 return self.stop_unread(trace, replans=replans)
             aff = obs.check(skill) if skill != DONE else None
-            trace["affordance"].append(aff.to_dict() if aff is not None else {"skill": DONE, "feasible": True, "failures": []})
+            trace["affordance"].append(aff.to_dict() if aff is not None else DONE_AFFORDANCE.to_dict())
             if aff is None or aff.feasible:
                 break
             self.feedback.append(f"In iteration {obs.step}, {aff.feedback}")

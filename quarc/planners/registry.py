@@ -10,10 +10,22 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from quarc.planners.base import CAPABILITIES, Planner
 from quarc.planners.options import check_planner_options
 from quarc.registry import Registry
 
-PLANNERS = Registry("planner", group="quarc.planners")
+def _check_class(name: str, f) -> str | None:
+    """A planner class that is no :class:`Planner` subclass must declare every capability itself
+    (a factory function gets the base class's defaults)."""
+    if isinstance(f, type) and not issubclass(f, Planner):
+        left = [c for c in CAPABILITIES if not hasattr(f, c)]
+        if left:
+            return (f"does not declare {', '.join(left)} (a planner class subclasses quarc.planners.base.Planner "
+                    f"or declares {', '.join(CAPABILITIES)})")
+    return None
+
+
+PLANNERS = Registry("planner", group="quarc.planners", check=_check_class)
 
 for _name, _target, _description in (
     ("reference", "quarc.planners.scripted:ReferencePlanner", "replays the task's reference answer"),
@@ -52,9 +64,22 @@ def factory(name: str) -> Callable:
     return PLANNERS.load(name)
 
 
+def declared(name: str) -> type[Planner]:
+    """The class whose capabilities the planner ``name`` has (``needs_model``, ``needs_person``,
+    ``run_settings``, ...): its factory when that is a class (the registry refused it if it does
+    not declare them all), else the base class's defaults (a factory function)."""
+    f = factory(name)
+    return f if isinstance(f, type) else Planner
+
+
 def needs_model(name: str) -> bool:
     """Whether the planner talks to a model (its class sets ``needs_model``)."""
-    return bool(getattr(factory(name), "needs_model", False))
+    return declared(name).needs_model
+
+
+def needs_person(name: str) -> bool:
+    """Whether a person chooses the planner's skills at the web app (its class sets ``needs_person``)."""
+    return declared(name).needs_person
 
 
 def create(name: str, **options):
@@ -68,8 +93,7 @@ def create_for_run(name: str, settings: Mapping[str, Any], model=None, **explici
     """The planner ``name`` with the run ``settings`` its class declares in ``run_settings``, and
     ``model`` when it ``needs_model``. Settings it does not declare are not passed; ``explicit``
     options (asked for by name) always are, so that one it does not take is refused."""
-    f = factory(name)
-    taken = {k: settings[k] for k in getattr(f, "run_settings", ()) if k in settings}
+    taken = {k: settings[k] for k in declared(name).run_settings if k in settings}
     if needs_model(name):
         taken["model"] = model
     return create(name, **taken, **explicit)

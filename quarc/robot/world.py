@@ -59,6 +59,8 @@ class MujocoWorld:
 
     name = "mujoco"
     takes_faults = True  # executes the fault courses of --faults (quarc.world.faults.install)
+    renders = True  # render() returns the camera image
+    records_video = True  # record_video() / stop_video(): --video
     run_settings = ("physics",)  # what it takes of a run's settings (quarc.world.worlds.create_for_run)
 
     def __init__(self, task: Task, physics: str = "fast", width: int | None = None, height: int | None = None,
@@ -171,6 +173,11 @@ class MujocoWorld:
             self._renderer = None
 
     # -- video --------------------------------------------------------------------------------------
+    @property
+    def renderer(self) -> Renderer | None:
+        """The renderer of the camera (None until the first image, and after :meth:`close`)."""
+        return self._renderer
+
     def record_video(self, path, fps: int = 25, size: tuple[int, int] = (960, 540)) -> None:
         """Record every following skill into an mp4 at ``path`` (closed by :meth:`stop_video`)."""
         self.stop_video()

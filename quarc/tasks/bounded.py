@@ -113,6 +113,25 @@ def load_json(text: str, **kw):
     return obj
 
 
+def _unique_pairs(pairs):
+    out = {}
+    for k, v in pairs:
+        if k in out:
+            raise ValueError(f"the key {k!r} is given twice in one object")
+        out[k] = v
+    return out
+
+
+def _no_constant(name: str):
+    raise ValueError(f"{name} is not a number")
+
+
+def load_strict_json(text: str):
+    """:func:`load_json` that also refuses a key given twice in one object and ``NaN``/``Infinity``
+    (``ValueError``, one line): what every reader of a user's JSON (task files, plan files) takes."""
+    return load_json(text, object_pairs_hook=_unique_pairs, parse_constant=_no_constant)
+
+
 # --- YAML ------------------------------------------------------------------------------------------------
 _OPEN = (yaml.SequenceStartEvent, yaml.MappingStartEvent)
 _CLOSE = (yaml.SequenceEndEvent, yaml.MappingEndEvent)

@@ -32,7 +32,7 @@ from quarc.errors import TaskFormatError, TaskSourceError, UnknownNameError
 from quarc.registry import Registry
 from quarc.strict import one_line
 from quarc.tasks import fetched, v1
-from quarc.tasks.bounded import TooLarge, bounded_loader, load_json, load_yaml, read_text
+from quarc.tasks.bounded import TooLarge, bounded_loader, load_strict_json, load_yaml, read_text
 from quarc.tasks.colors import DEFAULT_COLORCODES, normalise_container_color
 from quarc.tasks.model import Bowl, Category, InvalidTask, Task, TaskSet, Topping
 from quarc.tasks.schema import SuiteDoc, SuiteTask
@@ -161,19 +161,6 @@ def read_file(path: Path, seed: int = 0) -> tuple[list[Task], list[InvalidTask]]
     return parse_text(text, str(path), path.suffix.lower(), seed)
 
 
-class _BadJSON(ValueError):
-    pass
-
-
-def _no_duplicate_pairs(pairs):
-    out = {}
-    for k, v in pairs:
-        if k in out:
-            raise _BadJSON(f"the key {k!r} is given twice in one object")
-        out[k] = v
-    return out
-
-
 @bounded_loader
 class _UniqueKeyLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
     """PyYAML's safe loader (libyaml's when present), refusing a mapping that names a key twice
@@ -202,8 +189,7 @@ def parse_text(text: str, source: str, suffix: str, seed: int = 0) -> tuple[list
     text = text.removeprefix("\ufeff")  # a byte order mark may open a UTF-8 file (RFC 8259, YAML 1.2)
     try:
         if suffix == ".json":
-            doc = load_json(text, object_pairs_hook=_no_duplicate_pairs,
-                            parse_constant=lambda c: _raise(f"{c} is not a number"))
+            doc = load_strict_json(text)
         else:
             doc = load_yaml(text, _UniqueKeyLoader)  # a SafeLoader subclass, measured before it is built
     except (ValueError, yaml.YAMLError, RecursionError) as e:
@@ -216,10 +202,6 @@ def parse_text(text: str, source: str, suffix: str, seed: int = 0) -> tuple[list
         return v1.parse_document(doc, source, seed)
     except TaskFormatError as e:
         raise TaskSourceError(str(e)) from e
-
-
-def _raise(msg: str):
-    raise _BadJSON(msg)
 
 
 def _first_line(e: Exception) -> str:

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from quarc.tasks.skills import DONE
+
 
 @dataclass(frozen=True)
 class Failure:
@@ -47,3 +49,8 @@ class Affordance:
 
     def to_dict(self) -> dict:
         return {"skill": self.skill, "feasible": self.feasible, "failures": [f.to_dict() for f in self.failures]}
+
+
+#: The affordance of ``DONE``, which has no preconditions: what a planner or the gym env records
+#: for it without asking the world.
+DONE_AFFORDANCE = Affordance(DONE)

@@ -201,12 +201,12 @@ class FaultPlan:
 def untaken(world_class, names, settings=None) -> list[str]:
     """Those of the faults ``names`` that can never strike in episodes of ``world_class`` with
     the run ``settings`` (e.g. ``{"physics": "full"}``): every one when the class does not declare
-    ``takes_faults``; else those its ``faults_taken(settings)`` leaves out, when it has one (a
+    ``takes_faults`` (:class:`quarc.world.interface.World`); else those its ``faults_taken(settings)`` leaves out, when it has one (a
     world that executes only some fault courses, or only in some of its modes). The built-in
     worlds execute every fault in every mode (``tests/test_faults_sim.py`` strikes each one at
     P = 1 in the symbolic world and in MuJoCo ``fast`` and ``full``)."""
     names = list(names)
-    if not getattr(world_class, "takes_faults", False):
+    if not world_class.takes_faults:
         return names
     taken = getattr(world_class, "faults_taken", None)
     if taken is None:
@@ -222,8 +222,8 @@ def check_world(world: str, world_class, names, settings=None) -> None:
     names = list(names)
     if not names:
         return
-    if not getattr(world_class, "takes_faults", False):
-        raise QuarcError(f"the {world} world does not support --faults (its class does not declare takes_faults)")
+    if not world_class.takes_faults:
+        raise QuarcError(f"the {world} world does not support --faults (its class declares takes_faults = False)")
     left = untaken(world_class, names, settings)
     if left:
         taken = set(world_class.faults_taken(dict(settings or {})))
@@ -237,6 +237,6 @@ def install(world, plan: FaultPlan | None) -> None:
     """Give ``world`` the episode's faults; a world that cannot take them is a clear error."""
     if plan is None:
         return
-    if not getattr(world, "takes_faults", False):
-        raise QuarcError(f"the {getattr(world, 'name', type(world).__name__)} world does not support --faults")
+    if not world.takes_faults:
+        raise QuarcError(f"the {type(world).__name__} world does not support --faults")
     world.faults = plan

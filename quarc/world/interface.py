@@ -1,6 +1,10 @@
 """The world interface every backend implements: the symbolic model here, MuJoCo in ``quarc.robot``.
 
 The judge, the planners and the CLI only see this interface and :class:`WorldState` snapshots.
+A world class declares what it can do as class attributes (:data:`CAPABILITIES`); the run, the
+gym env and the CLI decide by them, never by the world's name, so a plugin world that declares
+``takes_faults = True`` gets ``--faults``, one that declares ``renders = True`` observation
+images, and so on. :data:`quarc.world.worlds.WORLDS` refuses a world class that leaves one out.
 """
 
 from __future__ import annotations
@@ -18,6 +22,16 @@ from quarc.world.state import WorldState
 class World(Protocol):
     task: Task
     layout: Layout
+    #: executes the fault courses of ``--faults`` (:func:`quarc.world.faults.install` gives it
+    #: ``faults``); optionally ``faults_taken(settings)``, the faults it executes in a mode
+    takes_faults: bool
+    #: :meth:`render` returns images: observation images for the planners, the gym env's ``image``
+    renders: bool
+    #: ``record_video(path, fps, size)`` and ``stop_video()`` write the episode's video (``--video``)
+    records_video: bool
+    #: the run settings it takes as keyword arguments (``("physics",)`` for MuJoCo;
+    #: :func:`quarc.world.worlds.create_for_run`)
+    run_settings: tuple[str, ...]
 
     def reset(self) -> WorldState:
         """Put the scene in the task's initial configuration and return its state."""
@@ -37,3 +51,12 @@ class World(Protocol):
 
     def close(self) -> None:
         """Release simulator and renderer resources."""
+
+
+#: The capabilities every world class declares (class attributes of :class:`World`).
+CAPABILITIES = ("takes_faults", "renders", "records_video", "run_settings")
+
+
+def undeclared(world_class) -> list[str]:
+    """The capabilities of :data:`CAPABILITIES` that ``world_class`` does not declare."""
+    return [c for c in CAPABILITIES if not hasattr(world_class, c)]

@@ -14,6 +14,9 @@ class SymbolicWorld:
 
     name = "symbolic"
     takes_faults = True  # executes the fault courses of --faults (quarc.world.faults.install)
+    renders = False  # no images: render() returns None
+    records_video = False
+    run_settings: tuple[str, ...] = ()  # takes none of a run's settings
 
     def __init__(self, task: Task, layout: Layout = DEFAULT_LAYOUT):
         self.task = task

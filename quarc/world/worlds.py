@@ -3,8 +3,9 @@
 in ``pyproject.toml``), so that this layer never imports the simulator.
 
 A world class is called as ``World(task, **options)`` and implements
-:class:`quarc.world.interface.World`; its ``run_settings`` attribute names the run settings it
-takes (``("physics",)`` for MuJoCo).
+:class:`quarc.world.interface.World`, capabilities included: ``takes_faults``, ``renders``,
+``records_video`` and ``run_settings`` (the run settings it takes, ``("physics",)`` for MuJoCo).
+A class that does not declare them all is refused when it is loaded.
 """
 
 from __future__ import annotations
@@ -14,8 +15,18 @@ from typing import Any
 
 from quarc.registry import Registry
 from quarc.tasks.model import Task
+from quarc.world.interface import CAPABILITIES, undeclared
 
-WORLDS = Registry("world", group="quarc.worlds")
+
+def _check_class(name: str, world_class) -> str | None:
+    left = undeclared(world_class)
+    if left:
+        return (f"does not declare {', '.join(left)} (every world class declares {', '.join(CAPABILITIES)}: "
+                "quarc.world.interface.World)")
+    return None
+
+
+WORLDS = Registry("world", group="quarc.worlds", check=_check_class)
 WORLDS.register("symbolic", "quarc.world.symbolic:SymbolicWorld",
                 description="the QuARC scene as a state machine: no physics, no rendering")
 
@@ -29,3 +40,8 @@ def create_for_run(kind: str, task: Task, settings: Mapping[str, Any], **options
     """The world ``kind`` for ``task`` with those of the run ``settings`` it declares (``physics``,
     ...) and ``options``."""
     return WORLDS.create_for_run(kind, settings, task, **options)
+
+
+def takes_setting(kind: str, setting: str) -> bool:
+    """Whether the world ``kind`` takes the run setting ``setting`` (``physics``, ...)."""
+    return setting in WORLDS.load(kind).run_settings

@@ -15,13 +15,14 @@ from importlib.util import find_spec
 from pathlib import Path
 
 from quarc.apps.argtypes import add_robustness_arguments, image_size
+from quarc.apps.output import print_tables
 from quarc.errors import QuarcError
 from quarc.files import write_atomic
 from quarc.eval.results import file_id
 from quarc.eval.runconfig import PAPER_IMAGE_SIZE
 from quarc.eval.runner import EvalConfig, folder_lock, run_eval
-from quarc.eval.table import markdown
 from quarc.planners.human import DESK
+from quarc.planners.registry import needs_person
 from quarc.suites import load_tasks
 from quarc.world.faults import parse_faults
 from quarc.world.perception import parse_perturbations
@@ -114,9 +115,11 @@ def cmd_bench_web(args) -> int:
 
 
 def check_human(cfg) -> None:
-    """The planner ``human`` plays in the serving process: one worker, local backend, --serve."""
-    if "human" in cfg.planners and (cfg.workers != 1 or cfg.backend != "local"):
-        raise QuarcError("the planner 'human' plays in the serving process: use --workers 1 and --backend local")
+    """A planner that needs a person (``human``) plays in the serving process: one worker, local
+    backend, --serve."""
+    people = [p for p in cfg.planners if needs_person(p)]
+    if people and (cfg.workers != 1 or cfg.backend != "local"):
+        raise QuarcError(f"the planner {people[0]!r} plays in the serving process: use --workers 1 and --backend local")
 
 
 def serve_eval(cfg, host: str, port: int, allow_remote: bool, open_browser: bool = False, log=None) -> int:
@@ -132,7 +135,7 @@ def serve_eval(cfg, host: str, port: int, allow_remote: bool, open_browser: bool
     log = log or (lambda m: print(m, file=sys.stderr))
     check_bind(host, allow_remote)
     check_human(cfg)
-    human = "human" in cfg.planners
+    human = any(needs_person(p) for p in cfg.planners)
     out = Path(cfg.out)
     rid = out.resolve().name
     desk = DESK if human else None
@@ -162,7 +165,7 @@ def serve_eval(cfg, host: str, port: int, allow_remote: bool, open_browser: bool
                 desk.close()
             writing.close()  # served, no longer written
         finished = True
-        print(markdown(summary["table"], summary.get("constraints")))
+        print_tables(summary, cfg)
         print(f"\nresults: {cfg.out}/results.jsonl\nreport:  {summary['report']}")
         print(f"quarc: the run is finished; still serving {url_of(sock, run_url(rid))} (Ctrl-C to stop)", flush=True)
         while True:

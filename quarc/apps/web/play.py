@@ -17,24 +17,25 @@ from starlette.responses import RedirectResponse, Response
 
 from quarc.apps.web.runs import run_url
 from quarc.eval.results import episode_id, file_id
+from quarc.tasks.skills import DONE
 
 
 def _play_context(app) -> dict:
     desk = app.desk
     snap = desk.snapshot() if desk is not None else {"phase": "idle", "turn": None, "episode": 0, "task_id": None,
-                                                     "last": None, "attached": False}
+                                                     "planner": None, "last": None, "attached": False}
     run = app.run(app.play_run) if app.play_run else None
     ctx = {**snap, "csrf": app.csrf, "base": run_url(run.id) if run else "/", "row": None, "finished": False,
            "episode_url": None, "title": "play"}
     if run is None or snap["episode"] == 0:
         return ctx
-    mine = [lv for lv in run.live if lv.header.get("planner") == "human" and lv.header.get("task") == snap["task_id"]]
+    mine = [lv for lv in run.live if lv.header.get("planner") == snap["planner"] and lv.header.get("task") == snap["task_id"]]
     if mine:
         app._play_episodes[snap["episode"]] = mine[-1].episode
     if snap["phase"] in ("checking", "executing", "closed", "idle") and not mine:
         eid = app._play_episodes.get(snap["episode"])
         row = run.row(file_id(eid)) if eid else next(
-            (r for r in reversed(run.rows) if r.get("planner") == "human" and r.get("task") == snap["task_id"]), None)
+            (r for r in reversed(run.rows) if r.get("planner") == snap["planner"] and r.get("task") == snap["task_id"]), None)
         if row is not None:
             fid = file_id(episode_id(row["planner"], row["task"], row["seed"]))
             ctx.update(phase="over", row=row, finished=snap["phase"] == "closed" or run.status != "running",
@@ -76,5 +77,5 @@ async def play_choose(app, request: Request) -> Response:
         return Response(f"refused: {refused}\n", status_code=400, media_type="text/plain")
     if refused is None:
         # the next page shows the next turn (or the verdict) rather than a transient "executing"
-        await asyncio.to_thread(app.desk.wait_change, number, 30.0, skill != "DONE")
+        await asyncio.to_thread(app.desk.wait_change, number, 30.0, skill != DONE)
     return RedirectResponse("/play", status_code=303)
