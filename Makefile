@@ -11,7 +11,7 @@ EXAMPLE := examples/random-feasible-planner
 export CMAKE_ARGS ?= -DGGML_NATIVE=OFF -DGGML_AVX=ON -DGGML_AVX2=ON -DGGML_FMA=ON -DGGML_F16C=ON
 export MUJOCO_GL ?= egl
 
-.PHONY: demo test test-all test-slow install docs clean
+.PHONY: demo test test-fast test-all test-slow install docs clean
 
 $(STAMP): pyproject.toml $(EXAMPLE)/pyproject.toml
 	@test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -31,6 +31,11 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/lint-imports
 	$(BIN)/python -m pytest -q -m "not slow" --durations=15 tests $(EXAMPLE)/tests
+
+# The pure units (tests marked unit: the symbolic world, the task readers, the registries, the
+# model backends without a server), for a developer between two edits: under a minute.
+test-fast: $(STAMP)
+	$(BIN)/python -m pytest -q -m "unit and not slow" tests
 
 # The documentation site, offline, into site/ (git-ignored): open site/index.html.
 docs: $(STAMP)

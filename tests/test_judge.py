@@ -7,6 +7,8 @@ from quarc.eval.replay import replay
 from quarc.planners.scripted import ScriptedPlanner
 from quarc.world.goal import named_scoops
 
+pytestmark = pytest.mark.unit  # pure units: make test-fast
+
 
 def verdict(ts, tid, plan):
     ep, _ = replay(ts.get(tid), plan)

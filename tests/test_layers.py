@@ -101,10 +101,20 @@ def test_every_import_goes_down_the_layers_counting_imports_inside_functions():
     assert not up, "\n".join(up)
 
 
+def stale(rules) -> list[str]:
+    """The rules ``(importer, imported)`` of ``ignore_imports`` that match no import of the package."""
+    return [f"{a} -> {b}" for a, b in rules if not any(_matches(a, x) and _matches(b, y) for x, y, _ in edges())]
+
+
 def test_the_known_exceptions_are_still_needed():
-    """Each listed exception matches an import; one that no longer does must leave the list."""
-    stale = [f"{a} -> {b}" for a, b in IGNORED if not any(_matches(a, x) and _matches(b, y) for x, y, _ in edges())]
-    assert not stale, f"remove from ignore_imports in pyproject.toml: {stale}"
+    """Each listed exception matches an import; one that no longer does must leave the list. The
+    list is empty today: the check is tried on a rule that matches an import of the package and on
+    one that matches none, so that it can fail when an exception outlives its import."""
+    importer, imported, _ = edges()[0]
+    assert stale([(importer, imported)]) == []
+    assert stale([(importer.rpartition(".")[0] + ".*", imported)]) == []  # a pattern that matches it
+    assert stale([(importer, "quarc.no_such_module")]) == [f"{importer} -> quarc.no_such_module"]
+    assert not stale(IGNORED), f"remove from ignore_imports in pyproject.toml: {stale(IGNORED)}"
 
 
 def test_no_cycle_between_the_top_level_parts():

@@ -17,6 +17,8 @@ from quarc.models.retry import Retryable, RetryPolicy, parse_retry_after, retry_
 from quarc.models.scripted import ScriptedModel
 from quarc.models.secrets import Secret, public_url, redact
 
+pytestmark = pytest.mark.unit  # pure units: make test-fast
+
 PNG = b"\x89PNG\r\n\x1a\n" + b"\x00" * 32
 MSGS = [Message("system", "You plan."), Message("user", "What next?", (PNG,))]
 P = GenerationParams(0.0, 64, 1, ("\n\n",), {"grammar": 'root ::= "a"'})
@@ -270,12 +272,16 @@ def test_entry_point_plugins_are_found(monkeypatch):
     class EP:
         name, value = "plugged", "quarc.models.scripted:make"
 
-    monkeypatch.setattr(reg.BACKENDS, "_plugins_loaded", False)
-    monkeypatch.setattr(reg.BACKENDS, "_entries", dict(reg.BACKENDS._entries))
     monkeypatch.setattr(metadata, "entry_points", lambda group: [EP()] if group == "quarc.models" else [])
-    assert "plugged" in [b.name for b in reg.backends()]
-    m = reg.create("plugged", answers=["hello"])
-    assert m.complete([Message("user", "x")]).text == "hello"
+    reg.BACKENDS.refresh_plugins()
+    try:
+        assert "plugged" in [b.name for b in reg.backends()]
+        m = reg.create("plugged", answers=["hello"])
+        assert m.complete([Message("user", "x")]).text == "hello"
+    finally:
+        monkeypatch.undo()
+        reg.BACKENDS.refresh_plugins()  # the real entry points again
+    assert "plugged" not in reg.BACKENDS.names()
 
 
 def test_create_cached_wraps(tmp_path):

@@ -8,6 +8,8 @@ import pytest
 from quarc.errors import QuarcError, UnknownNameError
 from quarc.registry import PluginError, Registry
 
+pytestmark = pytest.mark.unit  # pure units: make test-fast
+
 
 class Thing:
     run_settings = ("size",)

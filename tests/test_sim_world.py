@@ -233,28 +233,28 @@ def test_a_closed_renderers_context_serves_the_next_world_with_the_same_pixels(m
         w.close()
         return img, w
 
-    render._free_pool()
+    render.free_pool()
     fresh_b, _ = image(b, 0)
-    assert render._POOL == []  # nothing kept without a pool
+    assert render.pooled() == []  # nothing kept without a pool
     image(a, 4)
-    assert len(render._POOL) == 1
-    kept = render._POOL[0][2]
+    assert len(render.pooled()) == 1
+    kept = render.pooled()[0][1]
     pooled_b, wb = image(b, 4)
-    assert render._POOL[0][2] is kept  # b drew with a's context, and gave it back
+    assert render.pooled()[0][1] is kept  # b drew with a's context, and gave it back
     assert np.array_equal(pooled_b, fresh_b)
-    assert render._render_signature(wb.sim.m) == render._POOL[0][0]
+    assert render.render_signature(wb.sim.m) == render.pooled()[0][0]
     # a scene with another set of meshes does not draw with it
     w3 = MujocoWorld(three, "fast")
-    assert render._render_signature(w3.sim.m) != render._POOL[0][0]
+    assert render.render_signature(w3.sim.m) != render.pooled()[0][0]
     w3.render(320, 180)
-    assert render._POOL[0][2] is kept and w3._renderer._con is not kept
+    assert render.pooled()[0][1] is kept and w3.renderer.context is not kept
     w3.close()
     # the pool is bounded
     monkeypatch.setattr(render, "POOL_SIZE", 1)
     image(three, 1)
-    assert len(render._POOL) == 1
-    render._free_pool()
-    assert render._POOL == []
+    assert len(render.pooled()) == 1
+    render.free_pool()
+    assert render.pooled() == []
 
 
 def test_a_pooled_context_moves_to_another_thread():
@@ -265,7 +265,7 @@ def test_a_pooled_context_moves_to_another_thread():
     from quarc.robot.world import MujocoWorld
     from quarc.sim import render
 
-    render._free_pool()
+    render.free_pool()
     images, errors = [], []
 
     def episode(t):
@@ -280,9 +280,9 @@ def test_a_pooled_context_moves_to_another_thread():
         th = threading.Thread(target=episode, args=(t,))
         th.start()
         th.join()
-    assert not errors and len(images) == 3 and len(render._POOL) == 1
+    assert not errors and len(images) == 3 and len(render.pooled()) == 1
     assert np.array_equal(images[0], images[2]) and not np.array_equal(images[0], images[1])
-    render._free_pool()
+    render.free_pool()
 
 
 def test_the_observation_png_holds_exactly_the_rendered_pixels():

@@ -16,6 +16,8 @@ from quarc.world.specs import spec_for, specs
 from quarc.world.specs.base import SkillSpec
 from quarc.world.state import HAND, HOLDER, Load, initial_state
 
+pytestmark = pytest.mark.unit  # pure units: make test-fast
+
 NEAR = bowl("red", 0.45, 0.0, "bubble")  # reachable by everything, in nobody's way
 FAR = bowl("white", 0.74, 0.0, "taro balls")  # too far to scoop or stir, close enough to drop into
 FARTHER = bowl("white", 0.80, 0.0, "taro balls")  # too far to drop into, close enough to pull

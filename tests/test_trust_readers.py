@@ -27,6 +27,8 @@ from quarc.tasks.sources import parse_text, read_file
 
 from test_trust_tasks import SUITE_TASK, V1_TASK, _suite
 
+pytestmark = pytest.mark.unit  # pure units: make test-fast
+
 ROOT = Path(__file__).resolve().parents[1]
 FAST = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

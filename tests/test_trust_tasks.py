@@ -18,6 +18,8 @@ from quarc.errors import TaskSourceError
 from quarc.suites import load_tasks
 from quarc.tasks.sources import FORMAT
 
+pytestmark = pytest.mark.unit  # pure units: make test-fast
+
 V1_TASK = {
     "instruction": "Put a scoop of bubble into the bowl with tofu pudding.",
     "answer": ["grasp_spoon", "move_to_blue_bowl", "scoop", "move_to_grey_bowl", "drop_food", "put_spoon_back", "DONE"],

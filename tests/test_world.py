@@ -11,6 +11,8 @@ from quarc.world.layout import DEFAULT_LAYOUT as L
 from quarc.world.preconditions import check
 from quarc.world.state import HAND, Load, initial_state
 
+pytestmark = pytest.mark.unit  # pure units: make test-fast
+
 
 def state(*bowls, **kw):
     s = initial_state(task(bowls, ["DONE"]))

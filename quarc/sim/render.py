@@ -55,7 +55,7 @@ POOL_SIZE = 4
 _POOL: list[tuple[bytes, object, object]] = []  # (signature, GL context, MjrContext); under MJ_LOCK
 
 
-def _render_signature(model) -> bytes | None:
+def render_signature(model) -> bytes | None:
     """A digest of everything of ``model`` that a MuJoCo GL context holds or was sized by: its
     meshes and materials, the visual settings and the statistics (extent) that fog and clipping
     derive from. None for models with textures, height fields, skins or flexes, whose contexts
@@ -96,8 +96,15 @@ def _free(ctx, con) -> None:
     ctx.free()
 
 
+def pooled() -> list[tuple[bytes, object]]:
+    """(signature, MjrContext) of each context the pool keeps, the most recently closed first."""
+    with MJ_LOCK:
+        return [(sig, con) for sig, _, con in _POOL]
+
+
 @atexit.register  # registered after mujoco's GL backends, so it runs before they shut down
-def _free_pool() -> None:
+def free_pool() -> None:
+    """Free every context the pool keeps (at exit, and for a caller that wants the GL memory back)."""
     with MJ_LOCK:
         while _POOL:
             _free(*_POOL.pop()[1:])
@@ -118,9 +125,14 @@ class Renderer:
         self._con = None
         self._signature: bytes | None = None
 
+    @property
+    def context(self):
+        """The MjrContext this renderer draws with (None before its first frame and once closed)."""
+        return self._con
+
     def _setup(self) -> None:
         g = self.model.vis.global_
-        self._signature = _render_signature(self.model)
+        self._signature = render_signature(self.model)
         for i, (sig, ctx, con) in enumerate(_POOL):
             if sig == self._signature:
                 del _POOL[i]
