@@ -142,3 +142,12 @@ def test_one_rule_decides_the_grammar_default_for_eval_and_models_try(tmp_path, 
     assert default_constrain(spec) is on
     if spec is not None:
         assert planner_settings(cfg(tmp_path, model=spec))["constrain"] is on
+
+
+def test_a_run_shows_the_physics_of_a_world_that_takes_it(plugin_worlds):
+    from quarc.eval.paper import where
+    from quarc.world.worlds import world_label
+
+    assert world_label("painted", "full") == "painted (full)" and world_label("filmed", "full") == "filmed"
+    assert world_label("symbolic", "fast") == "symbolic" and world_label("gone", "fast") == "gone"
+    assert where("quarc", "painted", "fast") == "tasks quarc, world painted (fast)"

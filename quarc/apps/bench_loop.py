@@ -22,7 +22,7 @@ from quarc.tasks.model import TABLE_ORDER
 from quarc.world.goal import goal_for
 from quarc.world.judge import judge
 from quarc.tasks.skills import skill_set
-from quarc.world.worlds import create_for_run
+from quarc.world.worlds import create_for_run, takes_setting
 
 
 def reference_answers(task, sequence: bool):
@@ -97,7 +97,7 @@ def bench_loop(sim="mujoco", physics="fast", image_size=PAPER_IMAGE_SIZE, planne
         "ms_per_step_sim": round(1000 * exec_s / steps, 2),
         "ms_per_step_plan": round(1000 * plan_s / steps, 2),
         "ms_per_episode_judge": round(1000 * judge_s / max(1, len(chosen)), 2),
-        "steps": n_steps, "episodes": len(chosen), "sim": sim, "physics": physics if sim == "mujoco" else None,
+        "steps": n_steps, "episodes": len(chosen), "sim": sim, "physics": physics if takes_setting(sim, "physics") else None,
         "image_size": list(image_size) if image_size else None, "planner": planner,
         "machine": {"cpus": os.cpu_count(), "processor": platform.processor() or platform.machine()},
     }

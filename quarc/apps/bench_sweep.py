@@ -35,6 +35,7 @@ from quarc.eval.results import read_results
 from quarc.eval.runner import EvalConfig, run_eval
 from quarc.apps.bench_model import machine
 from quarc.apps.reference_server import MODEL_NAME
+from quarc.world.worlds import takes_setting
 
 
 def _rss_mb(pid: int | None = None) -> float:
@@ -177,7 +178,7 @@ def bench_sweep(latency_s: float = 2.0, concurrency: int = 32, workers: int = 1,
         "workers": workers, "concurrency": concurrency, "wall_s": round(wall, 2),
         "successes": sum(1 for r in rows if r["success"]), "model_calls": sum(calls),
         "mean_calls_per_episode": round(sum(calls) / max(1, n), 2), "peak_rss_mb": round(mem.peak, 1),
-        "rss_before_mb": round(mem.base, 1), "planner": planner, "sim": sim, "physics": physics if sim == "mujoco" else None,
+        "rss_before_mb": round(mem.base, 1), "planner": planner, "sim": sim, "physics": physics if takes_setting(sim, "physics") else None,
         "image_size": list(image_size) if image_size else None, "tasks": tasks, "limit_per_category": limit,
         "load_average_after": [round(x, 2) for x in load], "machine": machine(),
         "not_run": summary.get("not_run", 0), "cpu_s_per_episode": round(cpu / max(1, n), 2),

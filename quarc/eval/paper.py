@@ -20,6 +20,7 @@ from quarc.eval.table import cell_text
 from quarc.tasks.fetched import QUARC_V1, identify
 from quarc.tasks.model import TABLE_ORDER
 from quarc.tasks.sources import SUITES
+from quarc.world.worlds import world_label
 
 PAPER_MODEL = "GPT-4o"
 PAPER_WORLD = "IsaacGym"
@@ -123,7 +124,7 @@ def _diff(d) -> str:
 
 def where(tasks, sim, physics) -> str:
     """What a run ran on, for the note above the table."""
-    return f"tasks {tasks}, world {sim}" + (f" ({physics})" if sim == "mujoco" else "")
+    return f"tasks {tasks}, world {world_label(sim, physics)}"
 
 
 def markdown(entries: list[dict], run: str) -> str:

@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from quarc.errors import QuarcError
 from quarc.registry import Registry
 from quarc.tasks.model import Task
 from quarc.world.interface import CAPABILITIES, undeclared
@@ -45,3 +46,13 @@ def create_for_run(kind: str, task: Task, settings: Mapping[str, Any], **options
 def takes_setting(kind: str, setting: str) -> bool:
     """Whether the world ``kind`` takes the run setting ``setting`` (``physics``, ...)."""
     return setting in WORLDS.load(kind).run_settings
+
+
+def world_label(kind: str, physics: str | None) -> str:
+    """The world of a run as shown: ``"mujoco (fast)"`` when its class takes the physics setting,
+    ``"symbolic"`` else; a world this installation cannot load (a run made elsewhere) is named alone."""
+    try:
+        takes = takes_setting(kind, "physics")
+    except QuarcError:
+        takes = False
+    return f"{kind} ({physics})" if takes and physics else kind

@@ -32,6 +32,7 @@ from quarc.eval.report import episode_body, table_html
 from quarc.eval.results import episode_id, file_id
 from quarc.eval.rows import outcome
 from quarc.eval.table import success_table
+from quarc.world.worlds import world_label
 
 HERE = Path(__file__).parent
 STATIC = {"app.js": "text/javascript; charset=utf-8", "style.css": "text/css; charset=utf-8"}
@@ -83,7 +84,7 @@ def _not_found(what: str = "not found") -> Response:
 def _run_summary(run: Run) -> dict:
     c = run.config
     model = c.get("model") if any(r.get("model") for r in run.rows) else "none (model-free planners)"
-    world = str(c.get("sim", "?")) + (f" ({c.get('physics')})" if c.get("sim") == "mujoco" else "")
+    world = world_label(str(c.get("sim", "?")), c.get("physics"))
     return {"id": run.id, "url": run_url(run.id), "status": run.status, "tasks": c.get("tasks", "?"), "world": world,
             "planners": run.planners, "model": model, "progress": run.progress()}
 
