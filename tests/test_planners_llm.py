@@ -10,6 +10,8 @@ from quarc.planners import create
 from quarc.planners.parsing import lettered, parse_answer
 from quarc.tasks.skills import skill_set
 
+pytestmark = pytest.mark.unit  # pure units: make test-fast
+
 LLM_PLANNERS = ["naive-llm", "naive-mllm", "cot", "cot-sc", "cot-sc-sa", "sc-sample"]
 
 

@@ -12,6 +12,8 @@ from quarc.suites import load_tasks
 from quarc.tasks.skills import skill_set
 from quarc.world.state import initial_state
 
+pytestmark = pytest.mark.unit  # pure units: make test-fast
+
 GOLDEN = Path(__file__).parent / "golden"
 PLANNERS = ["naive-llm", "naive-mllm", "cot", "cot-sc", "cot-sc-sa", "sc-sample"]
 

@@ -9,6 +9,8 @@ from quarc.world.judge import EXTRA_STEPS
 
 from helpers import bowl, task
 
+pytestmark = pytest.mark.unit  # pure units: make test-fast
+
 
 @pytest.mark.parametrize("text, fewest", [
     ("Put two scoops of beans into the red bowl.", 2),

@@ -7,6 +7,7 @@ import copy
 import json
 import math
 
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -18,6 +19,8 @@ from quarc.tasks.sources import parse_text
 from quarc.tasks.skills import skill_set
 
 from test_trust_tasks import SUITE_TASK, V1_TASK, _suite
+
+pytestmark = pytest.mark.unit  # pure units: make test-fast
 
 FAST = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 COLORS = ("red", "green", "blue", "white", "grey", "purple")
