@@ -203,7 +203,8 @@ class QuarcEnv(gym.Env):
         if self.faults or self.perturb:  # the episode's draws: the seed given, else the env's generator
             s = seed if seed is not None else int(self.np_random.integers(2 ** 31 - 1))
             extra = robustness(self, self.task, s)  # what quarc eval gives an episode of this seed
-        self.loop = EpisodeLoop(self.task, self.world, extra_steps=self.extra_steps, **extra)
+        # no point-of-no-return search per step: an agent's random steps would make one at nearly every step
+        self.loop = EpisodeLoop(self.task, self.world, extra_steps=self.extra_steps, no_return=False, **extra)
         self._ended = False
         return self._obs(), self._info()
 

@@ -237,7 +237,7 @@ def test_planner_names_are_plot_labels_as_written(tmp_path, name):
     pytest.importorskip("matplotlib")
     from quarc.eval.plots import plot_all
 
-    row = {"planner": name, "task": "general_easy/1", "category": "general_easy", "steps": 2, "model_calls": 0}
+    row = {"planner": name, "task": "general_easy/1", "category": "general_easy", "steps": 2, "model_calls": 3}
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         assert plot_all({name: {"Average": {"rate": 50.0}}}, [row], tmp_path) == ["success_by_category.png",
