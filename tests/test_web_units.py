@@ -295,7 +295,7 @@ def test_play_says_the_run_is_finished_once_no_episode_is_left(tmp_path):
 
     class Desk:  # the desk as it is while the last episode's verdict is written
         def snapshot(self):
-            return {"phase": "executing", "turn": None, "episode": 1, "task_id": "distance/1", "last": None,
+            return {"phase": "executing", "turn": None, "episode": 1, "task_id": "distance/1", "planner": "human", "last": None,
                     "attached": True}
 
     client = TestClient(create_app(out, desk=Desk(), play_run="human"), base_url="http://127.0.0.1")

@@ -48,8 +48,8 @@ def _shape(s: WorldState) -> tuple:
 
 def raw_check(s: WorldState, skill: str, layout: Layout) -> Affordance:
     """The preconditions of ``skill`` in ``s``, with the fixes as the specs word them."""
-    from quarc.world.specs import spec_for
-    from quarc.world.specs.base import Situation, not_a_skill
+    from quarc.world.specs import spec_for  # the specs import preconditions, which imports this module
+    from quarc.world.specs.base import Situation, not_a_skill  # (a cycle at load time): imported when used
 
     spec = spec_for(skill)
     if spec is None:
@@ -59,7 +59,7 @@ def raw_check(s: WorldState, skill: str, layout: Layout) -> Affordance:
 
 def _step(s: WorldState, skill: str, layout: Layout) -> WorldState | None:
     """The state after ``skill`` if it is feasible in ``s``, else None."""
-    from quarc.world.dynamics import apply
+    from quarc.world.dynamics import apply  # dynamics runs the specs (the same cycle): imported when used
 
     aff = raw_check(s, skill, layout)
     return apply(s, skill, layout, aff)[0] if aff.feasible else None

@@ -33,6 +33,8 @@ from quarc.eval.noreturn import unsolvable_text
 from quarc.eval.results import episode_id, file_id
 from quarc.eval.rows import outcome
 from quarc.eval.table import success_table
+from quarc.world.faults import FAULTS
+from quarc.world.perception import PERTURBATIONS
 from quarc.world.worlds import world_label
 
 HERE = Path(__file__).parent
@@ -107,9 +109,6 @@ def runs_page(app: WebApp, request: Request) -> Response:
     name = "runs_part.html" if request.query_params.get("part") == "live" else "runs.html"
     ctx = {"live": live, "runs": runs, "root": str(app.root), "title": "runs"}
     if name == "runs.html" and app.launcher is not None:
-        from quarc.world.faults import FAULTS
-        from quarc.world.perception import PERTURBATIONS
-
         ctx["launch"] = {"suites": suites_offered(), "faults": sorted(FAULTS), "perturbations": sorted(PERTURBATIONS),
                          "csrf": app.csrf, "remote": app.remote, "busy": app.play_thread is not None
                          and app.play_thread.is_alive(), "error": request.query_params.get("error")}

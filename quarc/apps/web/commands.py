@@ -87,7 +87,7 @@ def cmd_serve(args) -> int:
     if not folder.is_dir():
         raise QuarcError(f"{folder} is not a folder (pass a folder of runs, or one run folder)")
     sock = bind(args.host, args.port)
-    from quarc.apps.web.runs import discover
+    from quarc.apps.web.runs import discover  # the run index is read only when serving (not for quarc --help)
 
     one_run = list(discover(folder).values()) == [folder]  # a run folder itself: no play/ inside it
     app = create_app(folder, remote=not is_loopback(args.host), host=args.host,

@@ -18,7 +18,9 @@ from starlette.responses import RedirectResponse, Response
 
 from quarc.apps.web.runs import run_url
 from quarc.eval.results import episode_id, file_id
+from quarc.tasks import fetched
 from quarc.tasks.skills import DONE
+from quarc.tasks.sources import SUITES
 
 
 def _play_context(app) -> dict:
@@ -86,9 +88,6 @@ async def play_choose(app, request: Request) -> Response:
 
 def suites_offered() -> list[str]:
     """The suites the index offers to play: the registered ones whose tasks are here."""
-    from quarc.tasks import fetched
-    from quarc.tasks.sources import SUITES
-
     out = []
     for name in SUITES.names():
         if name in fetched.RELEASES and not fetched.folder(fetched.RELEASES[name]).is_dir():
@@ -109,18 +108,18 @@ def _free_folder(root, name: str) -> Path:
 def _launch_config(root, form: dict):
     """The :class:`EvalConfig` of a game started from the index, checked as ``quarc play`` checks
     its options; raises :class:`QuarcError` with the one line to show."""
-    from quarc.errors import QuarcError
-    from quarc.eval.runconfig import PAPER_IMAGE_SIZE
-    from quarc.eval.runner import EvalConfig
-    from quarc.suites import load_tasks
-    from quarc.world.faults import parse_faults
-    from quarc.world.perception import parse_perturbations
+    from quarc.errors import QuarcError  # the runner and its checks load only when a game is started from the index
+    from quarc.eval.runconfig import PAPER_IMAGE_SIZE  # the runner and its checks load only when a game is started from the index
+    from quarc.eval.runner import EvalConfig  # the runner and its checks load only when a game is started from the index
+    from quarc.suites import load_tasks  # the runner and its checks load only when a game is started from the index
+    from quarc.world.faults import parse_faults  # the runner and its checks load only when a game is started from the index
+    from quarc.world.perception import parse_perturbations  # the runner and its checks load only when a game is started from the index
 
     def one(key, default=""):
         return form.get(key, [default])[0].strip()
 
     suite, task, sim = one("tasks", "quarc"), one("task"), one("sim", "symbolic")
-    from quarc.world.worlds import WORLDS
+    from quarc.world.worlds import WORLDS  # the runner and its checks load only when a game is started from the index
 
     renders = WORLDS.load(sim).renders  # any registered world; an unknown name: "did you mean"
     try:
@@ -141,10 +140,10 @@ def _launch_config(root, form: dict):
 async def play_start(app, request: Request) -> Response:
     """Start playing a task chosen on the index (``quarc serve`` on loopback): the same origin and
     form token rules as a choice; the run is written under the served folder's ``play/``."""
-    import threading
+    import threading  # the runner and its checks load only when a game is started from the index
 
-    from quarc.errors import QuarcError
-    from quarc.eval.runner import run_eval
+    from quarc.errors import QuarcError  # the runner and its checks load only when a game is started from the index
+    from quarc.eval.runner import run_eval  # the runner and its checks load only when a game is started from the index
 
     if app.launcher is None:
         return Response("playing is not offered here\n", status_code=404, media_type="text/plain")

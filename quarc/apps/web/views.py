@@ -15,6 +15,7 @@ from quarc.eval.results import episode_id, file_id
 from quarc.eval.summary import summarise
 from quarc.eval.table import constraint_order
 from quarc.tasks.model import TABLE_ORDER
+from quarc.planners.registry import needs_model
 
 #: The success table's rows, in the paper's order.
 CATEGORIES = [c.title for c in TABLE_ORDER]
@@ -59,8 +60,6 @@ def marks(config: dict) -> list[dict]:
 
 
 def _needs_model(planner: str) -> bool:
-    from quarc.planners.registry import needs_model
-
     try:
         return needs_model(planner)
     except Exception:  # a plugin's planner that is not installed here: it may use one
