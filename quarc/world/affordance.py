@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from quarc.tasks.skills import DONE
+
 #: In a remedy: a move to some bowl (the fix names the bowl by its role: "the bowl to scoop from").
 ANY_MOVE = "move_to_*"
 #: The words a fix begins with when no skill can remove its condition (``Failure.final``).
@@ -65,3 +67,8 @@ class Affordance:
 
     def to_dict(self) -> dict:
         return {"skill": self.skill, "feasible": self.feasible, "failures": [f.to_dict() for f in self.failures]}
+
+
+#: The affordance of ``DONE``, which has no preconditions: what a planner or the gym env records
+#: for it without asking the world.
+DONE_AFFORDANCE = Affordance(DONE)

@@ -33,6 +33,9 @@ from quarc.eval.noreturn import unsolvable_text
 from quarc.eval.results import episode_id, file_id
 from quarc.eval.rows import outcome
 from quarc.eval.table import success_table
+from quarc.world.faults import FAULTS
+from quarc.world.perception import PERTURBATIONS
+from quarc.world.worlds import world_label
 
 HERE = Path(__file__).parent
 STATIC = {"app.js": "text/javascript; charset=utf-8", "style.css": "text/css; charset=utf-8"}
@@ -93,7 +96,7 @@ def error_page(app: WebApp, message: str, detail: str = "", back: str | None = N
 def _run_summary(run: Run) -> dict:
     c = run.config
     rows = [r for r in run.rows if isinstance(r.get("planner"), str)]
-    world = str(c.get("sim", "?")) + (f" ({c.get('physics')})" if c.get("sim") == "mujoco" else "")
+    world = world_label(str(c.get("sim", "?")), c.get("physics"))
     return {"id": run.id, "url": run_url(run.id), "status": run.status, "tasks": c.get("tasks", "?"), "world": world,
             "planners": run.planners, "model": views.model_of(c, rows, run.planners), "progress": run.progress(),
             "marks": views.marks(c)}
@@ -106,9 +109,6 @@ def runs_page(app: WebApp, request: Request) -> Response:
     name = "runs_part.html" if request.query_params.get("part") == "live" else "runs.html"
     ctx = {"live": live, "runs": runs, "root": str(app.root), "title": "runs"}
     if name == "runs.html" and app.launcher is not None:
-        from quarc.world.faults import FAULTS
-        from quarc.world.perception import PERTURBATIONS
-
         ctx["launch"] = {"suites": suites_offered(), "faults": sorted(FAULTS), "perturbations": sorted(PERTURBATIONS),
                          "csrf": app.csrf, "remote": app.remote, "busy": app.play_thread is not None
                          and app.play_thread.is_alive(), "error": request.query_params.get("error")}

@@ -18,24 +18,27 @@ from starlette.responses import RedirectResponse, Response
 
 from quarc.apps.web.runs import run_url
 from quarc.eval.results import episode_id, file_id
+from quarc.tasks import fetched
+from quarc.tasks.skills import DONE
+from quarc.tasks.sources import SUITES
 
 
 def _play_context(app) -> dict:
     desk = app.desk
     snap = desk.snapshot() if desk is not None else {"phase": "idle", "turn": None, "episode": 0, "task_id": None,
-                                                     "last": None, "attached": False}
+                                                     "planner": None, "last": None, "attached": False}
     run = app.run(app.play_run) if app.play_run else None
     ctx = {**snap, "csrf": app.csrf, "base": run_url(run.id) if run else "/", "row": None, "finished": False,
            "episode_url": None, "title": "play", "play_error": getattr(app, "play_error", None)}
     if run is None or snap["episode"] == 0:
         return ctx
-    mine = [lv for lv in run.live if lv.header.get("planner") == "human" and lv.header.get("task") == snap["task_id"]]
+    mine = [lv for lv in run.live if lv.header.get("planner") == snap["planner"] and lv.header.get("task") == snap["task_id"]]
     if mine:
         app._play_episodes[snap["episode"]] = mine[-1].episode
     if snap["phase"] in ("checking", "executing", "closed", "idle") and not mine:
         eid = app._play_episodes.get(snap["episode"])
         row = run.row(file_id(eid)) if eid else next(
-            (r for r in reversed(run.rows) if r.get("planner") == "human" and r.get("task") == snap["task_id"]), None)
+            (r for r in reversed(run.rows) if r.get("planner") == snap["planner"] and r.get("task") == snap["task_id"]), None)
         if row is not None:
             fid = file_id(episode_id(row["planner"], row["task"], row["seed"]))
             left = run.progress()["left"]
@@ -79,15 +82,12 @@ async def play_choose(app, request: Request) -> Response:
         return Response(f"refused: {refused}\n", status_code=400, media_type="text/plain")
     if refused is None:
         # the next page shows the next turn (or the verdict) rather than a transient "executing"
-        await asyncio.to_thread(app.desk.wait_change, number, 30.0, skill != "DONE")
+        await asyncio.to_thread(app.desk.wait_change, number, 30.0, skill != DONE)
     return RedirectResponse("/play", status_code=303)
 
 
 def suites_offered() -> list[str]:
     """The suites the index offers to play: the registered ones whose tasks are here."""
-    from quarc.tasks import fetched
-    from quarc.tasks.sources import SUITES
-
     out = []
     for name in SUITES.names():
         if name in fetched.RELEASES and not fetched.folder(fetched.RELEASES[name]).is_dir():
@@ -108,19 +108,20 @@ def _free_folder(root, name: str) -> Path:
 def _launch_config(root, form: dict):
     """The :class:`EvalConfig` of a game started from the index, checked as ``quarc play`` checks
     its options; raises :class:`QuarcError` with the one line to show."""
-    from quarc.errors import QuarcError
-    from quarc.eval.runconfig import PAPER_IMAGE_SIZE
-    from quarc.eval.runner import EvalConfig
-    from quarc.suites import load_tasks
-    from quarc.world.faults import parse_faults
-    from quarc.world.perception import parse_perturbations
+    from quarc.errors import QuarcError  # the runner and its checks load only when a game is started from the index
+    from quarc.eval.runconfig import PAPER_IMAGE_SIZE  # the runner and its checks load only when a game is started from the index
+    from quarc.eval.runner import EvalConfig  # the runner and its checks load only when a game is started from the index
+    from quarc.suites import load_tasks  # the runner and its checks load only when a game is started from the index
+    from quarc.world.faults import parse_faults  # the runner and its checks load only when a game is started from the index
+    from quarc.world.perception import parse_perturbations  # the runner and its checks load only when a game is started from the index
 
     def one(key, default=""):
         return form.get(key, [default])[0].strip()
 
     suite, task, sim = one("tasks", "quarc"), one("task"), one("sim", "symbolic")
-    if sim not in ("symbolic", "mujoco"):
-        raise QuarcError(f"unknown world {sim!r}: symbolic or mujoco")
+    from quarc.world.worlds import WORLDS  # the runner and its checks load only when a game is started from the index
+
+    renders = WORLDS.load(sim).renders  # any registered world; an unknown name: "did you mean"
     try:
         seed = int(one("seed", "0") or 0)
     except ValueError:
@@ -132,17 +133,17 @@ def _launch_config(root, form: dict):
     perturb = parse_perturbations(one("perturb").split())
     out = _free_folder(root, f"{file_id(task)}-{sim}")
     return EvalConfig(tasks=suite, planners=["human"], task_ids=[task], seeds=[seed], sim=sim, physics="fast",
-                      image_size=PAPER_IMAGE_SIZE if sim == "mujoco" else None, out=str(out), cache="off",
+                      image_size=PAPER_IMAGE_SIZE if renders else None, out=str(out), cache="off",
                       progress=False, faults=faults, perturb=perturb)
 
 
 async def play_start(app, request: Request) -> Response:
     """Start playing a task chosen on the index (``quarc serve`` on loopback): the same origin and
     form token rules as a choice; the run is written under the served folder's ``play/``."""
-    import threading
+    import threading  # the runner and its checks load only when a game is started from the index
 
-    from quarc.errors import QuarcError
-    from quarc.eval.runner import run_eval
+    from quarc.errors import QuarcError  # the runner and its checks load only when a game is started from the index
+    from quarc.eval.runner import run_eval  # the runner and its checks load only when a game is started from the index
 
     if app.launcher is None:
         return Response("playing is not offered here\n", status_code=404, media_type="text/plain")
