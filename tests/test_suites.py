@@ -51,7 +51,7 @@ def _agree(tasks) -> int:
     for t in tasks:
         plans = [list(t.answer)] + [p for k in MUTATIONS if (p := mutate(t, k)) is not None]
         for plan in plans:
-            want = replay(t, plan, sim="symbolic")[0].verdict
+            want = replay(t, plan, sim="symbolic", no_return=False)[0].verdict
             assert judged(t, plan) == want, (t.id, plan)
             n += 1
     return n

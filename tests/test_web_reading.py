@@ -11,43 +11,17 @@ import time
 
 import pytest
 
-from web_helpers import CHROMIUM, CHROMIUM_ARGS, Quarc, screenshot
+from web_helpers import CHROMIUM, browser_fixtures, sim_available, Quarc, screenshot
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 for _module in ("starlette", "uvicorn", "jinja2"):  # the web extra
     pytest.importorskip(_module)
-playwright = pytest.importorskip("playwright.sync_api")
+pytest.importorskip("playwright.sync_api")
 pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (.ci/run installs it)")
 
 
-def _sim_available() -> bool:
-    try:
-        import quarc.robot.world  # noqa: F401
-    except Exception:
-        return False
-    return True
-
-
-SIM = "mujoco" if _sim_available() else "symbolic"
-
-
-@pytest.fixture(scope="module")
-def browser():
-    with playwright.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-        yield b
-        b.close()
-
-
-@pytest.fixture
-def page(browser):
-    ctx = browser.new_context(viewport={"width": 1440, "height": 900})
-    pg = ctx.new_page()
-    errors = []
-    pg.on("pageerror", lambda e: errors.append(str(e)))
-    yield pg
-    ctx.close()
-    assert not errors, errors
+SIM = "mujoco" if sim_available() else "symbolic"
+browser, page = browser_fixtures(1440, 900)
 
 
 def _run(out, **kw):

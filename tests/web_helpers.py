@@ -105,3 +105,38 @@ def tree(folder: Path) -> dict:
     """Every file under ``folder`` with its size and modification time (to see that nothing wrote there)."""
     return {str(p.relative_to(folder)): (p.stat().st_size, p.stat().st_mtime_ns)
             for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def sim_available() -> bool:
+    """Whether the MuJoCo world can be loaded here (the sim extra): else the tests use the symbolic one."""
+    try:
+        import quarc.robot.world  # noqa: F401  (the sim extra, optional in a test run)
+    except Exception:
+        return False
+    return True
+
+
+def browser_fixtures(width: int, height: int):
+    """The ``browser`` (one chromium per module) and ``page`` (a fresh context of ``width`` x
+    ``height`` that fails the test on a JavaScript error) fixtures of a browser test module."""
+    import pytest
+    from playwright.sync_api import sync_playwright  # the test extra, imported by the modules that use it
+
+    @pytest.fixture(scope="module")
+    def browser():
+        with sync_playwright() as p:
+            b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+            yield b
+            b.close()
+
+    @pytest.fixture
+    def page(browser):
+        ctx = browser.new_context(viewport={"width": width, "height": height})
+        pg = ctx.new_page()
+        errors = []
+        pg.on("pageerror", lambda e: errors.append(str(e)))
+        yield pg
+        ctx.close()
+        assert not errors, errors
+
+    return browser, page

@@ -219,6 +219,7 @@ def run_episode(
     faults: FaultPlan | None = None,
     objects: list[str] | None = None,
     perturbed: list[dict] | None = None,
+    no_return: bool = True,
 ) -> Episode:
     """Run ``planner`` on ``task`` in ``world`` (symbolic by default) and judge the result.
 
@@ -226,7 +227,8 @@ def run_episode(
     the error is recorded as its reason. Images go to planners that use them. ``on_step(record)``
     is called with each :class:`StepRecord` as soon as it is complete (to show a running episode).
     """
-    loop = EpisodeLoop(task, world, step_limit, extra_steps, image_size, image_sink, faults, objects, perturbed)
+    loop = EpisodeLoop(task, world, step_limit, extra_steps, image_size, image_sink, faults, objects, perturbed,
+                       no_return=no_return)
     planner.reset(task)
     while not loop.over:
         obs = loop.observe(with_image=planner.uses_image)

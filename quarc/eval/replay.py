@@ -15,15 +15,16 @@ from quarc.world.worlds import create_for_run
 
 
 def replay(task: Task, plan, sim: str = "symbolic", settings: Mapping[str, Any] | None = None,
-           **world_options) -> tuple[Episode, list[str]]:
+           no_return: bool = True, **world_options) -> tuple[Episode, list[str]]:
     """Execute ``plan`` on ``task`` in the named world and judge it; returns (episode, notes).
 
     ``settings`` are run settings the world takes if it declares them (``physics``);
+    ``no_return=False`` skips the point-of-no-return search (a verdict alone needs none);
     ``world_options`` go to the world in any case."""
     steps, notes = normalise_plan(plan, task.colors)
     world = create_for_run(sim, task, settings or {}, **world_options)
     try:
-        ep = run_episode(task, ScriptedPlanner(steps[:-1]), world, step_limit=len(steps))
+        ep = run_episode(task, ScriptedPlanner(steps[:-1]), world, step_limit=len(steps), no_return=no_return)
     finally:
         world.close()
     return ep, notes
