@@ -172,16 +172,22 @@ def test_an_unknown_colour_code_is_refused_with_did_you_mean(tmp_path):
     assert "did you mean 'cornflowerblue'" in ts.invalid[0].error
 
 
+def _with(task: dict, path: tuple, value) -> dict:
+    """A deep copy of ``task`` with ``value`` at ``path`` (keys and list indices)."""
+    bad = copy.deepcopy(task)
+    d = bad
+    for k in path[:-1]:
+        d = d[k]
+    d[path[-1]] = value
+    return bad
+
+
 @pytest.mark.parametrize("where, code, hint", [
     (("containers", 0, "food", "colorcode", 0), "blak", "'black'"),
     (("containers", 1, "colorcode"), "slategrye", "'slategrey'"),
 ])
 def test_a_misspelt_colour_code_of_a_topping_or_bowl_is_refused(tmp_path, where, code, hint):
-    bad = copy.deepcopy(V1_TASK)
-    d = bad
-    for k in where[:-1]:
-        d = d[k]
-    d[where[-1]] = code
+    bad = _with(V1_TASK, where, code)
     ts = load_tasks(_write(tmp_path, "t.yaml", yaml.safe_dump(_v1(bad))))
     assert not ts.tasks and f"did you mean {hint}" in ts.invalid[0].error
 
@@ -189,11 +195,7 @@ def test_a_misspelt_colour_code_of_a_topping_or_bowl_is_refused(tmp_path, where,
 @pytest.mark.parametrize("path, code", [(("bowls", 0, "colorcode"), "bleu"),
                                         (("bowls", 0, "toppings", 0, "colorcode"), "rgb(1,2,3)")])
 def test_a_suite_colour_code_is_checked_the_same_way(tmp_path, path, code):
-    bad = copy.deepcopy(SUITE_TASK)
-    d = bad
-    for k in path[:-1]:
-        d = d[k]
-    d[path[-1]] = code
+    bad = _with(SUITE_TASK, path, code)
     ts = load_tasks(_write(tmp_path, "s.json", json.dumps(_suite(bad))))
     assert not ts.tasks and "unknown colour code" in ts.invalid[0].error
 

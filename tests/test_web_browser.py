@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from web_helpers import CHROMIUM, browser_fixtures, sim_available, FAKE_KEY, Quarc, quarc, screenshot, tree
+from web_helpers import CHROMIUM, GatedPlanner, browser_fixtures, sim_available, FAKE_KEY, Quarc, quarc, screenshot, tree
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 for _module in ("starlette", "uvicorn", "jinja2"):  # the web extra
@@ -118,28 +118,6 @@ def test_compare_marks_the_first_divergence(page, server, tmp_path):
 
 
 # --- live -----------------------------------------------------------------------------------
-class GatedPlanner:
-    """The reference answer, one step each time the test opens the gate."""
-
-    name = "gated"
-    uses_image = False
-    needs_model = False
-
-    def __init__(self, gate):
-        from quarc.planners.scripted import ReferencePlanner
-
-        self.gate, self.inner = gate, ReferencePlanner()
-
-    def reset(self, task):
-        self.inner.reset(task)
-
-    def act(self, obs):
-        self.gate.acquire(timeout=60)  # never hangs the run for good
-        d = self.inner.act(obs)
-        d.trace["source"] = "gated"
-        return d
-
-
 def test_episodes_and_steps_appear_live_while_eval_writes_the_run(browser, server, runs, tmp_path):
     from quarc.eval.runner import EvalConfig, run_eval
     from quarc.planners import register, registry

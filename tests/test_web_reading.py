@@ -11,7 +11,7 @@ import time
 
 import pytest
 
-from web_helpers import CHROMIUM, browser_fixtures, sim_available, Quarc, screenshot
+from web_helpers import CHROMIUM, GatedPlanner, browser_fixtures, sim_available, Quarc, screenshot
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 for _module in ("starlette", "uvicorn", "jinja2"):  # the web extra
@@ -127,30 +127,12 @@ def test_compare_shows_the_reasons_the_faults_and_where_it_became_unsolvable(pag
 
 
 # --- defect 4: a live run's plots without a reload; the end of a human run -----------------
-class GatedPlanner:
-    name = "gated-read"
-    uses_image = False
-    needs_model = False
-
-    def __init__(self, gate):
-        from quarc.planners.scripted import ReferencePlanner
-
-        self.gate, self.inner = gate, ReferencePlanner()
-
-    def reset(self, task):
-        self.inner.reset(task)
-
-    def act(self, obs):
-        self.gate.acquire(timeout=60)
-        return self.inner.act(obs)
-
-
 def test_a_live_run_that_ends_shows_its_plots_without_a_reload(browser, server, runs):
     from quarc.eval.runner import EvalConfig, run_eval
     from quarc.planners import register, registry
 
     gate = threading.Semaphore(0)
-    register("gated-read", lambda **kw: GatedPlanner(gate), "test planner")
+    register("gated-read", lambda **kw: GatedPlanner(gate, "gated-read"), "test planner")
     cfg = EvalConfig(tasks="quarc", planners=["gated-read"], task_ids=["distance/1"], sim="symbolic", image_size=None,
                      out=str(runs / "ending"), progress=False, cache="off")
     worker = threading.Thread(target=run_eval, args=(cfg,), kwargs={"log": lambda m: None}, daemon=True)

@@ -140,3 +140,25 @@ def browser_fixtures(width: int, height: int):
         assert not errors, errors
 
     return browser, page
+
+
+class GatedPlanner:
+    """The reference answer, one step each time the test opens ``gate`` (a semaphore), so that a
+    browser test sees a run while it is being written."""
+
+    uses_image = False
+    needs_model = False
+
+    def __init__(self, gate, name: str = "gated"):
+        from quarc.planners.scripted import ReferencePlanner  # the project, imported once the test runs
+
+        self.name, self.gate, self.inner = name, gate, ReferencePlanner()
+
+    def reset(self, task):
+        self.inner.reset(task)
+
+    def act(self, obs):
+        self.gate.acquire(timeout=60)  # never hangs the run for good
+        d = self.inner.act(obs)
+        d.trace["source"] = self.name
+        return d
