@@ -23,12 +23,13 @@ from collections import defaultdict
 from html import escape
 
 from quarc.eval.noreturn import unsolvable_text
+from quarc.eval.rows import outcome
 from quarc.tasks.model import TABLE_ORDER
 
 
 def _entry(rows: list[dict]) -> dict:
-    scored = [r for r in rows if not r.get("error")]
-    wins = [r for r in scored if r.get("success")]
+    scored = [r for r in rows if outcome(r) != "error"]
+    wins = [r for r in scored if outcome(r) == "success"]
     n, k = len(scored), len(wins)
     refs_known = all(isinstance(r.get("reference_steps"), int) for r in scored)
     spl = None
