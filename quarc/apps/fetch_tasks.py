@@ -19,6 +19,7 @@ from pathlib import Path
 from urllib.parse import urlsplit
 
 from quarc.errors import QuarcError, UnknownNameError
+from quarc.files import write_atomic
 from quarc.tasks.fetched import MAX_FILE_BYTES, RELEASES, Release, folder, problem
 
 #: Replaces the base URL the files are fetched from (``BASE/NAME.yaml``), like ``--base-url``.
@@ -57,7 +58,7 @@ def fetch(name: str, base_url: str | None = None, source: str | Path | None = No
             raise QuarcError(f"refused: {why} (from {origin}); nothing was written")
     dest.mkdir(parents=True, exist_ok=True)
     for n, data in got.items():
-        _write_atomic(dest / n, data)
+        write_atomic(dest / n, data, fsync=True)
     log(f"{release.name}: {len(got)} file(s) of {release.repo} at {release.commit[:7]} ({release.license}, "
         f"{release.folder}) checked and written to {dest}; --tasks {release.name} reads them")
     return dest
@@ -129,15 +130,3 @@ def _download(url: str, release: Release, timeout: float) -> bytes:
 
 def _short(reason) -> str:
     return " ".join(str(reason).split())[:200] or type(reason).__name__
-
-
-def _write_atomic(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    try:
-        with open(tmp, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
