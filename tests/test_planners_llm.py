@@ -210,7 +210,7 @@ def test_sc_sample_votes_over_k_samples(easy):
     obs = Observation(easy.id, easy.instruction, tuple(easy.object_list()), skill_set(easy.colors), 1, 10, (), (),
                       initial_state(easy), lambda s: None)
     d = p.act(obs)
-    assert d.skill == "grasp_spoon" and d.model_calls == 5
+    assert d.skill == "grasp_spoon" and len(d.stats.calls) == 5
     assert d.trace["vote"]["counts"] == {"grasp_spoon": 2, "move_to_white_bowl": 1}
     assert all(params.temperature == 0.7 for _, params in model.calls)
 

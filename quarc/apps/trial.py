@@ -43,8 +43,7 @@ def try_model(model, task_ids: Sequence[str] | None = None, planner: str = "cot-
             rows.append(row)
             if fd is not None:
                 append_whole(fd, row_line(row, "trial"))
-            calls = [c for s in ep.steps for c in s.trace.get("calls", [])]
-            cached = sum(1 for c in calls if c.get("cached"))
+            cached = ep.stats.cached_calls
             verdict = "error (no score)" if ep.error else ("success" if ep.verdict.success else "failure")
             say(f"{tid}: {verdict} in {len(ep.steps)} steps, "
                 f"{ep.model_calls} model calls ({cached} from the cache), {ep.tokens} tokens, {ep.wall_s:.1f} s")

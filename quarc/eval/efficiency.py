@@ -24,6 +24,7 @@ from html import escape
 
 from quarc.eval.noreturn import unsolvable_text
 from quarc.eval.rows import outcome
+from quarc.planners.stats import total_cost
 from quarc.tasks.model import TABLE_ORDER
 
 
@@ -37,7 +38,7 @@ def _entry(rows: list[dict]) -> dict:
         spl = round(sum(r["reference_steps"] / max(r["reference_steps"], r["steps"], 1) for r in wins) / n, 4)
     extra = round(sum(r["steps"] - r["reference_steps"] for r in wins) / k, 3) if k and refs_known else None
     costs = [r.get("cost_usd") for r in scored]
-    cost_known = not any(c is None and r.get("model_calls") for c, r in zip(costs, scored))
+    cost_known = total_cost((r.get("cost_usd"), r.get("model_calls", 0)) for r in scored) is not None
     return {
         "episodes": n, "success": k, "errors": len(rows) - n, "spl": spl, "extra_steps": extra,
         "calls_per_success": round(sum(r.get("model_calls", 0) for r in scored) / k, 3) if k else None,

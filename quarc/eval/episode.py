@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from quarc.eval.noreturn import NoReturn
 from quarc.eval.rows import error_kind
 from quarc.planners.base import Observation, Planner, encode_png
+from quarc.planners.stats import EpisodeStats, StepStats
 from quarc.tasks.model import Task
 from quarc.world.dynamics import Outcome
 from quarc.world.faults import FaultPlan, install
@@ -30,6 +31,7 @@ class StepRecord:
     render_s: float = 0.0  # rendering and encoding the observation image
     image: str | None = None  # where the observation image of this step was saved
     verified: tuple[str, ...] = ()  # what the verification of its effect found wrong (quarc.world.verify)
+    stats: StepStats = field(default_factory=StepStats)  # what choosing it cost (the planner's Decision.stats)
 
     def to_dict(self) -> dict:
         return {"index": self.index, "skill": self.skill, "wall_s": round(self.wall_s, 6),
@@ -47,8 +49,6 @@ class Episode:
     done: bool
     error: str | None = None
     wall_s: float = 0.0
-    model_calls: int = 0
-    tokens: int = 0
     error_trace: str | None = None
     final_image: str | None = None
     error_kind: str | None = None  # quarc.eval.rows.ErrorKind of ``error``
@@ -59,6 +59,19 @@ class Episode:
     @property
     def plan(self) -> list[str]:
         return [s.skill for s in self.steps]
+
+    @property
+    def stats(self) -> EpisodeStats:
+        """Its steps' statistics added up (what its result row records)."""
+        return EpisodeStats.of(s.stats for s in self.steps)
+
+    @property
+    def model_calls(self) -> int:
+        return self.stats.model_calls
+
+    @property
+    def tokens(self) -> int:
+        return self.stats.tokens
 
     def to_dict(self) -> dict:
         return {
@@ -109,7 +122,6 @@ class EpisodeLoop:
         self.error: str | None = None
         self.error_trace: str | None = None
         self.error_kind: str | None = None
-        self.model_calls = self.tokens = 0
         self._image: tuple[str | None, float] = (None, 0.0)  # the last observation's image path, render time
         self.no_return = NoReturn(self.goal, task.colors, reference=task.answer) if no_return else None
         self.no_return_s = 0.0  # time spent deciding it
@@ -143,16 +155,18 @@ class EpisodeLoop:
             verification=tuple(s.verified for s in self.steps if s.outcome is not None),
         )
 
-    def record(self, skill: str, trace: dict | None = None, plan_s: float = 0.0, model_calls: int = 0,
-               tokens: int = 0) -> StepRecord:
-        """Take ``skill`` as the next step: DONE ends the episode, any other skill is executed."""
+    def record(self, skill: str, trace: dict | None = None, plan_s: float = 0.0,
+               stats: StepStats | None = None) -> StepRecord:
+        """Take ``skill`` as the next step: DONE ends the episode, any other skill is executed.
+        ``stats``: what choosing it cost (none: nothing)."""
         path, t_render = self._image
         self._image = (None, 0.0)
-        self.model_calls += model_calls
-        self.tokens += tokens
+        stats = stats if stats is not None else StepStats()
+        if not isinstance(stats, StepStats):
+            raise TypeError(f"a step's statistics are a quarc.planners.stats.StepStats, not {type(stats).__name__}")
         index = len(self.steps) + 1
         if skill == DONE:
-            rec = StepRecord(index, DONE, None, trace or {}, plan_s, 0.0, t_render, path)
+            rec = StepRecord(index, DONE, None, trace or {}, plan_s, 0.0, t_render, path, stats=stats)
             self.done = True
         else:
             te = time.perf_counter()
@@ -165,7 +179,7 @@ class EpisodeLoop:
                 self.limit += more
                 self.extra_steps += more
             rec = StepRecord(index, skill, outcome, trace or {}, plan_s, time.perf_counter() - te, t_render, path,
-                             tuple(verify(skill, before, self.world.state, self.world.layout)))
+                             tuple(verify(skill, before, self.world.state, self.world.layout)), stats)
             self._follow_reachability(index, skill, before)
         self.steps.append(rec)
         return rec
@@ -203,7 +217,7 @@ class EpisodeLoop:
         injected = [i.to_dict() for i in self.faults.injected] if self.faults is not None else None
         reach = self.no_return.to_row() if self.no_return is not None else {}
         return Episode(self.task, planner, steps, verdict, self.done, self.error, time.perf_counter() - self.t0,
-                       self.model_calls, self.tokens, self.error_trace, final_image, self.error_kind,
+                       self.error_trace, final_image, self.error_kind,
                        injected, self.perturbed, reach)
 
 
@@ -239,7 +253,7 @@ def run_episode(
             loop.fail(f"planner {planner.name!r} failed at step {obs.step}: {type(e).__name__}: {e}",
                       traceback.format_exc(limit=5), error_kind(e))
             break
-        rec = loop.record(d.skill, d.trace, time.perf_counter() - ts, d.model_calls, d.tokens)
+        rec = loop.record(d.skill, d.trace, time.perf_counter() - ts, d.stats)
         if on_step:
             on_step(rec)
     return loop.finish(planner.name)

@@ -16,6 +16,10 @@ Kinds and what they must carry:
 - ``replay``: ``task, category, success, steps, reference_steps, reasons, plan``;
 - ``trial``: ``task, planner, model, success, reasons, steps``;
 - ``invalid``: ``task, invalid: true, error`` (a task or a plan that could not be used).
+
+Every eval row is built by :func:`eval_row` (through :func:`episode_row` for an episode that ran
+and :func:`error_row` for one that could not): the same fields in every row, its statistics from
+the episode's typed :class:`~quarc.planners.stats.EpisodeStats`, never from a planner's trace.
 """
 
 from __future__ import annotations
@@ -25,9 +29,12 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, ValidationError, model_validator
 
+from quarc.errors import QuarcError
 from quarc.models.base import ModelError, ModelUnavailable
+from quarc.planners.stats import EpisodeStats
 from quarc.strict import Strict, one_line
 from quarc.tasks.limits import MAX_ID
+from quarc.tasks.model import Category
 
 Count = Annotated[int, Field(ge=0)]
 Seconds = Annotated[float, Field(ge=0)]
@@ -184,3 +191,46 @@ def score(rows) -> dict:
     k, e = kinds.count("success"), kinds.count("error")
     n = len(kinds) - e
     return {"success": k, "scored": n, "errors": e, "rate": round(100.0 * k / n, 1) if n else None}
+
+
+def eval_row(task: str, category: str, planner: str, model: str | None, seed: int, *, stats: EpisodeStats | None,
+             success: bool = False, reasons=(), steps: int = 0, reference_steps: int | None = None,
+             wall_s: float = 0.0, trace: str | None = None, plan=(), done: bool = False, error: str | None = None,
+             error_kind: str | None = None, infeasible_executed: int = 0, extra: dict | None = None) -> dict:
+    """The eval row of an episode; every eval row has these fields (``extra``: the task's tags,
+    the run's faults and perturbations and the reachability, where they apply). ``stats`` None:
+    nothing is known of what ran (no call counted, the cost unknown)."""
+    known = stats if stats is not None else EpisodeStats()
+    return {
+        "task": task, "category": category, "planner": planner, "model": model, "seed": seed,
+        "success": success, "reasons": list(reasons), "steps": steps, "reference_steps": reference_steps,
+        "model_calls": known.model_calls, "tokens": known.tokens, "cost_usd": known.cost_usd if stats else None,
+        "wall_s": round(wall_s, 3), "trace": trace, "plan": list(plan), "done": done, "error": error,
+        "error_kind": error_kind if error else None, "calls_per_step": known.calls_per_step(steps),
+        "cached_calls": known.cached_calls, "images_dropped": known.images_dropped,
+        "discrepancies": known.discrepancies, "replans": known.replans, "infeasible_executed": infeasible_executed,
+        **(extra or {}),
+    }
+
+
+def episode_row(ep, model: str | None, seed: int, wall_s: float, trace: str | None, extra: dict | None = None) -> dict:
+    """The row of episode ``ep`` (a :class:`quarc.eval.episode.Episode`) whose trace is ``trace``."""
+    v = ep.verdict
+    return eval_row(ep.task.id, ep.task.category.title, ep.planner, model, seed, stats=ep.stats,
+                    success=v.success, reasons=v.reasons, steps=v.steps, reference_steps=v.reference_steps,
+                    wall_s=wall_s, trace=trace, plan=ep.plan, done=ep.done, error=ep.error, error_kind=ep.error_kind,
+                    infeasible_executed=sum(1 for s in ep.steps if s.outcome is not None and not s.outcome.feasible),
+                    extra={**tags(ep.task), **(extra or {})})
+
+
+def error_row(planner: str, task: str, seed: int, model: str | None, exc: BaseException) -> dict:
+    """The row of an episode that could not run (``exc`` was raised around it, perhaps before its
+    task was read): no success, no step, its error and :data:`ErrorKind`; the category as far as
+    the task id names one."""
+    try:
+        category = Category.parse(task.split("/")[0]).title if "/" in task else ""
+    except QuarcError:
+        category = ""
+    msg = f"{type(exc).__name__}: {exc}"
+    return eval_row(task, category, planner, model, seed, stats=None, reasons=[f"the episode could not run: {msg}"],
+                    error=msg, error_kind=error_kind(exc))

@@ -36,7 +36,7 @@ from quarc.eval.live import LiveEpisode, run_marker
 from quarc.eval.lock import run_lock
 from quarc.eval.progress import Progress
 from quarc.eval.results import ResultsWriter, episode_id, file_id, read_results, write_json_atomic
-from quarc.eval.rows import error_kind, row_line, tags
+from quarc.eval.rows import episode_row, error_row, row_line
 from quarc.eval.runconfig import (PAPER_IMAGE_SIZE, RUN_FORMAT, check_config, concurrency, prepare_folder,
                                   read_run_record, waits_on_server)
 from quarc.eval.summary import write_outputs
@@ -49,7 +49,6 @@ from quarc.planners.registry import create_for_run as create_planner
 from quarc.planners.registry import factory, needs_model
 from quarc.suites import load_tasks
 from quarc.suites.variants import expand, expand_all
-from quarc.tasks.model import Category
 from quarc.tasks.variants import SEP, base_id
 from quarc.world.worlds import WORLDS
 from quarc.world.worlds import create_for_run as create_world
@@ -232,17 +231,8 @@ def run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
     try:
         return _run_one(cfg_dict, key)
     except Exception as e:  # noqa: BLE001 - recorded, not raised
-        cfg = EvalConfig(**cfg_dict)
         planner_name, task_id, seed = key
-        try:
-            cat = Category.parse(task_id.split("/")[0]).title if "/" in task_id else ""
-        except QuarcError:
-            cat = ""
-        msg = f"{type(e).__name__}: {e}"
-        return {"task": task_id, "category": cat, "planner": planner_name, "model": _model_name(cfg, planner_name),
-                "seed": seed, "success": False, "reasons": [f"the episode could not run: {msg}"], "steps": 0,
-                "reference_steps": None, "model_calls": 0, "tokens": 0, "cost_usd": None, "wall_s": 0.0, "trace": None,
-                "plan": [], "done": False, "error": msg, "error_kind": error_kind(e), "calls_per_step": 0.0}
+        return error_row(planner_name, task_id, seed, _model_name(EvalConfig(**cfg_dict), planner_name), e)
 
 
 def _model_name(cfg: EvalConfig, planner_name: str) -> str | None:
@@ -301,9 +291,6 @@ def _run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
 
 def _row_and_trace(cfg: EvalConfig, ep, eid: str, seed: int, out: Path, wall: float, video, system,
                    model_name: str | None = None) -> dict:
-    calls = [c for s in ep.steps for c in s.trace.get("calls", [])]
-    costs = [c.get("cost_usd") for c in calls]
-    cost = None if any(c is None for c in costs) and calls else round(sum(c or 0.0 for c in costs), 6)
     trace_rel = f"traces/{file_id(eid)}.json"
     trace = {
         "episode": eid, "task": ep.task.id, "category": ep.task.category.title, "instruction": ep.task.instruction,
@@ -319,23 +306,7 @@ def _row_and_trace(cfg: EvalConfig, ep, eid: str, seed: int, out: Path, wall: fl
         write_content_addressed(p, system)
         trace["system_prompt"] = str(p.relative_to(out))
     write_json_atomic(out / trace_rel, trace)
-    steps = max(ep.verdict.steps, 1)
-    return {
-        "task": ep.task.id, "category": ep.task.category.title, "planner": ep.planner, "model": model_name,
-        "seed": seed, "success": ep.verdict.success, "reasons": list(ep.verdict.reasons), "steps": ep.verdict.steps,
-        "reference_steps": ep.verdict.reference_steps, "model_calls": len(calls),
-        "tokens": sum(c.get("prompt_tokens", 0) + c.get("completion_tokens", 0) for c in calls),
-        "cost_usd": cost, "wall_s": round(wall, 3), "trace": trace_rel, "plan": ep.plan, "done": ep.done,
-        "error": ep.error, "error_kind": ep.error_kind if ep.error else None, "calls_per_step": round(len(calls) / steps, 3),
-        "cached_calls": sum(1 for c in calls if c.get("cached")),
-        "images_dropped": sum(c.get("images_dropped", 0) for c in calls),
-        "discrepancies": sum(1 for s in ep.steps if "discrepancy" in s.trace),
-        "replans": sum(s.trace.get("replans", 0) for s in ep.steps),
-        "infeasible_executed": sum(1 for s in ep.steps if s.outcome is not None and not s.outcome.feasible),
-        **tags(ep.task),
-        **robustness_fields(cfg, ep),
-        **ep.reachability,
-    }
+    return episode_row(ep, model_name, seed, wall, trace_rel, {**robustness_fields(cfg, ep), **ep.reachability})
 
 
 

@@ -12,6 +12,7 @@ from quarc.eval.report import write_report
 from quarc.eval.results import invalid_tasks, write_json_atomic
 from quarc.eval import variant_scores as R
 from quarc.files import write_atomic
+from quarc.planners.stats import total_cost
 from quarc.eval.robustness import by_perturbation, recovery
 from quarc.eval.table import constraint_table, markdown, robustness_markdown, success_table
 
@@ -22,13 +23,11 @@ def summarise(rows, planners) -> dict:
     for p in planners:
         eps = [r for r in rows if r["planner"] == p]
         steps = sum(r["steps"] for r in eps) or 1
-        costs = [r.get("cost_usd") for r in eps]
         per[p] = {
             "episodes": len(eps), "success": sum(bool(r["success"]) for r in eps),
             "model_calls": sum(r["model_calls"] for r in eps), "tokens": sum(r["tokens"] for r in eps),
             "calls_per_step": round(sum(r["model_calls"] for r in eps) / steps, 3),
-            "cost_usd": None if any(c is None for c in costs) and any(r["model_calls"] for r in eps)
-            else round(sum(c or 0.0 for c in costs), 6),
+            "cost_usd": total_cost((r.get("cost_usd"), r["model_calls"]) for r in eps),
             "discrepancies": sum(r.get("discrepancies", 0) for r in eps),
             "replans": sum(r.get("replans", 0) for r in eps),
             "infeasible_executed": sum(r.get("infeasible_executed", 0) for r in eps),

@@ -6,6 +6,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from quarc.planners.stats import StepStats
 from quarc.tasks.model import Task
 from quarc.world.dynamics import Outcome
 from quarc.world.preconditions import Affordance
@@ -50,10 +51,20 @@ class Observation:
 
 @dataclass
 class Decision:
+    """The skill a planner chose, the ``trace`` of how (JSON-able: kept in the run's traces and
+    shown by the web app), and the typed ``stats`` of the choice (its model calls, tokens, cost,
+    discrepancy, replans: :class:`~quarc.planners.stats.StepStats`; None: a step that made no
+    call and no replan). The result rows count only ``stats``, never the trace."""
+
     skill: str
-    trace: dict = field(default_factory=dict)  # JSON-able record of how the skill was chosen
-    model_calls: int = 0
-    tokens: int = 0
+    trace: dict = field(default_factory=dict)
+    stats: StepStats | None = None
+
+    def __post_init__(self):
+        if self.stats is None:
+            self.stats = StepStats()
+        elif not isinstance(self.stats, StepStats):
+            raise TypeError(f"Decision.stats is a quarc.planners.stats.StepStats, not {type(self.stats).__name__}")
 
 
 class Planner:

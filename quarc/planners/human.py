@@ -21,6 +21,7 @@ from dataclasses import asdict, dataclass, field
 
 from quarc.errors import QuarcError
 from quarc.planners.base import Decision, Observation, Planner
+from quarc.planners.stats import StepStats
 from quarc.planners.llm import CoTSCSAPlanner
 from quarc.planners.parsing import lettered
 from quarc.planners.prompts import PromptSet, render_user
@@ -204,4 +205,4 @@ class HumanPlanner(Planner):
             rejected.append(aff.to_dict())
         self.desk.done_checking()
         trace.update(replans=len(rejected), feedback=list(self.feedback), think_s=round(time.perf_counter() - t0, 3))
-        return Decision(skill, trace)
+        return Decision(skill, trace, StepStats(replans=len(rejected)))

@@ -18,7 +18,9 @@ sc-sample      yes      yes    classic self-consistency: ``samples`` answers per
 =============  =======  =====  ==========================================================
 
 Every decision carries a trace: prompts (hash and text), raw answers, parsed skills, the buffer,
-votes, discrepancy resolution, affordance verdicts and feedback, tokens and latency.
+votes, discrepancy resolution, affordance verdicts and feedback, tokens and latency; and its typed
+statistics (:class:`~quarc.planners.stats.StepStats`: each call's tokens and cost, the discrepancy,
+the replans), which are what the result rows count.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ from quarc.planners.grammar import answer_grammar
 from quarc.planners.options import CoTSCSAOptions, ModelPlannerOptions, SCSampleOptions
 from quarc.planners.parsing import ParsedAnswer, display, lettered, parse_answer, sequence_from
 from quarc.planners.prompts import PromptMode, PromptSet, pick_examples, prompt_hash, render_system, render_user
+from quarc.planners.stats import CallStats, StepStats
 from quarc.tasks.model import Task
 from quarc.tasks.skills import DONE
 from quarc.world.verify import failures
@@ -74,6 +77,13 @@ class ModelPlanner(Planner):
         self.system = render_system(self.prompts, self.mode, pick_examples(task),
                                     task.knowledge if self.knowledge else ())
         self.feedback: list[str] = []
+        self._begin_step()
+
+    def _begin_step(self) -> None:
+        """The statistics of the step being chosen: every call, a discrepancy, the replans."""
+        self._calls: list[CallStats] = []
+        self._discrepancy = False
+        self._replans = 0
 
     # --- calls -----------------------------------------------------------------------------
     def _image(self, obs: Observation) -> tuple[bytes, ...]:
@@ -102,6 +112,7 @@ class ModelPlanner(Planner):
         comp = self.model.complete(msgs, p)
         latency = comp.latency_s or (time.perf_counter() - t0)
         parsed = parse_answer(comp.text, obs.skills)
+        self._calls.append(CallStats.of(comp))
         trace.setdefault("calls", []).append({
             "purpose": purpose,
             "system_hash": prompt_hash(self.system),
@@ -129,11 +140,11 @@ class ModelPlanner(Planner):
             _, parsed = self.call(obs, user + "\n" + self.prompts.render("format_reminder"), trace, purpose + "-retry", kind)
         return parsed
 
-    @staticmethod
-    def finish(trace: dict, skill: str) -> Decision:
-        calls = trace.get("calls", [])
-        return Decision(skill, trace, model_calls=len(calls),
-                        tokens=sum(c["prompt_tokens"] + c["completion_tokens"] for c in calls))
+    def finish(self, trace: dict, skill: str) -> Decision:
+        """Decide ``skill``, with the statistics of the calls made since the last decision."""
+        stats = StepStats(tuple(self._calls), self._discrepancy, self._replans)
+        self._begin_step()
+        return Decision(skill, trace, stats)
 
 
 class NaiveLLMPlanner(ModelPlanner):
@@ -212,6 +223,7 @@ class CoTSCPlanner(ModelPlanner):
         if maj is None or maj == cand:
             return cand, seq
         self.discrepancies += 1
+        self._discrepancy = True
         letters = dict(zip(obs.skills, lettered(obs.skills)))
         text = self.prompts.render(
             "discrepancy", iteration=obs.step, candidate=letters.get(cand, display(cand)),
@@ -288,6 +300,7 @@ class CoTSCSAPlanner(CoTSCPlanner):
                     return self.finish(trace, DONE)
                 break
             replans += 1
+            self._replans = replans
         trace["replans"] = replans
         return self.commit(obs, trace, skill, seq, feedback=list(self.feedback))
 
