@@ -15,7 +15,7 @@ import pytest
 from fake_openai import FakeOpenAI
 from quarc.apps.reference_server import MODEL_NAME, ReferenceServer
 from quarc.errors import QuarcError
-from quarc.eval.results import read_results
+from quarc.eval.results import EpisodeKey, read_results
 from quarc.eval.runconfig import DEFAULT_SERVER_CONCURRENCY, check_config, concurrency
 from quarc.eval.runner import EvalConfig, run_eval
 from quarc.models import create
@@ -57,7 +57,7 @@ def _untimed(obj):
 
 def _by_episode(out) -> dict:
     rows = _rows(out)
-    keys = [(r["planner"], r["task"], r["seed"]) for r in rows]
+    keys = [EpisodeKey.of(r) for r in rows]
     assert len(keys) == len(set(keys)), "an episode was counted twice"
     return {k: _untimed(r) for k, r in zip(keys, rows)}
 

@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from quarc.eval.results import RESULT_KEYS, VOLATILE_KEYS, ResultsWriter, read_results
+from quarc.eval.results import RESULT_KEYS, VOLATILE_KEYS, EpisodeKey, ResultsWriter, read_results
 from quarc.eval.runner import EvalConfig, run_eval
 
 
@@ -23,7 +23,7 @@ def cfg(out, **kw):
 
 def stable(rows):
     return sorted(({k: v for k, v in r.items() if k not in VOLATILE_KEYS} for r in rows),
-                  key=lambda r: (r["planner"], r["task"], r["seed"]))
+                  key=EpisodeKey.of)
 
 
 def test_outputs_of_a_run(tmp_path):
@@ -96,7 +96,7 @@ def test_kill_at_random_moments_then_resume(tmp_path):
             kills += 1
         p.wait(timeout=60)
         rows = read_results(out / "results.jsonl")
-        ids = [(r["planner"], r["task"], r["seed"]) for r in rows]
+        ids = [EpisodeKey.of(r) for r in rows]
         assert len(ids) == len(set(ids)), "an episode was recorded twice"
         if len(rows) == 600:
             break

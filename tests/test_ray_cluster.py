@@ -15,7 +15,7 @@ import pytest
 pytest.importorskip("ray")
 
 from ray_cluster import LoopbackCluster  # noqa: E402
-from quarc.eval.results import read_results  # noqa: E402
+from quarc.eval.results import EpisodeKey, read_results  # noqa: E402
 
 QUARC = str(Path(sys.executable).with_name("quarc"))
 pytestmark = pytest.mark.slow
@@ -51,7 +51,7 @@ def test_an_eval_survives_the_loss_of_a_node(tmp_path):
             r = subprocess.run(cmd + ["--resume"], env=cluster.env, capture_output=True, text=True, timeout=900)
             assert r.returncode == 0, r.stderr[-2000:]
         rows = _rows(out)
-    keys = [(r["planner"], r["task"], r["seed"]) for r in rows]
+    keys = [EpisodeKey.of(r) for r in rows]
     assert len(keys) == 10 and len(set(keys)) == 10, keys  # every episode, once
     assert all(r["success"] and not r.get("error") for r in rows), [r["reasons"] for r in rows if not r["success"]]
     assert before >= 2

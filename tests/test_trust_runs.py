@@ -14,7 +14,7 @@ import time
 import pytest
 
 from quarc.apps.cli import main
-from quarc.eval.results import read_results
+from quarc.eval.results import EpisodeKey, read_results
 
 ARGS = ["eval", "--tasks", "quarc", "--planner", "oracle", "--planner", "reference", "--sim", "symbolic",
         "--image-size", "none", "--limit", "1", "--cache", "off", "--quiet"]
@@ -128,7 +128,7 @@ def test_report_and_resume_after_corruption(finished, tmp_path, capsys, corrupt)
         r = _row(line)
         r["wall_s"] = 1000.0 + i
         marked.append(json.dumps(r).encode())
-    original = {(r["planner"], r["task"], r["seed"]): r for r in map(_row, marked)}
+    original = {EpisodeKey.of(r): r for r in map(_row, marked)}
     lines, reported, rerun = corrupt(marked)
     _write(run / "results.jsonl", lines)
 
@@ -150,7 +150,7 @@ def test_report_and_resume_after_corruption(finished, tmp_path, capsys, corrupt)
         assert f"results.jsonl:{n}: " in err
     rows = read_results(run / "results.jsonl")
     assert not rows.aside and len(rows) == len(original)
-    kept = sum(1 for r in rows if r == original[(r["planner"], r["task"], r["seed"])])
+    kept = sum(1 for r in rows if r == original[EpisodeKey.of(r)])
     assert kept == len(original) - rerun  # a rerun would differ in wall_s: valid rows were not rerun
     if reported:
         aside = [json.loads(x) for x in (run / "results.corrupt.jsonl").read_text().splitlines()]

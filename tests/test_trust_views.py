@@ -21,7 +21,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from quarc.eval.progress import Progress
-from quarc.eval.results import episode_id, file_id, read_results
+from quarc.eval.results import EpisodeKey, file_id, read_results
 from quarc.eval.runner import EvalConfig, run_eval
 
 from test_trust_tasks import V1_TASK
@@ -127,8 +127,8 @@ def test_property_file_names_are_one_to_one_and_safe(a, b):
 
 
 def test_file_names_of_plain_ids_are_as_runs_always_named_them():
-    assert file_id(episode_id("oracle", "general_easy/1", 0)) == "oracle__general_easy__1__0"
-    assert file_id(episode_id("cot-sc-sa", "spatial_relationship/30", 12)) == "cot-sc-sa__spatial_relationship__30__12"
+    assert EpisodeKey("oracle", "general_easy/1", 0).fid == "oracle__general_easy__1__0"
+    assert EpisodeKey("cot-sc-sa", "spatial_relationship/30", 12).fid == "cot-sc-sa__spatial_relationship__30__12"
     assert file_id("r/x__1/0") != file_id("r/x/1/0")
     assert len({file_id("r/" + "a" * 300 + c) for c in "bc"}) == 2  # cut names end with the id's hash
 

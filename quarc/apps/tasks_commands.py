@@ -14,7 +14,7 @@ from quarc.apps.output import open_output
 from quarc.apps.tasks_check import add_check_parser
 from quarc.errors import UnknownNameError
 from quarc.eval.replay import read_plans, replay, result_row
-from quarc.eval.rows import row_line
+from quarc.eval.rows import invalid_row, row_line
 from quarc.planners import describe, names
 from quarc.planners.oracle import search
 from quarc.strict import did_you_mean
@@ -145,7 +145,7 @@ def cmd_replay(args) -> int:
         for tid, plan in entries:
             if tid in invalid or tid not in by_id:
                 err = invalid.get(tid) or f"no task {tid!r} in {ts.source}{did_you_mean(tid, by_id)}"
-                row, kind = {"task": tid, "invalid": True, "error": err}, "invalid"
+                row, kind = invalid_row(tid, err), "invalid"
             else:
                 ep, notes = replay(by_id[tid], plan, sim=args.sim, settings={"physics": args.physics})
                 row, kind = result_row(ep, notes), "replay"

@@ -25,7 +25,8 @@ RUN_MARKER = "run.json"
 
 
 class LiveEpisode:
-    """Appends a running episode's steps to ``live/<episode>.jsonl`` under the run folder ``out``."""
+    """Appends a running episode's steps to ``live/<episode>.jsonl`` under the run folder ``out``
+    (``eid``: the episode's :attr:`quarc.eval.results.EpisodeKey.id`)."""
 
     def __init__(self, out: str | Path, eid: str, header: dict):
         self.path = Path(out) / LIVE_DIR / f"{file_id(eid)}.jsonl"

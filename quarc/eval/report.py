@@ -16,7 +16,7 @@ from pathlib import Path
 from urllib.parse import quote
 
 from quarc.eval import efficiency as F, paper
-from quarc.eval.results import episode_id, file_id, invalid_tasks
+from quarc.eval.results import EpisodeKey, invalid_tasks
 from quarc.eval.rows import outcome
 from quarc.eval.variant_scores import html as variants_html
 from quarc.eval.table import constraint_order
@@ -121,8 +121,7 @@ def write_report(out: Path, rows, summary: dict, cfg) -> Path:
     (out / "episodes").mkdir(exist_ok=True)
     items = []
     for r in sorted(rows, key=lambda r: (r["planner"], r["category"], r["task"], r["seed"])):
-        eid = episode_id(r["planner"], r["task"], r["seed"])
-        page = f"episodes/{file_id(eid)}.html"
+        page = f"episodes/{EpisodeKey.of(r).fid}.html"
         _write_episode(out, r, out / page)
         reasons = "; ".join(r.get("reasons") or [])
         items.append(f"<tr><td><a href=\"{href(page)}\">{escape(r['task'])}</a></td><td>{escape(r['category'])}</td>"

@@ -24,8 +24,10 @@ import hashlib
 import json
 import os
 import re
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 from urllib.parse import quote
 
 from quarc.eval.rows import REQUIRED, parse_row, row_line
@@ -38,8 +40,40 @@ VOLATILE_KEYS = ("wall_s", "cached_calls")
 CORRUPT_NAME = "results.corrupt.jsonl"
 
 
-def episode_id(planner: str, task: str, seed: int) -> str:
-    return f"{planner}/{task}/{seed}"
+class EpisodeKey(NamedTuple):
+    """Which episode: a planner on a task with a seed (a run has one model). Its string form
+    :attr:`id` (``planner/task/seed``) names the episode's files (:func:`file_id`)."""
+
+    planner: str
+    task: str
+    seed: int
+
+    @property
+    def id(self) -> str:
+        return f"{self.planner}/{self.task}/{self.seed}"
+
+    @property
+    def fid(self) -> str:
+        """The episode's file name (without suffix): :func:`file_id` of :attr:`id`."""
+        return file_id(self.id)
+
+    @classmethod
+    def of(cls, row: dict) -> EpisodeKey:
+        """The episode of a result row."""
+        return cls(row["planner"], row["task"], row["seed"])
+
+
+def episode_keys(planners: Iterable[str], tasks, seeds: Iterable[int]) -> list[EpisodeKey]:
+    """The episodes of a run, in the order they are scheduled: planner by planner, seed by
+    seed, task by task."""
+    seeds = list(seeds)
+    return [EpisodeKey(p, t.id, s) for p in planners for s in seeds for t in tasks]
+
+
+def expected_rows(keys: Iterable[EpisodeKey], model_of: Callable[[str], str | None]) -> dict[EpisodeKey, str | None]:
+    """The episodes of a run as :func:`read_results` checks rows against them: each key and the
+    model name its row carries (``model_of(planner)``; None: a model-free planner)."""
+    return {k: model_of(k.planner) for k in keys}
 
 
 #: A part of an episode id kept as it is in its file name: letters, digits, ``.``, ``-`` and single
@@ -94,29 +128,22 @@ class Results(list):
         return [f"{self.path}:{a.line}: {a.reason}; not counted" for a in self.aside]
 
 
-def _key(r: dict) -> tuple:
-    """An episode of a run: its model is the run's, so a second row with another model is a
-    second row for the same episode too."""
-    return (r["task"], r["planner"], r["seed"])
-
-
-def _foreign(row: dict, expected: dict[tuple, str | None]) -> str | None:
-    """Why ``row`` is no episode of the run whose episodes are ``expected``
-    (``(task, planner, seed) -> model``), or None."""
-    k = _key(row)
+def _foreign(row: dict, expected: dict[EpisodeKey, str | None]) -> str | None:
+    """Why ``row`` is no episode of the run whose episodes are ``expected`` (key -> model), or None."""
+    k = EpisodeKey.of(row)
     if k not in expected:
-        return f"a row for {k[1]}/{k[0]} seed {k[2]}, which is not an episode of this run"
+        return f"a row for {k.planner}/{k.task} seed {k.seed}, which is not an episode of this run"
     model = expected[k]
     if row.get("model") is not None and row.get("model") != model:  # null: a run from before models were recorded
-        return f"a row for {k[1]}/{k[0]} seed {k[2]} made with model {row.get('model')!r}, not this run's {model!r}"
+        return f"a row for {k.planner}/{k.task} seed {k.seed} made with model {row.get('model')!r}, not this run's {model!r}"
     return None
 
 
-def read_results(path: str | Path, repair: bool = False, expected: dict[tuple, str | None] | None = None) -> Results:
+def read_results(path: str | Path, repair: bool = False, expected: dict[EpisodeKey, str | None] | None = None) -> Results:
     """Every valid row of ``path``, each episode once; the rest set aside (see the module doc).
 
-    ``expected``: the run's episodes, ``(task, planner, seed) -> model name`` (None for a
-    model-free planner); rows of other episodes or models are set aside. With ``repair`` the
+    ``expected``: the run's episodes, :class:`EpisodeKey` -> model name (None for a
+    model-free planner; :func:`expected_rows`); rows of other episodes or models are set aside. With ``repair`` the
     file is rewritten to hold exactly the returned rows, and what was set aside is appended to
     ``results.corrupt.jsonl`` beside it.
     """
@@ -126,7 +153,7 @@ def read_results(path: str | Path, repair: bool = False, expected: dict[tuple, s
     data = p.read_bytes()
     rows: list[dict] = []
     aside: list[SetAside] = []
-    first: dict[tuple, int] = {}
+    first: dict[EpisodeKey, int] = {}  # a run has one model: a second row with another is the same episode
     lines = data.split(b"\n")
     torn = lines.pop() if lines else b""  # what follows the last newline: a torn write, or nothing
     for n, raw in enumerate(lines, 1):
@@ -141,9 +168,9 @@ def read_results(path: str | Path, repair: bool = False, expected: dict[tuple, s
         if why:
             aside.append(SetAside(n, why, raw.decode("utf-8", "replace")))
             continue
-        k = _key(row)
+        k = EpisodeKey.of(row)
         if k in first:
-            aside.append(SetAside(n, f"a second row for the episode {k[1]}/{k[0]} seed {k[2]} "
+            aside.append(SetAside(n, f"a second row for the episode {k.planner}/{k.task} seed {k.seed} "
                                      f"(model {row.get('model')}); the row of line {first[k]} counts",
                                   raw.decode("utf-8", "replace")))
             continue

@@ -19,7 +19,8 @@ Kinds and what they must carry:
 
 Every eval row is built by :func:`eval_row` (through :func:`episode_row` for an episode that ran
 and :func:`error_row` for one that could not): the same fields in every row, its statistics from
-the episode's typed :class:`~quarc.planners.stats.EpisodeStats`, never from a planner's trace.
+the episode's typed :class:`~quarc.planners.stats.EpisodeStats`, never from a planner's trace;
+an invalid row by :func:`invalid_row`.
 """
 
 from __future__ import annotations
@@ -234,3 +235,8 @@ def error_row(planner: str, task: str, seed: int, model: str | None, exc: BaseEx
     msg = f"{type(exc).__name__}: {exc}"
     return eval_row(task, category, planner, model, seed, stats=None, reasons=[f"the episode could not run: {msg}"],
                     error=msg, error_kind=error_kind(exc))
+
+
+def invalid_row(task: str, error: str) -> dict:
+    """The row of a task or a plan that could not be used (kind ``invalid``): never scored."""
+    return {"task": task, "invalid": True, "error": error}

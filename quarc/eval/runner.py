@@ -35,7 +35,8 @@ from quarc.eval.robustness import robustness, robustness_fields
 from quarc.eval.live import LiveEpisode, run_marker
 from quarc.eval.lock import run_lock
 from quarc.eval.progress import Progress
-from quarc.eval.results import ResultsWriter, episode_id, file_id, read_results, write_json_atomic
+from quarc.eval import results
+from quarc.eval.results import EpisodeKey, ResultsWriter, file_id, read_results, write_json_atomic
 from quarc.eval.rows import episode_row, error_row, row_line
 from quarc.eval.runconfig import (PAPER_IMAGE_SIZE, RUN_FORMAT, check_config, concurrency, prepare_folder,
                                   read_run_record, waits_on_server)
@@ -146,17 +147,16 @@ def select_tasks(cfg: EvalConfig):
     return ts, tasks
 
 
-def episode_keys(cfg: EvalConfig, tasks) -> list[tuple[str, str, int]]:
-    return [(p, t.id, s) for p in cfg.planners for s in cfg.seeds for t in tasks]
+def episode_keys(cfg: EvalConfig, tasks) -> list[EpisodeKey]:
+    return results.episode_keys(cfg.planners, tasks, cfg.seeds)
 
 
-def expected_rows(cfg: EvalConfig, keys) -> dict[tuple, str | None]:
-    """The episodes of the run, as :func:`~quarc.eval.results.read_results` checks rows against
-    them: ``(task, planner, seed) -> the model name its row carries``."""
-    return {(t, p, s): _model_name(cfg, p) for p, t, s in keys}
+def expected_rows(cfg: EvalConfig, keys) -> dict[EpisodeKey, str | None]:
+    """:func:`quarc.eval.results.expected_rows` of the run: each key -> the model name its row carries."""
+    return results.expected_rows(keys, lambda p: _model_name(cfg, p))
 
 
-def run_episodes(cfg: EvalConfig) -> dict[tuple, str | None]:
+def run_episodes(cfg: EvalConfig) -> dict[EpisodeKey, str | None]:
     """:func:`expected_rows` of the run ``cfg`` describes (its task source is read again)."""
     _, tasks = select_tasks(cfg)
     return expected_rows(cfg, episode_keys(cfg, tasks))
@@ -222,7 +222,7 @@ def _planner(cfg: EvalConfig, name: str):
     return create_planner(name, planner_settings(cfg), model), model
 
 
-def run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
+def run_one(cfg_dict: dict, key: EpisodeKey) -> dict:
     """Run one episode and write its trace; returns the result row. Runs in a worker.
 
     Whatever goes wrong around the episode (a model server that cannot be reached, a world that
@@ -231,7 +231,7 @@ def run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
     try:
         return _run_one(cfg_dict, key)
     except Exception as e:  # noqa: BLE001 - recorded, not raised
-        planner_name, task_id, seed = key
+        planner_name, task_id, seed = EpisodeKey(*key)
         return error_row(planner_name, task_id, seed, _model_name(EvalConfig(**cfg_dict), planner_name), e)
 
 
@@ -243,10 +243,10 @@ def _model_name(cfg: EvalConfig, planner_name: str) -> str | None:
         return None
 
 
-def _run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
+def _run_one(cfg_dict: dict, key: EpisodeKey) -> dict:
     cfg = EvalConfig(**cfg_dict)
-    planner_name, task_id, seed = key
-    eid = episode_id(planner_name, task_id, seed)
+    planner_name, task_id, seed = key = EpisodeKey(*key)
+    eid = key.id
     out = Path(cfg.out)
     task = _task_for(cfg, seed, task_id)
     t0 = time.perf_counter()
@@ -398,8 +398,8 @@ def _run_eval(cfg: EvalConfig, ts, tasks, log) -> dict:
     if cfg.retry_errors and any(r.get("error") for r in done_rows):
         done_rows = [r for r in done_rows if not r.get("error")]
         write_atomic(results_path, "".join(row_line(r, "eval") for r in done_rows), fsync=True)
-    done = {episode_id(r["planner"], r["task"], r["seed"]) for r in done_rows}
-    todo = [k for k in keys if episode_id(*k) not in done]
+    done = {EpisodeKey.of(r) for r in done_rows}
+    todo = [k for k in keys if k not in done]
     write_json_atomic(out / "config.json", _config_record(cfg, len(keys), ts, tasks))
     if ts.invalid:
         write_json_atomic(out / "invalid_tasks.json", [dataclasses.asdict(i) for i in ts.invalid])

@@ -13,7 +13,7 @@ made a model call whose price is unknown; a part without a call costs nothing.
 from __future__ import annotations
 
 from collections.abc import Iterable
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 
 def _count(owner: str, name: str, v) -> None:
@@ -112,6 +112,3 @@ class EpisodeStats:
     def calls_per_step(self, steps: int) -> float:
         return round(self.model_calls / max(steps, 1), 3)
 
-
-#: The names of the statistics a result row carries from :class:`EpisodeStats`.
-ROW_FIELDS = tuple(f.name for f in fields(EpisodeStats) if f.name not in ("prompt_tokens", "completion_tokens"))

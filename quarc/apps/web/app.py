@@ -30,7 +30,7 @@ from quarc.apps.web.runs import Run, discover, fmt_seconds, resolve, run_url
 from quarc.eval import paper
 from quarc.eval.efficiency import COLUMNS as EFFICIENCY_COLUMNS, cells as efficiency_cells, efficiency_table, unsolvable_list
 from quarc.eval.noreturn import unsolvable_text
-from quarc.eval.results import episode_id, file_id
+from quarc.eval.results import EpisodeKey
 from quarc.eval.rows import outcome
 from quarc.eval.table import success_table
 from quarc.world.faults import FAULTS
@@ -169,7 +169,7 @@ def _efficiency_part(app: WebApp, run: Run, rows: list[dict]) -> str:
     return app.env.get_template("run_efficiency.html").render(
         table=efficiency_table(rows, run.planners), columns=EFFICIENCY_COLUMNS, cells=efficiency_cells,
         unsolvable=unsolvable_list(rows), base=run_url(run.id),
-        fid=lambda u: file_id(episode_id(u["planner"], u["task"], u["seed"])))
+        fid=lambda u: EpisodeKey.of(u).fid)
 
 
 def _run_context(app: WebApp, run: Run, request: Request | None = None) -> dict:
@@ -310,8 +310,8 @@ def compare_page(app: WebApp, request: Request) -> Response:
         rows_b = [r for r in rb.sorted_rows() if r["planner"] == sel["pb"]]
         pairs, only_a, only_b = cmp.compare_rows(rows_a, rows_b)
         for c in pairs:
-            c.fid_a = file_id(episode_id(c.a["planner"], c.a["task"], c.a["seed"]))
-            c.fid_b = file_id(episode_id(c.b["planner"], c.b["task"], c.b["seed"]))
+            c.fid_a = EpisodeKey.of(c.a).fid
+            c.fid_b = EpisodeKey.of(c.b).fid
         label_a, label_b = f"{ra.id} · {sel['pa']}", f"{rb.id} · {sel['pb']}"
         ok_a = [dict(r, planner=label_a) for r in rows_a if isinstance(r.get("category"), str)]
         ok_b = [dict(r, planner=label_b) for r in rows_b if isinstance(r.get("category"), str)]

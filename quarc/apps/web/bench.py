@@ -23,6 +23,7 @@ from quarc.apps.web.app import create_app
 from quarc.apps.web.server import Server, bind, url_of
 from quarc.eval.episode import run_episode
 from quarc.eval.live import LiveEpisode
+from quarc.eval.results import EpisodeKey
 from quarc.eval.runner import EvalConfig, run_eval
 from quarc.models.scripted import ScriptedModel
 from quarc.planners import create
@@ -41,7 +42,7 @@ def bench_live(repeats: int = 7) -> dict:
         t0 = time.perf_counter()
         for task in chosen:
             planner = create("cot-sc-sa", model=ScriptedModel(reference_answers(task, sequence=True)))
-            lv = LiveEpisode(out, f"cot-sc-sa/{task.id}/0", {"task": task.id}) if live else None
+            lv = LiveEpisode(out, EpisodeKey("cot-sc-sa", task.id, 0).id, {"task": task.id}) if live else None
             ep = run_episode(task, planner, make_world("symbolic", task), on_step=lv.step if lv else None)
             if lv is not None:
                 size += lv.path.stat().st_size

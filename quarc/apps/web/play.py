@@ -17,7 +17,7 @@ from starlette.requests import Request
 from starlette.responses import RedirectResponse, Response
 
 from quarc.apps.web.runs import run_url
-from quarc.eval.results import episode_id, file_id
+from quarc.eval.results import EpisodeKey, file_id
 from quarc.tasks import fetched
 from quarc.tasks.skills import DONE
 from quarc.tasks.sources import SUITES
@@ -40,7 +40,7 @@ def _play_context(app) -> dict:
         row = run.row(file_id(eid)) if eid else next(
             (r for r in reversed(run.rows) if r.get("planner") == snap["planner"] and r.get("task") == snap["task_id"]), None)
         if row is not None:
-            fid = file_id(episode_id(row["planner"], row["task"], row["seed"]))
+            fid = EpisodeKey.of(row).fid
             left = run.progress()["left"]
             ctx.update(phase="over", row=row, finished=snap["phase"] == "closed" or run.status != "running" or left == 0,
                        episode_url=f"{run_url(run.id)}episodes/{quote(fid)}.html")

@@ -17,7 +17,7 @@ from urllib.parse import quote
 from quarc.apps.web.guard import inside
 from quarc.apps.web.redact import public_config
 from quarc.eval.live import LIVE_DIR, live_episodes, process_alive, read_live_episode, read_run_marker
-from quarc.eval.results import episode_id, file_id, read_results
+from quarc.eval.results import EpisodeKey, file_id, read_results
 from quarc.eval.rows import score
 
 MAX_DEPTH = 4
@@ -114,7 +114,7 @@ class Run:
         self.version, self.rows = _results(self.path)  # shared between views: never modified
         self.marker = read_run_marker(self.path)
         self.writer_alive = process_alive(self.marker) if self.marker else False
-        done = {episode_id(r["planner"], r["task"], r["seed"]) for r in self.rows if _is_row(r)}
+        done = {EpisodeKey.of(r).id for r in self.rows if _is_row(r)}
         self.live: list[LiveView] = []
         for head, steps in live_episodes(self.path):
             alive = process_alive(head)
@@ -196,7 +196,7 @@ class Run:
 
     def row(self, fid: str) -> dict | None:
         for r in self.rows:
-            if _is_row(r) and file_id(episode_id(r["planner"], r["task"], r["seed"])) == fid:
+            if _is_row(r) and EpisodeKey.of(r).fid == fid:
                 return r
         return None
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 
 from quarc.eval import variant_scores as V
-from quarc.eval.results import episode_id, file_id
+from quarc.eval.results import EpisodeKey
 from quarc.eval.summary import summarise
 from quarc.eval.table import constraint_order
 from quarc.tasks.model import TABLE_ORDER
@@ -120,7 +120,7 @@ def episode_list(rows: list[dict], sort: str | None, desc: bool, page: int) -> d
     ordered = sorted(rows, key=key, reverse=desc)
     pages = max(1, -(-len(ordered) // PAGE_SIZE))
     page = min(max(1, page), pages)
-    shown = [dict(r, fid=file_id(episode_id(r["planner"], r["task"], r["seed"])))
+    shown = [dict(r, fid=EpisodeKey.of(r).fid)
              for r in ordered[(page - 1) * PAGE_SIZE:page * PAGE_SIZE]]
     return {"rows": shown, "page": page, "pages": pages, "total": len(ordered), "sort": sort if sort in SORTS else "",
             "desc": desc, "first": (page - 1) * PAGE_SIZE + 1 if shown else 0,
