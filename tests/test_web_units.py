@@ -260,6 +260,7 @@ def test_human_planner_checks_affordance_like_cot_sc_sa(builtin):
     assert f"Instruction: {task.instruction}" in first.prompt and first.labels[0].startswith("A. ")
     tr = ep.steps[0].trace
     assert tr["replans"] == 1 and [a["feasible"] for a in tr["affordance"]] == [False, True]
+    assert ep.steps[0].stats.replans == 1 and ep.stats.replans == 1  # what its row counts
     assert turns[-1].history[0] == ("move_to_white_bowl", ep.steps[0].outcome.effect)
 
 
