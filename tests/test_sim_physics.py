@@ -9,7 +9,8 @@ pytest.importorskip("mujoco")
 
 from helpers import bowl, task  # noqa: E402
 
-from quarc.sim.physics import BALL_SPEED_CAP, unique_pairs  # noqa: E402
+from quarc.sim.modes import BALL_SPEED_CAP  # noqa: E402
+from quarc.sim.physics import unique_pairs  # noqa: E402
 
 
 @settings(max_examples=200, deadline=None)
@@ -44,7 +45,7 @@ def test_ball_views_follow_the_simulation(full_world):
     for _ in range(3):
         sim.step()
     gathered = sim.d.qpos[h.ball_qadr[:, None] + np.arange(3)]
-    assert sim.n_balls > 20 and len(sim._ball_blocks) == 2 and np.array_equal(sim.ball_positions(), gathered)
+    assert sim.n_balls > 20 and len(sim.balls.blocks) == 2 and np.array_equal(sim.ball_positions(), gathered)
     sim.reset()  # the views stay on MuJoCo's arrays across a reset
     assert np.array_equal(sim.ball_positions(), sim.d.qpos[h.ball_qadr[:, None] + np.arange(3)])
 
@@ -57,7 +58,7 @@ def test_speed_cap_scales_only_the_fast_balls(full_world):
     fast, slow = h.ball_dadr[0], h.ball_dadr[-1]
     v[fast:fast + 3] = (3.0, -4.0, 0.0)  # 5 m/s
     v[slow:slow + 3] = (0.1, 0.0, 0.0)
-    sim._cap_ball_speed()
+    sim.balls.cap_speed()
     assert np.allclose(v[fast:fast + 3], np.array([3.0, -4.0, 0.0]) * BALL_SPEED_CAP / 5.0)
     assert np.array_equal(v[slow:slow + 3], (0.1, 0.0, 0.0))
     sim.reset()

@@ -40,10 +40,11 @@ def test_a_table_and_one_bowl_hold_their_balls():
     """The smallest scene: a table and one full bowl, balls simulated; they stay in the bowl."""
     import mujoco
 
+    from quarc.sim.modes import FULL
     from quarc.sim.scene import scene_spec
 
     b = bowl("red", 0.5, 0.0, "mung beans", 200)
-    spec, topping, origin = scene_spec([b], CFG, physics="full", robot=False, holder=False, dumbwaiter=False)
+    spec, topping, origin = scene_spec([b], FULL, CFG, robot=False, holder=False, dumbwaiter=False)
     m = spec.compile()
     d = mujoco.MjData(m)
     assert len(topping) == ball_count(200) and set(origin) == {"red"}
@@ -71,10 +72,11 @@ def test_the_robot_alone_forward_and_inverse_kinematics():
 
 def test_full_scene_names_resolve_once():
     from quarc.sim.handles import NameNotFound
+    from quarc.sim.modes import FAST, physics_mode
     from quarc.sim.scene import build_scene
 
     t = task([bowl("red", 0.45, -0.1, "red beans"), bowl("blue", 0.45, 0.12, tofu=True)], ["DONE"])
-    sc = build_scene(t, "fast")
+    sc = build_scene(t, physics_mode("fast"))
     h = sc.handles
     assert [b.color for b in h.bowls] == ["red", "blue"] and h.bowls[1].tofu
     assert len(sc.balls.topping) == ball_count(1600) == len(h.ball_mocap)
@@ -83,9 +85,9 @@ def test_full_scene_names_resolve_once():
     from quarc.sim.handles import resolve
 
     with pytest.raises(NameNotFound, match="no body named 'bowl_green'.*bowl_red"):
-        resolve(sc.model, (("green", False),), 0, "fast")
-    with pytest.raises(Exception, match="physics mode"):
-        build_scene(t, "medium")
+        resolve(sc.model, (("green", False),), 0, FAST)
+    with pytest.raises(Exception, match="physics mode 'medium'"):
+        physics_mode("medium")
 
 
 def test_colours_are_the_task_files_names():

@@ -13,7 +13,6 @@ import math
 
 import numpy as np
 
-from quarc.sim import food as F
 from quarc.sim._mj import mujoco as _mujoco
 from quarc.sim.food import TofuPiece
 from quarc.sim.handles import BALL_OWNER, DOOR_OWNER, SPOON_OWNER
@@ -99,7 +98,7 @@ class Collisions:
         sim.m.geom_contype[g] = 0
         sim.m.geom_conaffinity[g] = BALL
         memory.knocked.add(k)
-        F.spill_bowl(sim, k, a)
+        sim.balls.spill_bowl(k, a)
         if memory.hand_at == b.color:
             memory.hand_at = None
         if self.tofu.anchor == k:

@@ -74,11 +74,11 @@ class Events:
         if self.h.bowls[k].tofu:
             self.tofu.to_spoon(self.h.bowls[k].color)
         else:
-            F.capture(self.sim, k)
+            self.sim.balls.capture(k)
 
     def _pour(self) -> None:
         sim, ledger = self.sim, self.view.memory.ledger
-        F.pour(sim)
+        sim.balls.pour()
         if self.tofu.on_spoon():
             tp, R = sim.tray_frame()
             under = F.bowl_under(sim, tp)

@@ -8,8 +8,8 @@ position servos, and the torques of the arm's inverse dynamics along the sampled
 applied on top (computed-torque feed-forward), so the hand follows the path within millimetres
 rather than lagging centimetres behind. ``full`` mode runs three 3.33 ms physics steps per sample;
 ``fast`` mode eight 5 ms steps with the servo targets ramped from one sample to the next, and
-every path at twice the speed (``FAST_TEMPO``). Before the path, a transit brings the hand from
-where it is to the first waypoint through the safe height. Events fire when their waypoint is
+every path at twice the speed (the mode's ``tempo``, :mod:`quarc.sim.modes`). Before the path,
+a transit brings the hand from where it is to the first waypoint through the safe height. Events fire when their waypoint is
 reached; ``tick`` (the world's watcher) runs after every sample and may abort the rest of the
 path.
 """
@@ -28,10 +28,6 @@ from quarc.skills.path import Event, Pose, SkillPath, hand_pose
 
 mujoco = _mujoco()
 
-#: ``fast`` mode runs every path this much faster (waypoint and transit durations; the joint
-#: speed limit stays): its balls ride on the tray however it moves, and the pauses and slow
-#: lifts that let them settle in ``full`` physics change nothing there.
-FAST_TEMPO = 0.5
 STALL = 0.01  # m: an IK sample missing its target by more than this is not followed
 MAX_JOINT_SPEED = 0.9  # rad/s, average over a segment (minimum-jerk peaks at 1.9x that)
 
@@ -123,7 +119,7 @@ class Executor:
         for i in rest:
             segments.append((poses[i], wps[i].duration, wps[i].gripper, wps[i].event))
         t0 = self.sim.sim_time
-        tempo = FAST_TEMPO if self.sim.fast else 1.0
+        tempo = self.sim.mode.tempo
         for target, dur, grip, event in segments:
             dur = dur * tempo
             if grip is not None:
@@ -148,7 +144,7 @@ class Executor:
         if end.ok:  # no joint faster than MAX_JOINT_SPEED on average: food stays on the spoon
             duration = max(duration, float(np.abs(end.q - self.q_des).max()) * self.slow / MAX_JOINT_SPEED)
         dt = sim.control_dt
-        ramp = sim.fast  # fast mode: the servo targets move on between the 25 Hz commands
+        ramp = sim.mode.ramp  # the servo targets move on between the commands (fast mode's 25 Hz)
         n = max(1, round(duration / dt))
         d = sim.d
         for k in range(1, n + 1):

@@ -30,6 +30,7 @@ from quarc.sim.config import DEFAULT_CONFIG, SceneConfig
 from quarc.sim.frames import slerp
 from quarc.sim.holder import stored_spoon_pose
 from quarc.sim.ik import ArmIK
+from quarc.sim.modes import FAST
 from quarc.sim import pieces as P
 from quarc.skills import grasp_spoon
 from quarc.skills.path import SkillPath, hand_pose, spoon_of_hand
@@ -102,7 +103,7 @@ class _Probe:
 
     def __init__(self, cfg: SceneConfig):
         self.cfg = cfg
-        spec = P.new_spec(cfg, "fast")
+        spec = P.new_spec(cfg, FAST)  # fast mode's options: this model is never stepped
         pos, quat = stored_spoon_pose(cfg)
         P.add_holder_and_spoon(spec, cfg, pos, quat)
         P.add_bowl(spec, cfg, "probe", 0.0, 0.0, "grey")

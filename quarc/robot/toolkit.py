@@ -58,7 +58,7 @@ class Toolkit:
         memory = self.view.memory
         memory.target = self._bowl_index(target) if target else None
         self.collisions.arm(strike, memory.target)
-        food = self.state.load is not None and not self.sim.fast  # fast mode: the balls ride on the tray however it moves
+        food = self.state.load is not None and self.sim.mode.careful_with_food
         slow = CAREFUL if food else 1.0
         try:
             run = self.executor.run(path, on_event=self.events, tick=self.tick, slow=slow, smooth=food)
@@ -128,7 +128,7 @@ class Toolkit:
             return 1
         on = sorted(self.spoon_load())
         balls = on if n is None else on[len(on) - min(n, len(on)):]
-        F.fall_back(self.sim, balls, k)
+        self.sim.balls.fall_back(balls, k)
         self.view.invalidate()
         return len(balls)
 

@@ -9,7 +9,9 @@ path tracked by the arm in physics, and what happens (food scooped, carried and 
 knocked over by the spoon, the door or a carried bowl; spills) is read back from the simulation.
 
 Two physics modes, the same scene and images: ``full`` simulates every ball as a body; ``fast``
-moves the balls with the skills (:mod:`quarc.sim.food`) and simulates everything else.
+moves the balls with the skills and simulates everything else. The mode is chosen once, by name,
+when the world is built (:func:`quarc.sim.modes.physics_mode`); the simulator asks it what
+differs (:mod:`quarc.sim.modes`).
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from quarc.sim._mj import mujoco as _mujoco
 from quarc.sim.config import DEFAULT_CONFIG, SceneConfig
 from quarc.sim.food import TofuPiece
 from quarc.sim.frames import hand_down
+from quarc.sim.modes import DEFAULT_MODE, physics_mode
 from quarc.sim.observe import Ledger
 from quarc.sim.physics import Sim
 from quarc.sim.render import Renderer, VideoWriter
@@ -46,14 +49,13 @@ from quarc.world.state import WorldState
 mujoco = _mujoco()
 
 HOME_HAND = (0.33, -0.05, 0.30)  # hand position at the start (x, y, height above the table)
-SETTLE = {"fast": 0.1, "full": 0.5}  # s of settling after each skill
 
 
 class MujocoWorld:
     """Implements :class:`quarc.world.interface.World` on MuJoCo.
 
-    ``physics``: ``fast`` or ``full``. ``width``/``height``: default image size of
-    :meth:`render` (the paper's 1920x1080). ``video``: path of an mp4 to record the episode
+    ``physics``: ``fast`` or ``full`` (:mod:`quarc.sim.modes`). ``width``/``height``: default
+    image size of :meth:`render` (the paper's 1920x1080). ``video``: path of an mp4 to record the episode
     into (``video_fps``, ``video_size``); see also :meth:`record_video`.
     """
 
@@ -63,7 +65,7 @@ class MujocoWorld:
     records_video = True  # record_video() / stop_video(): --video
     run_settings = ("physics",)  # what it takes of a run's settings (quarc.world.worlds.create_for_run)
 
-    def __init__(self, task: Task, physics: str = "fast", width: int | None = None, height: int | None = None,
+    def __init__(self, task: Task, physics: str = DEFAULT_MODE, width: int | None = None, height: int | None = None,
                  cfg: SceneConfig | None = None, video: str | None = None, video_fps: int = 25,
                  video_size: tuple[int, int] = (960, 540)):
         self.task = task
@@ -73,8 +75,9 @@ class MujocoWorld:
             cfg = replace(cfg, width=max(w, 16), height=max(h, 16))
         self.cfg = cfg
         self.physics = physics
+        self.mode = physics_mode(physics)  # the one choice of the mode: the simulator asks it
         self.layout = IKLayout(cfg=cfg)
-        self.scene = build_scene(task, physics, cfg)
+        self.scene = build_scene(task, self.mode, cfg)
         eng = engine(cfg)
         self.ik = eng.ik
         home = self.ik.solve(self.ik.rest(HOME_HAND[0], HOME_HAND[1]),
@@ -134,7 +137,7 @@ class MujocoWorld:
         if self.toolkit.fault_unstruck and self.faults is not None:
             self.faults.withdraw()
         if self.sim.sim_time > sim_t0:
-            self.executor.hold(SETTLE[self.physics], tick=self.ticker)
+            self.executor.hold(self.mode.settle, tick=self.ticker)
         self.view.invalidate()
         s1 = self.state
         self.view.settle_spills()  # what lies on the table now stays spilled

@@ -1,13 +1,12 @@
-"""Moving food by script: the balls of ``fast`` mode, the far-scoop flick, the tofu piece.
+"""Moving food by script, in both physics modes: the far-scoop flick, an injected missed drop,
+the tofu piece, and the places on the tray, the table and under the tray that the modes' own
+food moves use (:mod:`quarc.sim.modes`: in ``fast`` mode a scoop captures balls onto the tray, a
+pour puts them into a bowl or on the table, a knocked-over bowl's balls are laid on the table).
 
-``fast`` mode: a scoop *captures* the balls its tray sweeps through (at most ``SPOON_CAPACITY``)
-onto fixed places on the tray; a pour puts the tray's balls into the free slots of the bowl
-under the tray, or on the table under it when there is none; a knocked-over bowl's balls land on
-the table where it fell.
-
-Both modes: a scoop that cannot reach flicks the top of the pile onto the table in front of the
-bowl (the spoon catches the near rim); in ``full`` mode the flicked balls are set just above the
-table and physics lets them fall. Tofu pudding is scooped as one piece, a kinematic body.
+A scoop that cannot reach flicks the top of the pile onto the table in front of the bowl (the
+spoon catches the near rim); the balls are set on the table, or just above it where the mode
+lets physics drop them (``Balls.table_lift``). Tofu pudding is scooped as one piece, a
+kinematic body.
 """
 
 from __future__ import annotations
@@ -17,9 +16,7 @@ import math
 import numpy as np
 
 from quarc.sim.physics import SPOON_ANCHOR, WORLD_ANCHOR, Sim
-from quarc.sim.piles import slots
 
-SPOON_CAPACITY = 8
 FLICK = 8
 
 
@@ -70,100 +67,6 @@ def bowl_under(sim: Sim, point) -> int | None:
     return None if best is None else best[1]
 
 
-def free_slots(sim: Sim, k: int, n: int) -> list[np.ndarray]:
-    """World positions of ``n`` free slots of bowl ``k`` (lowest first)."""
-    cfg = sim.cfg
-    b = sim.h.bowls[k]
-    floor = cfg.bowl.tofu_height if b.tofu else 0.0
-    cand = np.array(slots(cfg.bowl, cfg.ball_radius, floor))
-    taken = sim.local[sim.anchor == k]
-    if len(taken):
-        dist = np.linalg.norm(cand[:, None, :] - taken[None, :, :], axis=2).min(axis=1)
-        cand = cand[dist > 1.6 * cfg.ball_radius]
-    cand = cand[:n]
-    R = sim.d.xmat[b.body].reshape(3, 3)
-    return [sim.d.xpos[b.body] + R @ c for c in cand]
-
-
-# --- fast mode -----------------------------------------------------------------------------------
-def capture(sim: Sim, k: int) -> list[int]:
-    """Fast mode: balls of bowl ``k`` the tray has swept through ride on the tray."""
-    if not sim.fast:
-        return []
-    sel = np.flatnonzero(sim.anchor == k)
-    if not sel.size:
-        return []
-    tp, R = sim.tray_frame()
-    P = sim.ball_positions()[sel]
-    L = (P - tp) @ R  # in the tray frame: x along the tray (tip +x), sweep came along +x
-    band = (np.abs(L[:, 1]) < sim.cfg.spoon.tray_width / 2 + 0.01) & (L[:, 0] > -0.03) & (L[:, 0] < 0.09)
-    cand = sel[band]
-    if not cand.size:
-        return []
-    order = np.argsort(np.linalg.norm(sim.ball_positions()[cand] - tp, axis=1))
-    chosen = [int(i) for i in cand[order][:SPOON_CAPACITY]]
-    places = tray_places(sim)
-    for i, lp in zip(chosen, places):
-        sim.place_ball(i, tp + R @ np.array(lp), SPOON_ANCHOR)
-    return chosen
-
-
-def pour(sim: Sim) -> tuple[int | None, list[int]]:
-    """Fast mode: the tray's balls into the bowl under the tray's tip, else onto the table."""
-    if not sim.fast:
-        return None, []
-    on = [int(i) for i in np.flatnonzero(sim.anchor == SPOON_ANCHOR)]
-    if not on:
-        return None, []
-    tp, R = sim.tray_frame()
-    tip = tp + R @ np.array([sim.cfg.spoon.tray_length / 2, 0.0, 0.0])
-    k = bowl_under(sim, tip)
-    if k is not None:
-        spots = free_slots(sim, k, len(on))
-        for i, p in zip(on, spots):
-            sim.place_ball(i, p, k)
-        rest = on[len(spots):]
-        if not rest:
-            return k, on
-        on = rest
-    for i, p in zip(on, table_spots(sim, tip[:2], len(on))):
-        sim.place_ball(i, p, WORLD_ANCHOR)
-    return k, on
-
-
-def spill_bowl(sim: Sim, k: int, direction) -> list[int]:
-    """Fast mode: the balls of a bowl that fell over lie on the table beyond its rim."""
-    if not sim.fast:
-        return []
-    sel = [int(i) for i in np.flatnonzero(sim.anchor == k)]
-    c = sim.d.xpos[sim.h.bowls[k].body]
-    centre = (c[0] + direction[0] * 0.16, c[1] + direction[1] * 0.16)
-    for i, p in zip(sel, table_spots(sim, centre, len(sel))):
-        sim.place_ball(i, p, WORLD_ANCHOR)
-    return sel
-
-
-# --- both modes ------------------------------------------------------------------------------------
-def fall_back(sim: Sim, balls: list[int], k: int) -> None:
-    """Balls of the spoon fall back into bowl ``k`` (an injected short or empty scoop): in fast
-    mode onto free places of its pile, in full mode just above its pile, where physics drops them."""
-    if not balls:
-        return
-    if sim.fast:
-        for i, p in zip(balls, free_slots(sim, k, len(balls))):
-            sim.place_ball(i, p, k)
-        return
-    cfg = sim.cfg
-    c = sim.d.xpos[sim.h.bowls[k].body]
-    d = 2 * cfg.ball_radius + 0.002
-    z = c[2] + cfg.bowl.height + cfg.ball_radius + 0.004
-    for n, i in enumerate(balls):
-        ring, j = divmod(n, 6)
-        a = j * math.pi / 3 + ring * 0.5
-        rad = d * (ring % 2 + 0.5) if n else 0.0
-        sim.place_ball(i, (c[0] + rad * math.cos(a), c[1] + rad * math.sin(a), z + d * (ring // 2)), WORLD_ANCHOR)
-
-
 def miss(sim: Sim, balls: list[int], k: int) -> None:
     """Balls of the spoon land on the table in front of bowl ``k`` (an injected partly missed drop)."""
     if not balls:
@@ -172,7 +75,7 @@ def miss(sim: Sim, balls: list[int], k: int) -> None:
     n = math.hypot(c[0], c[1]) or 1.0
     front = (c[0] - c[0] / n * 0.12, c[1] - c[1] / n * 0.12)
     for i, p in zip(balls, table_spots(sim, front, len(balls))):
-        sim.place_ball(i, p + np.array([0, 0, 0.0 if sim.fast else 0.004]), WORLD_ANCHOR)
+        sim.place_ball(i, p + np.array([0, 0, sim.balls.table_lift]), WORLD_ANCHOR)
 
 
 def flick(sim: Sim, k: int, ball_bowl: np.ndarray) -> list[int]:
@@ -188,7 +91,7 @@ def flick(sim: Sim, k: int, ball_bowl: np.ndarray) -> list[int]:
     front = (c[0] - c[0] / n * 0.13, c[1] - c[1] / n * 0.13)
     spots = table_spots(sim, front, len(top))
     for i, p in zip(top, spots):
-        sim.place_ball(int(i), p + np.array([0, 0, 0.0 if sim.fast else 0.004]), WORLD_ANCHOR)
+        sim.place_ball(int(i), p + np.array([0, 0, sim.balls.table_lift]), WORLD_ANCHOR)
     return [int(i) for i in top]
 
 

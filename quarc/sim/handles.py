@@ -101,9 +101,35 @@ class Handles:
 SPOON_OWNER, DOOR_OWNER, BALL_OWNER = 100, 101, 102
 
 
-def resolve(model, bowls: tuple[tuple[str, bool], ...], n_balls: int, physics: str, drawn=None) -> Handles:
-    """Look every name up once. ``bowls``: (colour, tofu) in scene order; ``drawn``: the model
-    holding ``fast`` mode's balls (default: ``model``)."""
+#: The balls' (body, mocap, qpos address, dof address, geom) ids; what a mode does not use is empty.
+BallHandles = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+_NONE = np.zeros(0, dtype=np.int32)
+
+
+def free_ball_handles(model, n_balls: int, owner: np.ndarray) -> BallHandles:
+    """The balls as free bodies of ``model`` (``full`` mode); their geoms marked in ``owner``."""
+    O = mujoco.mjtObj
+    ball_body = np.array([_id(model, O.mjOBJ_BODY, f"ball_{i}") for i in range(n_balls)], dtype=np.int32)
+    ball_geom = np.array([_id(model, O.mjOBJ_GEOM, f"ball_{i}") for i in range(n_balls)], dtype=np.int32)
+    if n_balls:
+        owner[ball_geom] = BALL_OWNER
+    bj = [_id(model, O.mjOBJ_JOINT, f"ball_{i}_free") for i in range(n_balls)]
+    ball_qadr = np.array([model.jnt_qposadr[j] for j in bj], dtype=np.int32)
+    ball_dadr = np.array([model.jnt_dofadr[j] for j in bj], dtype=np.int32)
+    return ball_body, _NONE, ball_qadr, ball_dadr, ball_geom
+
+
+def drawn_ball_handles(model, n_balls: int) -> BallHandles:
+    """The balls as mocap bodies of ``model``, the drawn model of ``fast`` mode."""
+    ball_mocap = np.array([model.body_mocapid[_id(model, mujoco.mjtObj.mjOBJ_BODY, f"ball_{i}")] for i in range(n_balls)],
+                          dtype=np.int32)
+    return _NONE, ball_mocap, _NONE, _NONE, _NONE
+
+
+def resolve(model, bowls: tuple[tuple[str, bool], ...], n_balls: int, mode, drawn=None) -> Handles:
+    """Look every name up once. ``bowls``: (colour, tofu) in scene order; ``mode``: the physics
+    mode (:mod:`quarc.sim.modes`), which finds the balls; ``drawn``: the model holding ``fast``
+    mode's balls (default: ``model``)."""
     O = mujoco.mjtObj
     jid = lambda n: _id(model, O.mjOBJ_JOINT, n)  # noqa: E731
     arm_j = [jid(n) for n in ARM_JOINTS]
@@ -132,21 +158,7 @@ def resolve(model, bowls: tuple[tuple[str, bool], ...], n_balls: int, physics: s
     owner[list(door_geoms)] = DOOR_OWNER
     lift = _id(model, O.mjOBJ_BODY, "lift")
     lj = jid("lift_slide")
-    none = np.zeros(0, dtype=np.int32)
-    if physics == "full":
-        ball_body = np.array([_id(model, O.mjOBJ_BODY, f"ball_{i}") for i in range(n_balls)], dtype=np.int32)
-        ball_geom = np.array([_id(model, O.mjOBJ_GEOM, f"ball_{i}") for i in range(n_balls)], dtype=np.int32)
-        if n_balls:
-            owner[ball_geom] = BALL_OWNER
-        bj = [jid(f"ball_{i}_free") for i in range(n_balls)]
-        ball_qadr = np.array([model.jnt_qposadr[j] for j in bj], dtype=np.int32)
-        ball_dadr = np.array([model.jnt_dofadr[j] for j in bj], dtype=np.int32)
-        ball_mocap = none
-    else:
-        dm = model if drawn is None else drawn
-        ball_mocap = np.array([dm.body_mocapid[_id(dm, O.mjOBJ_BODY, f"ball_{i}")] for i in range(n_balls)],
-                              dtype=np.int32)
-        ball_body = ball_geom = ball_qadr = ball_dadr = none
+    ball_body, ball_mocap, ball_qadr, ball_dadr, ball_geom = mode.ball_handles(model, drawn, n_balls, owner)
     return Handles(
         arm_qadr=np.array([model.jnt_qposadr[j] for j in arm_j], dtype=np.int32),
         arm_dadr=np.array([model.jnt_dofadr[j] for j in arm_j], dtype=np.int32),

@@ -18,6 +18,7 @@ import numpy as np
 from quarc.sim._mj import mujoco as _mujoco
 from quarc.sim.config import DEFAULT_CONFIG, SceneConfig
 from quarc.sim.frames import angle_between, slerp
+from quarc.sim.modes import FAST
 from quarc.sim.pieces import ROBOT_PREFIX, add_robot, new_spec
 
 mujoco = _mujoco()
@@ -73,7 +74,7 @@ class ArmIK:
     """IK on a private model of the arm (built with the scene's own ``add_robot``)."""
 
     def __init__(self, cfg: SceneConfig = DEFAULT_CONFIG):
-        spec = new_spec(cfg, "fast")
+        spec = new_spec(cfg, FAST)  # fast mode's options: this model is never stepped
         add_robot(spec, cfg)
         self.cfg = cfg
         self.model = spec.compile()

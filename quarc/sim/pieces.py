@@ -15,6 +15,8 @@ held by a weld).
 In ``fast`` mode the balls are not part of the simulated model at all: the skills move them,
 and physics would only pay for them at every step. They are mocap bodies of a second model
 (:func:`new_drawn_spec`) that is never stepped; the renderer draws its geoms into the scene.
+Which builder a scene uses, and the simulator's options, its physics mode says
+(:mod:`quarc.sim.modes`).
 """
 
 from __future__ import annotations
@@ -74,36 +76,17 @@ def _visual(geom) -> None:
     geom.density = 0.0
 
 
-#: Physics step per mode (s). What ``fast`` simulates (the arm's servos, the welds of 10 ms,
-#: bowls on the table and the door) is stable and tracks as well at 5 ms as at 2 ms. ``full``
-#: steps its balls at 1/300 s, three steps per 100 Hz control tick (2 ms until 2026-12-18, then
-#: 2.5 ms; docs/PERFORMANCE.md, "Cheaper `full` physics"): MuJoCo raises a contact's time
-#: constant to twice the step (after mixing the two geoms' ``solref``), so the balls' 4 ms
-#: contacts with each other are 6.7 ms; at 5 ms steps (10 ms contacts) a ball fell off the spoon
-#: in one reference in about 150.
-TIMESTEP = {"fast": 0.005, "full": 1 / 300}
-
-
-def new_spec(cfg: SceneConfig, physics: str) -> "mujoco.MjSpec":
-    """An empty scene with the simulator options of ``physics`` (``fast`` or ``full``)."""
+def new_spec(cfg: SceneConfig, mode) -> "mujoco.MjSpec":
+    """An empty scene with the simulator options of the physics ``mode``
+    (:class:`quarc.sim.modes.PhysicsMode`: its step and solver)."""
     spec = mujoco.MjSpec()
     spec.modelname = "quarc"
     spec.compiler.degree = False
     spec.nuser_actuator = 5  # what the Panda assets declare
     o = spec.option
-    o.timestep = TIMESTEP[physics]
+    o.timestep = mode.timestep
     o.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    if physics == "full":
-        o.solver = mujoco.mjtSolver.mjSOL_CG
-        # elliptic friction cones: a ball contact (rolling friction, condim 6) is 6 constraint
-        # rows instead of a pyramid's 10
-        o.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-        o.iterations = 30
-        o.ls_iterations = 10
-        o.tolerance = 1e-6
-    else:
-        o.solver = mujoco.mjtSolver.mjSOL_NEWTON
-        o.iterations = 20
+    mode.configure(o)
     o.enableflags |= mujoco.mjtEnableBit.mjENBL_SLEEP
     o.sleep_tolerance = 5e-3
     v = spec.visual
@@ -265,26 +248,32 @@ def add_bowl(spec, cfg: SceneConfig, name: str, x: float, y: float, color: str, 
     body.add_site(name=f"bowl_{name}_center", pos=[0, 0, bg.base], size=[0.004, 0, 0], rgba=[0, 0, 0, 0])
 
 
-def add_balls(spec, cfg: SceneConfig, start: int, positions, color: str, physics: str) -> int:
+def add_free_balls(spec, cfg: SceneConfig, start: int, positions, color: str) -> int:
     """Balls of one topping at world ``positions`` [(x, y, z), ...], named ``ball_<i>`` from
-    ``start``; free bodies in ``full`` mode, mocap bodies without contacts (moved by the skills)
-    in ``fast``, where ``spec`` is the drawn model of :func:`new_drawn_spec`. Returns the next
-    free index."""
+    ``start``: free bodies that physics moves (``full`` mode). Returns the next free index."""
     col = rgba(color)
     r = cfg.ball_radius
     for k, p in enumerate(positions):
         i = start + k
         b = spec.worldbody.add_body(name=f"ball_{i}", pos=list(p))
-        if physics == "full":
-            j = b.add_freejoint(name=f"ball_{i}_free")
-            g = b.add_geom(name=f"ball_{i}", type=G.mjGEOM_SPHERE, size=[r, 0, 0], rgba=col, mass=cfg.ball_mass,
-                           condim=6, friction=[0.6, 0.003, 0.0015], solref=[0.004, 1.0])
-            _collide(g, BALL)
-            del j
-        else:
-            b.mocap = True
-            g = b.add_geom(name=f"ball_{i}", type=G.mjGEOM_SPHERE, size=[r, 0, 0], rgba=col)
-            _visual(g)
+        b.add_freejoint(name=f"ball_{i}_free")
+        g = b.add_geom(name=f"ball_{i}", type=G.mjGEOM_SPHERE, size=[r, 0, 0], rgba=col, mass=cfg.ball_mass,
+                       condim=6, friction=[0.6, 0.003, 0.0015], solref=[0.004, 1.0])
+        _collide(g, BALL)
+    return start + len(positions)
+
+
+def add_drawn_balls(spec, cfg: SceneConfig, start: int, positions, color: str) -> int:
+    """The same balls as mocap bodies without contacts, moved by the skills (``fast`` mode, in
+    the drawn model of :func:`new_drawn_spec`). Returns the next free index."""
+    col = rgba(color)
+    r = cfg.ball_radius
+    for k, p in enumerate(positions):
+        i = start + k
+        b = spec.worldbody.add_body(name=f"ball_{i}", pos=list(p))
+        b.mocap = True
+        g = b.add_geom(name=f"ball_{i}", type=G.mjGEOM_SPHERE, size=[r, 0, 0], rgba=col)
+        _visual(g)
     return start + len(positions)
 
 

@@ -3,15 +3,15 @@
 :func:`build_scene` is the only place that knows the whole layout: table, arm, holder and
 spoon, one bowl per container of the task (coloured by its ``colorcode``, tofu bowls with
 tofu pudding), the balls of every topping (``ball_count(amount)`` balls in a centred pile,
-coloured by the topping's ``colorcode``; in ``fast`` mode in a second, drawn-only model), the dumbwaiter, the camera, and the welds the
-skills switch on and off.
+coloured by the topping's ``colorcode``; where and as what, its physics mode says:
+:mod:`quarc.sim.modes`), the dumbwaiter, the camera, and the welds the skills switch on and off.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-from quarc.errors import UnknownNameError
 from quarc.sim._mj import MJ_LOCK
 from quarc.sim._mj import mujoco as _mujoco
 from quarc.sim.config import DEFAULT_CONFIG, SceneConfig, ball_count
@@ -22,6 +22,9 @@ from quarc.sim.holder import stored_spoon_pose
 from quarc.tasks.model import Bowl, Task
 
 mujoco = _mujoco()
+
+if TYPE_CHECKING:
+    from quarc.sim.modes import PhysicsMode
 
 
 @dataclass(frozen=True)
@@ -38,20 +41,21 @@ class Scene:
     handles: Handles
     balls: BallInfo
     bowls: tuple[Bowl, ...]
-    physics: str
+    mode: "PhysicsMode"  # quarc.sim.modes
     cfg: SceneConfig
     #: ``fast`` mode: the balls, drawn but not simulated (see :func:`quarc.sim.pieces.new_drawn_spec`)
     drawn: "mujoco.MjModel | None" = None
 
 
-def scene_spec(bowls, cfg: SceneConfig = DEFAULT_CONFIG, physics: str = "fast", robot: bool = True,
+def scene_spec(bowls, mode: "PhysicsMode", cfg: SceneConfig = DEFAULT_CONFIG, robot: bool = True,
                dumbwaiter: bool = True, holder: bool = True, balls_spec=None):
-    """The :class:`mujoco.MjSpec` of a scene with ``bowls`` (task :class:`Bowl` objects).
+    """The :class:`mujoco.MjSpec` of a scene with ``bowls`` (task :class:`Bowl` objects) in the
+    physics ``mode`` (:class:`quarc.sim.modes.PhysicsMode`).
 
     Returns ``(spec, ball_topping, ball_origin)``. The balls go into ``balls_spec`` when given
     (``fast`` mode's drawn model), else into ``spec``. The optional parts make tiny scenes for
     tests (a table and one bowl; the robot alone)."""
-    spec = P.new_spec(cfg, physics)
+    spec = P.new_spec(cfg, mode)
     P.add_table(spec, cfg)
     if robot:
         P.add_robot(spec, cfg)
@@ -70,7 +74,7 @@ def scene_spec(bowls, cfg: SceneConfig = DEFAULT_CONFIG, physics: str = "fast", 
         k = 0
         for t, c in counts:
             world = [(b.x + sx, b.y + sy, cfg.table_top + sz) for sx, sy, sz in slots[k:k + c]]
-            n = P.add_balls(spec if balls_spec is None else balls_spec, cfg, n, world, t.colorcode, physics)
+            n = mode.add_balls(spec if balls_spec is None else balls_spec, cfg, n, world, t.colorcode)
             topping += [t.name] * c
             origin += [b.color] * c
             k += c
@@ -90,14 +94,12 @@ def scene_spec(bowls, cfg: SceneConfig = DEFAULT_CONFIG, physics: str = "fast", 
     return spec, tuple(topping), tuple(origin)
 
 
-def build_scene(task: Task, physics: str = "fast", cfg: SceneConfig = DEFAULT_CONFIG) -> Scene:
-    """Compile the scene of ``task`` for ``physics`` (``fast`` or ``full``)."""
-    if physics not in ("fast", "full"):
-        raise UnknownNameError("physics mode", physics, ["fast", "full"])
-    drawn_spec = P.new_drawn_spec() if physics == "fast" else None
-    spec, topping, origin = scene_spec(task.bowls, cfg, physics, balls_spec=drawn_spec)
+def build_scene(task: Task, mode: "PhysicsMode", cfg: SceneConfig = DEFAULT_CONFIG) -> Scene:
+    """Compile the scene of ``task`` for the physics ``mode`` (:func:`quarc.sim.modes.physics_mode`)."""
+    drawn_spec = mode.drawn_spec()
+    spec, topping, origin = scene_spec(task.bowls, mode, cfg, balls_spec=drawn_spec)
     with MJ_LOCK:
         model = spec.compile()
         drawn = drawn_spec.compile() if drawn_spec is not None else None
-    handles = resolve(model, tuple((b.color, b.tofu) for b in task.bowls), len(topping), physics, drawn)
-    return Scene(model, handles, BallInfo(topping, origin), task.bowls, physics, cfg, drawn)
+    handles = resolve(model, tuple((b.color, b.tofu) for b in task.bowls), len(topping), mode, drawn)
+    return Scene(model, handles, BallInfo(topping, origin), task.bowls, mode, cfg, drawn)
