@@ -110,3 +110,22 @@ def test_importing_the_commands_is_cheap():
     code = "import sys, quarc.apps.sim_commands, quarc.skills.path, quarc.skills.scoop; print(sorted(m for m in ('mujoco','numpy') if m in sys.modules))"
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert p.stdout.strip() == "[]", p.stderr
+
+
+def test_the_physics_mode_is_named_only_where_it_is_chosen():
+    """The simulator asks the mode's strategy object (quarc.sim.modes) what differs; no other
+    module of quarc.sim or quarc.robot names a mode to test it."""
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent / "quarc"
+    named = []
+    for path in sorted([*(root / "sim").glob("*.py"), *(root / "robot").glob("*.py")]):
+        if path.name == "modes.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Constant) and node.value in ("fast", "full"):
+                named.append(f"{path.name}:{node.lineno}")
+            if isinstance(node, ast.Attribute) and node.attr in ("fast", "physics") and isinstance(node.ctx, ast.Load):
+                named.append(f"{path.name}:{node.lineno} .{node.attr}")
+    assert named == []
