@@ -22,6 +22,7 @@ from quarc.tasks.skills import skill_set
 from quarc.world.faults import FAULTS, FaultPlan, Injected, check_world, draw, parse_faults, untaken
 from quarc.world.judge import judge
 from quarc.world.perception import perceive, parse_perturbations
+from quarc.world.interface import CAPABILITIES, World, undeclared
 from quarc.world.symbolic import SymbolicWorld
 
 SRC = bowl("white", 0.45, 0.1, "taro balls")
@@ -182,6 +183,21 @@ def test_a_fault_that_cannot_strike_in_a_world_mode_is_refused_in_one_line():
     msg = str(e.value)
     assert msg.startswith("--faults drop-miss: cannot strike in the part world with physics full") and "\n" not in msg
     assert "scoop-empty" in msg.split("executes there:")[1] and "drop-miss" not in msg.split("executes there:")[1]
+
+
+class _Structural:  # a world class that implements the protocol without subclassing it
+    takes_faults, renders, records_video, run_settings = True, False, False, ()
+
+
+class _Plain(World):  # one that subclasses it and takes no faults
+    takes_faults, renders, records_video, run_settings = False, False, False, ()
+
+
+def test_faults_taken_is_on_the_world_protocol_with_its_default():
+    assert SymbolicWorld.faults_taken({}) == tuple(FAULTS) == World.faults_taken.__func__(SymbolicWorld, {})
+    assert _Plain.faults_taken({"physics": "full"}) == () and untaken(_Plain, ["grasp-slip"]) == ["grasp-slip"]
+    assert "faults_taken" in CAPABILITIES and undeclared(_Structural) == ["faults_taken"]  # refused when loaded
+    assert undeclared(SymbolicWorld) == [] and undeclared(_PartWorld) == []
 
 
 def test_eval_refuses_a_fault_the_world_cannot_execute_before_the_run(tmp_path, capsys):

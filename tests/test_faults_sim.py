@@ -63,6 +63,17 @@ def test_the_built_in_worlds_refuse_no_fault_in_any_mode(world, settings):
     check_world(world, WORLDS.load(world), FAULTS, settings)
 
 
+def test_the_physics_mode_says_which_faults_mujoco_executes(monkeypatch):
+    from quarc.sim.modes import FAST, FULL
+
+    assert MujocoWorld.faults_taken({}) == FAST.faults == FULL.faults == tuple(FAULTS)
+    monkeypatch.setattr(FULL, "faults", tuple(n for n in FAULTS if n != "drop-miss"))
+    assert untaken(MujocoWorld, FAULTS, {"physics": "full"}) == ["drop-miss"]
+    assert untaken(MujocoWorld, FAULTS, {"physics": "fast"}) == []
+    with pytest.raises(Exception, match="--faults drop-miss: cannot strike in the mujoco world with physics full"):
+        check_world("mujoco", MujocoWorld, ["drop-miss"], {"physics": "full"})
+
+
 @pytest.mark.parametrize("physics", ["fast", pytest.param("full", marks=pytest.mark.slow)])
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_a_fault_strikes_alike_in_both_worlds_and_is_physical_in_mujoco(name, physics):

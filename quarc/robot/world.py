@@ -42,6 +42,7 @@ from quarc.robot.toolkit import Toolkit
 from quarc.tasks.model import Task
 from quarc.world.affordance import Affordance
 from quarc.world.dynamics import Outcome
+from quarc.world.interface import World
 from quarc.world.preconditions import check
 from quarc.world.specs import attempt
 from quarc.world.state import WorldState
@@ -51,7 +52,7 @@ mujoco = _mujoco()
 HOME_HAND = (0.33, -0.05, 0.30)  # hand position at the start (x, y, height above the table)
 
 
-class MujocoWorld:
+class MujocoWorld(World):
     """Implements :class:`quarc.world.interface.World` on MuJoCo.
 
     ``physics``: ``fast`` or ``full`` (:mod:`quarc.sim.modes`). ``width``/``height``: default
@@ -100,6 +101,11 @@ class MujocoWorld:
         self.reset()
         if video:
             self.record_video(video, video_fps, video_size)
+
+    @classmethod
+    def faults_taken(cls, settings) -> tuple[str, ...]:
+        """The faults its episodes execute with the run ``settings``: as the physics mode says."""
+        return physics_mode(settings.get("physics", DEFAULT_MODE)).faults
 
     # -- the World interface ----------------------------------------------------------------------
     def reset(self) -> WorldState:

@@ -201,17 +201,15 @@ class FaultPlan:
 def untaken(world_class, names, settings=None) -> list[str]:
     """Those of the faults ``names`` that can never strike in episodes of ``world_class`` with
     the run ``settings`` (e.g. ``{"physics": "full"}``): every one when the class does not declare
-    ``takes_faults`` (:class:`quarc.world.interface.World`); else those its ``faults_taken(settings)`` leaves out, when it has one (a
-    world that executes only some fault courses, or only in some of its modes). The built-in
-    worlds execute every fault in every mode (``tests/test_faults_sim.py`` strikes each one at
-    P = 1 in the symbolic world and in MuJoCo ``fast`` and ``full``)."""
+    ``takes_faults``; else those its ``faults_taken(settings)`` leaves out
+    (:meth:`quarc.world.interface.World.faults_taken`: a world that executes only some fault
+    courses, or only in some of its modes). The built-in worlds execute every fault in every mode
+    (``tests/test_faults_sim.py`` strikes each one at P = 1 in the symbolic world and in MuJoCo
+    ``fast`` and ``full``)."""
     names = list(names)
     if not world_class.takes_faults:
         return names
-    taken = getattr(world_class, "faults_taken", None)
-    if taken is None:
-        return []
-    ok = set(taken(dict(settings or {})))
+    ok = set(world_class.faults_taken(dict(settings or {})))
     return [n for n in names if n not in ok]
 
 

@@ -5,14 +5,18 @@ A world class declares what it can do as class attributes (:data:`CAPABILITIES`)
 gym env and the CLI decide by them, never by the world's name, so a plugin world that declares
 ``takes_faults = True`` gets ``--faults``, one that declares ``renders = True`` observation
 images, and so on. :data:`quarc.world.worlds.WORLDS` refuses a world class that leaves one out.
+A class that subclasses :class:`World` (the built-in worlds do) inherits the default of
+:meth:`World.faults_taken`.
 """
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from collections.abc import Mapping
+from typing import Any, Protocol, runtime_checkable
 
 from quarc.tasks.model import Task
 from quarc.world.dynamics import Outcome
+from quarc.world.faults import FAULTS
 from quarc.world.layout import Layout
 from quarc.world.preconditions import Affordance
 from quarc.world.state import WorldState
@@ -23,7 +27,7 @@ class World(Protocol):
     task: Task
     layout: Layout
     #: executes the fault courses of ``--faults`` (:func:`quarc.world.faults.install` gives it
-    #: ``faults``); optionally ``faults_taken(settings)``, the faults it executes in a mode
+    #: ``faults``); which of them, in which of its modes, :meth:`faults_taken` says
     takes_faults: bool
     #: :meth:`render` returns images: observation images for the planners, the gym env's ``image``
     renders: bool
@@ -52,9 +56,17 @@ class World(Protocol):
     def close(self) -> None:
         """Release simulator and renderer resources."""
 
+    @classmethod
+    def faults_taken(cls, settings: Mapping[str, Any]) -> tuple[str, ...]:
+        """The faults (:data:`quarc.world.faults.FAULTS`) its episodes execute with the run
+        ``settings`` (e.g. ``{"physics": "full"}``): by default every one when it
+        ``takes_faults``, none otherwise. A world that executes only some, or only in some of its
+        modes, says so here; ``--faults`` then refuses the others before the run."""
+        return tuple(FAULTS) if cls.takes_faults else ()
+
 
 #: The capabilities every world class declares (class attributes of :class:`World`).
-CAPABILITIES = ("takes_faults", "renders", "records_video", "run_settings")
+CAPABILITIES = ("takes_faults", "renders", "records_video", "run_settings", "faults_taken")
 
 
 def undeclared(world_class) -> list[str]:

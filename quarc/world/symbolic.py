@@ -4,12 +4,13 @@ from __future__ import annotations
 
 from quarc.tasks.model import Task
 from quarc.world.dynamics import Outcome, apply
+from quarc.world.interface import World
 from quarc.world.layout import DEFAULT_LAYOUT, Layout
 from quarc.world.preconditions import Affordance, check
 from quarc.world.state import WorldState, initial_state
 
 
-class SymbolicWorld:
+class SymbolicWorld(World):
     """Implements :class:`quarc.world.interface.World` with :func:`quarc.world.dynamics.apply`."""
 
     name = "symbolic"
