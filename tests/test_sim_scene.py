@@ -40,10 +40,11 @@ def test_a_table_and_one_bowl_hold_their_balls():
     """The smallest scene: a table and one full bowl, balls simulated; they stay in the bowl."""
     import mujoco
 
+    from quarc.sim.modes import FULL
     from quarc.sim.scene import scene_spec
 
     b = bowl("red", 0.5, 0.0, "mung beans", 200)
-    spec, topping, origin = scene_spec([b], CFG, physics="full", robot=False, holder=False, dumbwaiter=False)
+    spec, topping, origin = scene_spec([b], FULL, CFG, robot=False, holder=False, dumbwaiter=False)
     m = spec.compile()
     d = mujoco.MjData(m)
     assert len(topping) == ball_count(200) and set(origin) == {"red"}
@@ -71,10 +72,11 @@ def test_the_robot_alone_forward_and_inverse_kinematics():
 
 def test_full_scene_names_resolve_once():
     from quarc.sim.handles import NameNotFound
+    from quarc.sim.modes import FAST, physics_mode
     from quarc.sim.scene import build_scene
 
     t = task([bowl("red", 0.45, -0.1, "red beans"), bowl("blue", 0.45, 0.12, tofu=True)], ["DONE"])
-    sc = build_scene(t, "fast")
+    sc = build_scene(t, physics_mode("fast"))
     h = sc.handles
     assert [b.color for b in h.bowls] == ["red", "blue"] and h.bowls[1].tofu
     assert len(sc.balls.topping) == ball_count(1600) == len(h.ball_mocap)
@@ -83,9 +85,9 @@ def test_full_scene_names_resolve_once():
     from quarc.sim.handles import resolve
 
     with pytest.raises(NameNotFound, match="no body named 'bowl_green'.*bowl_red"):
-        resolve(sc.model, (("green", False),), 0, "fast")
-    with pytest.raises(Exception, match="physics mode"):
-        build_scene(t, "medium")
+        resolve(sc.model, (("green", False),), 0, FAST)
+    with pytest.raises(Exception, match="physics mode 'medium'"):
+        physics_mode("medium")
 
 
 def test_colours_are_the_task_files_names():
@@ -108,3 +110,22 @@ def test_importing_the_commands_is_cheap():
     code = "import sys, quarc.apps.sim_commands, quarc.skills.path, quarc.skills.scoop; print(sorted(m for m in ('mujoco','numpy') if m in sys.modules))"
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert p.stdout.strip() == "[]", p.stderr
+
+
+def test_the_physics_mode_is_named_only_where_it_is_chosen():
+    """The simulator asks the mode's strategy object (quarc.sim.modes) what differs; no other
+    module of quarc.sim or quarc.robot names a mode to test it."""
+    import ast
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent / "quarc"
+    named = []
+    for path in sorted([*(root / "sim").glob("*.py"), *(root / "robot").glob("*.py")]):
+        if path.name == "modes.py":
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Constant) and node.value in ("fast", "full"):
+                named.append(f"{path.name}:{node.lineno}")
+            if isinstance(node, ast.Attribute) and node.attr in ("fast", "physics") and isinstance(node.ctx, ast.Load):
+                named.append(f"{path.name}:{node.lineno} .{node.attr}")
+    assert named == []
