@@ -235,6 +235,7 @@ def test_a_closed_renderers_context_serves_the_next_world_with_the_same_pixels(m
 
     render.free_pool()
     fresh_b, _ = image(b, 0)
+    fresh_three, _ = image(three, 0)
     assert render.pooled() == []  # nothing kept without a pool
     image(a, 4)
     assert len(render.pooled()) == 1
@@ -243,15 +244,26 @@ def test_a_closed_renderers_context_serves_the_next_world_with_the_same_pixels(m
     assert render.pooled()[0][1] is kept  # b drew with a's context, and gave it back
     assert np.array_equal(pooled_b, fresh_b)
     assert render.render_signature(wb.sim.m) == render.pooled()[0][0]
-    # a scene with another set of meshes does not draw with it
+    # a scene of three bowls has other geoms, so its meshes' collision trees lie elsewhere in
+    # the model's arrays, and the same meshes: it draws with the kept context, with a new
+    # context's pixels
     w3 = MujocoWorld(three, "fast")
-    assert render.render_signature(w3.sim.m) != render.pooled()[0][0]
-    w3.render(320, 180)
-    assert render.pooled()[0][1] is kept and w3.renderer.context is not kept
+    assert not np.array_equal(w3.sim.m.mesh_bvhadr, wb.sim.m.mesh_bvhadr)
+    assert render.render_signature(w3.sim.m) == render.pooled()[0][0]
+    assert np.array_equal(w3.render(320, 180), fresh_three)
+    assert w3.renderer.context is kept
+    # a scene with other meshes, planes or extent does not draw with it
+    m = w3.sim.m
+    for field, change in (("mesh_vert", 1.01), ("geom_size", 1.01)):
+        before = render.render_signature(m)
+        original = getattr(m, field).copy()
+        getattr(m, field)[:] *= change
+        assert render.render_signature(m) != before, field
+        getattr(m, field)[:] = original
     w3.close()
     # the pool is bounded
     monkeypatch.setattr(render, "POOL_SIZE", 1)
-    image(three, 1)
+    image(a, 1)
     assert len(render.pooled()) == 1
     render.free_pool()
     assert render.pooled() == []
@@ -302,3 +314,42 @@ def test_the_observation_png_holds_exactly_the_rendered_pixels():
         assert png[:8] == b"\x89PNG\r\n\x1a\n"
         back = Image.open(io.BytesIO(png))
         assert back.mode == "RGB" and np.array_equal(np.asarray(back), rgb)
+
+
+def test_every_observation_of_episodes_on_kept_contexts_decodes_to_a_new_contexts_pixels(monkeypatch, builtin):
+    """Episodes of several layouts (each scene its own extent) run one after another, as an eval
+    does, so that each draws with the context the one before it kept: every step's observation
+    PNG decodes to the pixels that the same step gives with a context made for its world."""
+    import io
+
+    from PIL import Image
+
+    from quarc.eval.episode import run_episode
+    from quarc.planners import create
+    from quarc.robot.world import MujocoWorld
+    from quarc.sim import render
+
+    tasks = [builtin.get(i) for i in ("general_easy/1", "obstacles/1", "spatial_relationship/1")]
+    assert len({len(t.bowls) for t in tasks} | {t.bowls[0].x for t in tasks}) > 2
+
+    def observations(pool_size):
+        monkeypatch.setattr(render, "POOL_SIZE", pool_size)
+        render.free_pool()
+        frames, contexts = [], []
+        for t in tasks:
+            w = MujocoWorld(t, "fast")
+            pngs = []
+            run_episode(t, create("oracle"), w, image_size=(480, 270), image_sink=lambda s, png: pngs.append(png))
+            contexts.append(w.renderer.context)
+            w.close()
+            frames.append([np.asarray(Image.open(io.BytesIO(p)).convert("RGB")) for p in pngs])
+        return frames, contexts
+
+    new, _ = observations(0)
+    kept, contexts = observations(4)
+    assert contexts[1] is contexts[0] and contexts[2] is contexts[0]  # each episode drew with the first's context
+    assert [len(f) for f in kept] == [len(f) for f in new] and all(len(f) > 2 for f in new)
+    for a, b in zip(kept, new):
+        for x, y in zip(a, b):
+            assert x.shape == (270, 480, 3) and np.array_equal(x, y)
+    render.free_pool()

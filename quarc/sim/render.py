@@ -55,16 +55,23 @@ POOL_SIZE = 4
 _POOL: list[tuple[bytes, object, object]] = []  # (signature, GL context, MjrContext); under MJ_LOCK
 
 
+#: Mesh fields of the collision structures (bounding-volume trees, octrees): addresses into the
+#: model's arrays of all bodies, so they differ between scenes of another number of geoms, and no
+#: GL context holds or reads them.
+_NOT_DRAWN = ("mesh_bvhadr", "mesh_bvhnum", "mesh_octadr", "mesh_octnum")
+
+
 def render_signature(model) -> bytes | None:
     """A digest of everything of ``model`` that a MuJoCo GL context holds or was sized by: its
-    meshes and materials, the visual settings and the statistics (extent) that fog and clipping
+    meshes (but not their collision trees) and materials, its planes (their grids are display
+    lists of the context), the visual settings and the statistics (extent) that fog and clipping
     derive from. None for models with textures, height fields, skins or flexes, whose contexts
     are never shared."""
     if model.ntex or model.nhfield or model.nskin or model.nflex:
         return None
     h = hashlib.blake2b(digest_size=20)
     for name in sorted(dir(model)):
-        if name.startswith(("mesh_", "mat_")):
+        if name.startswith(("mesh_", "mat_")) and name not in _NOT_DRAWN:
             h.update(name.encode())
             h.update(np.ascontiguousarray(getattr(model, name)).tobytes())
     for group in (model.vis.global_, model.vis.quality, model.vis.headlight, model.vis.map, model.vis.scale,
@@ -73,6 +80,9 @@ def render_signature(model) -> bytes | None:
             value = getattr(group, name)
             if not callable(value):
                 h.update(f"{name}={np.asarray(value).tolist()!r};".encode())
+    planes = np.flatnonzero(np.asarray(model.geom_type) == mujoco.mjtGeom.mjGEOM_PLANE.value)
+    h.update(b"planes" + np.ascontiguousarray(model.geom_size[planes]).tobytes()
+             + np.ascontiguousarray(model.geom_matid[planes]).tobytes())
     h.update(f"extent={model.stat.extent!r}".encode())  # the context's fog and shadow clipping scale with it
     return h.digest()
 
