@@ -71,7 +71,7 @@ def test_index_shows_the_table_and_the_episodes(run, tmp_path):
     assert "QuARC evaluation" in dom
     table = re.search(r'<table id="results-table">(.*?)</table>', dom, re.S).group(1)
     assert "Collision Avoidance" in table and "100.0%" in table and "0.0%" in table
-    assert dom.count('href="episodes/') == 2
+    assert dom.count('<td><a href="episodes/') == 2  # the episode list's links (the unsolvable list has its own)
     assert 'data-images-loaded="1"' in dom  # the success plot (model-free planners: no model-calls plot)
 
 
@@ -150,15 +150,19 @@ def test_a_hostile_task_id_is_text_in_the_report_and_its_link_opens_its_page(chr
     assert len(seen) == 3 and not dialogs
 
 
-def test_the_report_policy_stops_markup_that_escaping_would_have_missed(chromium_page, tmp_path):
+def test_the_report_policy_stops_markup_that_escaping_would_have_missed(chromium_page, run, tmp_path):
     """A second line of defence: markup in a page (as if a name had slipped through unescaped) does
     not run, while the page's own script does."""
-    from quarc.eval.report import _page
-
     page, dialogs = chromium_page
-    p = tmp_path / "page.html"
-    p.write_text(_page("t", '<img src=x onerror="document.body.dataset.pwned=1"><script>alert(1)</script>'), "utf-8")
-    page.goto(p.as_uri())
-    page.wait_for_load_state("load")
-    assert page.evaluate("() => document.body.dataset.pwned") is None and not dialogs
-    assert page.evaluate("() => document.body.dataset.imagesTotal") == "1"  # its own script ran
+    out, _ = run
+    html = (out / "report.html").read_text("utf-8")
+    p = out / "tampered.html"  # beside report.html, so that its relative links (the plot's file) hold
+    p.write_text(html.replace("<main>", '<main><img src=x onerror="document.body.dataset.pwned=1">'
+                              "<script>alert(1)</script>", 1), "utf-8")
+    try:
+        page.goto(p.as_uri())
+        page.wait_for_load_state("load")
+        assert page.evaluate("() => document.body.dataset.pwned") is None and not dialogs
+        assert page.evaluate("() => document.body.dataset.imagesTotal") == "2"  # its own script ran: the plot and x
+    finally:
+        p.unlink()

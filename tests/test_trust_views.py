@@ -103,16 +103,17 @@ def test_report_pages_send_a_content_security_policy(hostile):
     assert "'unsafe-inline'" not in CSP.split("script-src")[1].split(";")[0]  # no inline script but its own
 
 
-def test_the_report_script_is_the_one_the_policy_allows():
+def test_the_report_script_is_the_one_the_policy_allows(hostile):
     import base64
     import hashlib
 
     from quarc.eval import report
 
-    html = report._page("t", "")
-    body = re.search(r"<script>(.*?)</script>", html, re.S).group(1)
-    digest = base64.b64encode(hashlib.sha256(body.encode()).digest()).decode()
-    assert f"'sha256-{digest}'" in report.CSP
+    for p in [hostile / "report.html", next((hostile / "episodes").iterdir())]:
+        scripts = re.findall(r"<script>(.*?)</script>", p.read_text("utf-8"), re.S)
+        assert len(scripts) == 1  # the app's script, inlined (the stepper)
+        digest = base64.b64encode(hashlib.sha256(scripts[0].encode()).digest()).decode()
+        assert f"'sha256-{digest}'" in report.CSP
 
 
 @settings(max_examples=200, deadline=None)
@@ -288,7 +289,7 @@ def test_the_progress_line_shows_an_error_as_an_error():
 def test_report_html_shows_an_errored_episode_as_an_error(tmp_path):
     out = _errored_run(tmp_path)
     html = (out / "report.html").read_text("utf-8")
-    row = re.search(r'<table id="episodes">.*?</tr><tr>(.*?)</tr>', html, re.S).group(1)
+    row = re.search(r'<table id="episodes">.*?</tr>\s*<tr[^>]*>(.*?)</tr>', html, re.S).group(1)
     assert '<span class="error">error</span>' in row and "failure" not in row
     for page in (out / "episodes").iterdir():
         assert "failure" not in page.read_text("utf-8")

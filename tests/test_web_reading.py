@@ -48,6 +48,7 @@ def runs(tmp_path_factory):
     rec["config"].update(planners=["cot-sc-sa"], model="gpt-4o-mini")
     (killed / "config.json").write_text(json.dumps(rec))
     (killed / "results.jsonl").write_text("")
+    _many(root / "tiny", root / "many")
     shutil.copytree(root / "faulted", root / "marked")
     global UNSOLVABLE_FIELD
     UNSOLVABLE_FIELD = _rows_take_unsolvable_from((root / "faulted" / "results.jsonl").read_text().splitlines()[0])
@@ -56,6 +57,16 @@ def runs(tmp_path_factory):
         (root / "marked" / "results.jsonl").write_text("".join(json.dumps(dict(r, unsolvable_from=UNSOLVABLE)) + "\n"
                                                                for r in rows))
     return root
+
+
+def _many(src, dst, seeds: int = 120):
+    """A copy of ``src`` whose every row is there for ``seeds`` seeds: more episodes than a page holds."""
+    shutil.copytree(src, dst)
+    rows = [json.loads(x) for x in (src / "results.jsonl").read_text().splitlines()]
+    (dst / "results.jsonl").write_text("".join(json.dumps(dict(r, seed=s)) + "\n" for r in rows for s in range(seeds)))
+    rec = json.loads((src / "config.json").read_text())
+    rec.update(episodes=len(rows) * seeds)
+    (dst / "config.json").write_text(json.dumps(rec))
 
 
 def _rows_take_unsolvable_from(line: str) -> bool:
@@ -96,7 +107,8 @@ def test_the_run_page_has_every_table_of_the_report_and_report_html_is_the_stati
     assert page.locator("#constraints-table").count() == 1 and "All tagged" in page.inner_text("#constraints-table")
     r = page.goto(server.url + "runs/faulted/report.html")
     assert r.status == 200 and page.url.endswith("/runs/faulted/report.html")  # not sent to the app page
-    assert page.title() == "QuARC evaluation" and page.locator("#recovery-table").count() == 1
+    assert page.title() == "faulted · quarc" and "QuARC evaluation" in page.inner_text("header")
+    assert page.locator("#recovery-table").count() == 1
 
 
 # --- defects 2, 3: compare offers only the run's planners, says what is missing, says why ----
@@ -109,6 +121,25 @@ def test_compare_offers_only_the_chosen_runs_planners_and_says_when_one_is_missi
     assert page.locator('select[name="pa"] option').all_inner_texts() == ["oracle", "reference"]
     page.select_option('select[name="b"]', "faulted")
     assert page.locator('select[name="pb"] option').all_inner_texts() == ["reference"]
+
+
+def test_compare_of_large_runs_is_paged(page, server):
+    from quarc.apps.web.app import COMPARE_PAGE_SIZE as SIZE
+
+    pages = -(-120 // SIZE)
+    assert pages >= 2
+    page.goto(server.url + "compare?a=many&pa=oracle&b=many&pb=reference")
+    assert page.inner_text("#tally").startswith("120 episodes in both")  # the tally counts every pair
+    first = page.locator("#tasks tr.task").evaluate_all("rs => rs.map(r => r.dataset.seed)")
+    assert len(first) == SIZE and f"page 1 of {pages}" in page.inner_text("#pager")
+    page.click('#pager a[rel="next"]')
+    page.wait_for_url("**page=2**")
+    second = page.locator("#tasks tr.task").evaluate_all("rs => rs.map(r => r.dataset.seed)")
+    assert len(second) == min(SIZE, 120 - SIZE) and not set(second) & set(first)
+    assert "A: many · oracle" in page.inner_text(".side") and f"page 2 of {pages}" in page.inner_text("#pager")
+    page.click('#pager a[rel="prev"]')
+    page.wait_for_url("**page=1**")
+    assert page.locator("#tasks tr.task").evaluate_all("rs => rs.map(r => r.dataset.seed)") == first
 
 
 def test_compare_shows_the_reasons_the_faults_and_where_it_became_unsolvable(page, server, runs, tmp_path):
@@ -172,9 +203,15 @@ def test_the_last_episode_of_a_human_run_says_the_run_is_finished(page, tmp_path
     try:
         page.goto(game.url)
         _done(page)
+        page.evaluate("() => { window.__same_page = 'yes'; }")  # a reload would lose it
         page.wait_for_selector("#verdict", timeout=60000)
         page.wait_for_function("() => document.querySelector('#next').textContent.includes('The run is finished')",
                                timeout=20000)
+        assert page.evaluate("() => window.__same_page") == "yes"
+        assert "next episode" not in page.inner_text("#play")
+        page.click("#next a")  # the run's results
+        page.wait_for_url("**/runs/play/")
+        assert page.locator("#episodes tr[data-episode]").count() == 1
     finally:
         game.stop()
 
@@ -265,7 +302,7 @@ def test_error_pages_have_the_site_header_and_a_way_back(page, server):
 
 
 def test_the_episode_list_is_in_the_tables_order_and_sorts_by_column(page, server):
-    from quarc.apps.web.views import CATEGORIES
+    from quarc.eval.pages.views import CATEGORIES
 
     page.goto(server.url + "runs/faulted/")
     cats = [c for c in page.locator("#episodes tr[data-episode] td:nth-child(2)").all_inner_texts()]

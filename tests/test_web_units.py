@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from quarc.apps.web.compare import align, compare_rows, first_divergence, tally
 from quarc.apps.web.guard import inside, media_type
-from quarc.apps.web.redact import public_config
+from quarc.eval.pages.redact import public_config
 from quarc.apps.web.runs import Run, discover, resolve
 from quarc.apps.web.server import check_bind, is_loopback
 from quarc.errors import QuarcError
@@ -271,6 +271,38 @@ def test_human_planner_without_a_person_is_a_recorded_failure(builtin):
     assert not ep.verdict.success and "needs a person" in ep.error
 
 
+def test_a_human_run_plays_at_the_desk_it_is_handed_and_no_other(builtin, tmp_path):
+    """The serving command makes the desk and hands it to the run (no desk of the process): the
+    run's human planner plays there; a run handed none records that it needs a person."""
+    from quarc.eval.runner import EvalConfig, run_eval
+    from quarc.planners.human import Desk
+
+    def cfg(name):
+        return EvalConfig(tasks="quarc", planners=["human"], task_ids=["distance/1"], sim="symbolic", image_size=None,
+                          out=str(tmp_path / name), progress=False, cache="off")
+
+    desk, idle = Desk(), Desk()
+    desk.attach()
+    idle.attach()  # a second desk, attended too: nothing of the run may reach it
+    plan = iter(builtin.get("distance/1").answer)
+    t = threading.Thread(target=run_eval, args=(cfg("played"),), kwargs={"log": lambda m: None, "desk": desk})
+    t.start()
+    last = None
+    while t.is_alive():
+        snap = desk.snapshot()
+        if snap["phase"] == "waiting" and snap["turn"].number != last:
+            last = snap["turn"].number
+            assert desk.choose(last, next(plan)) is None
+        time.sleep(0.005)
+    t.join()
+    row = json.loads((tmp_path / "played" / "results.jsonl").read_text())
+    assert row["planner"] == "human" and row["success"] and not row["error"]
+    assert idle.snapshot()["episode"] == 0 and desk.snapshot()["episode"] == 1
+    run_eval(cfg("alone"), log=lambda m: None)
+    row = json.loads((tmp_path / "alone" / "results.jsonl").read_text())
+    assert not row["success"] and "needs a person" in row["error"]
+
+
 def test_bench_live_measures_both_ways():
     from quarc.apps.web.bench import bench_live
 
@@ -302,8 +334,16 @@ def test_play_says_the_run_is_finished_once_no_episode_is_left(tmp_path):
     with run_marker(out, 1, 0, 1):  # the writer is still at work
         r = client.get("/play?part=live")
     assert r.status_code == 200 and 'id="verdict"' in r.text
-    assert "The run is finished." in r.text and "next episode" not in r.text
+    assert "The run is finished:" in r.text and "next episode" not in r.text
     assert r.headers["X-Quarc-Live"] == "0"  # nothing more to wait for
+    # the person's last episode while the run goes on with another planner: no next episode is said
+    rec = json.loads((out / "config.json").read_text())
+    rec["config"]["planners"], rec["episodes"] = ["human", "reference"], 2
+    (out / "config.json").write_text(json.dumps(rec))
+    with run_marker(out, 2, 0, 1):
+        r = client.get("/play?part=live")
+    assert "Your episodes are done" in r.text and "next episode" not in r.text
+    assert r.headers["X-Quarc-Live"] == "1"  # the run's end is still to come
 
 
 def test_playing_from_the_index_is_offered_only_on_loopback_and_from_the_apps_own_page(tmp_path):

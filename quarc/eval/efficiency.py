@@ -20,7 +20,6 @@ denominators alike, and counted in ``errors``.
 from __future__ import annotations
 
 from collections import defaultdict
-from html import escape
 
 from quarc.eval.noreturn import unsolvable_text
 from quarc.eval.rows import outcome
@@ -116,37 +115,3 @@ def unsolvable_markdown(items: list[dict]) -> str:
         who = ", ".join(str(x) for x in (u["planner"], f"seed {u['seed']}" if u["seed"] is not None else None) if x)
         lines.append(f"- {u['task']} ({who}): {u['text']}")
     return "\n".join(lines)
-
-
-def efficiency_html(table: dict) -> str:
-    """The efficiency table for report.html (``id="efficiency-table"``); '' when empty."""
-    if not table:
-        return ""
-    head = "<tr><th>planner</th><th>category</th>" + "".join(f"<th>{escape(c)}</th>" for c in COLUMNS) + "</tr>"
-    body = "".join(f"<tr><td>{escape(p)}</td><td>{escape(c)}</td>" + "".join(f"<td>{escape(x)}</td>" for x in cells(e))
-                   + "</tr>" for p, t in table.items() for c, e in t.items())
-    return ("<h2>Efficiency</h2><p>SPL: each episode counts reference steps / max(reference steps, steps taken) "
-            "if it succeeded, 0 otherwise. Episodes that ended in an error are left out.</p>"
-            f'<table id="efficiency-table">{head}{body}</table>')
-
-
-def unsolvable_html(items: list[dict]) -> str:
-    """The episodes that became unsolvable for report.html (``id="unsolvable"``); '' when none."""
-    if not items:
-        return ""
-    lis = "".join(f"<li>{escape(u['task'])} ({escape(str(u['planner']))}, seed {escape(str(u['seed']))}): "
-                  f"{escape(u['text'])}</li>" for u in items)
-    return f'<h2>Episodes that became unsolvable</h2><ul id="unsolvable">{lis}</ul>'
-
-
-def unsolvable_episode_html(tr: dict) -> str:
-    """The line an episode page shows when its episode became unsolvable ('' otherwise)."""
-    u = tr.get("unsolvable_from")
-    text = f'<p id="unsolvable-from" class="fail"><b>{escape(unsolvable_text(u))}</b>' if u else ""
-    if text:
-        text += " (no plan of feasible skills reached the goal within the steps left, by the symbolic model's search)</p>"
-    unknown = tr.get("unsolvable_unknown")
-    if unknown:
-        text += (f"<p>undecided after step {escape(', '.join(str(i) for i in unknown))}: "
-                 "the search reached its cap on states</p>")
-    return text

@@ -13,7 +13,6 @@ with its settings (GPT-4o, temperature 0, at most 5 replans as in the original r
 
 from __future__ import annotations
 
-from html import escape
 from pathlib import Path
 
 from quarc.eval.table import cell_text
@@ -118,7 +117,8 @@ def comparison(table: dict, rows) -> list[dict]:
     return out
 
 
-def _diff(d) -> str:
+def diff_text(d) -> str:
+    """A difference in percentage points: ``+13.3``, ``-`` when there is none."""
     return "-" if d is None else f"{d:+.1f}"
 
 
@@ -134,21 +134,5 @@ def markdown(entries: list[dict], run: str) -> str:
              "|---|---|---|---|---|---|---|"]
     for e in entries:
         lines.append(f"| {e['category']} | {e['paper_planner']} ({e['planner']}) | {cell_text(e['run'])} | {e['model']} "
-                     f"| {e['paper']:.1f} | {e['paper_model']} | {_diff(e['difference'])} |")
+                     f"| {e['paper']:.1f} | {e['paper_model']} | {diff_text(e['difference'])} |")
     return "\n".join(lines)
-
-
-def html(entries: list[dict], run: str) -> str:
-    """The side-by-side table (``paper-table``) with its note (``paper-note``)."""
-    head = ("<tr><th>category</th><th>planner</th><th>this run</th><th>model</th><th>paper</th>"
-            "<th>paper's model</th><th>difference</th></tr>")
-    body = []
-    for e in entries:
-        v = e["run"]
-        cell = escape(cell_text(v))
-        body.append(f"<tr><th>{escape(e['category'])}</th><td>{escape(e['paper_planner'])} "
-                    f"<small>({escape(e['planner'])})</small></td><td>{cell}</td><td>{escape(e['model'])}</td>"
-                    f"<td>{e['paper']:.1f}%</td><td>{escape(e['paper_model'])}</td>"
-                    f"<td>{_diff(e['difference'])}</td></tr>")
-    return (f"<h2>Beside the paper</h2><p id=\"paper-note\">{escape(NOTE)} Source: {escape(SOURCE)}; this run: "
-            f"{escape(run)}.</p><table id=\"paper-table\">{head}{''.join(body)}</table>")

@@ -46,7 +46,7 @@ from quarc.models.registry import BACKENDS, backend_name, create_cached, default
 from quarc.secrets import public_options, public_url
 from quarc.planners.prompts import prompt_hash
 from quarc.planners.registry import create_for_run as create_planner
-from quarc.planners.registry import factory, needs_model
+from quarc.planners.registry import factory, needs_model, needs_person
 from quarc.suites import load_tasks
 from quarc.suites.variants import expand, expand_all
 from quarc.tasks.model import Category
@@ -218,19 +218,20 @@ def planner_settings(cfg: EvalConfig) -> dict:
             "max_replans": cfg.max_replans, "samples": cfg.samples}
 
 
-def _planner(cfg: EvalConfig, name: str):
+def _planner(cfg: EvalConfig, name: str, desk=None):
     model = _model_for(cfg) if needs_model(name) else None
-    return create_planner(name, planner_settings(cfg), model), model
+    person = {"desk": desk} if desk is not None and needs_person(name) else {}  # the serving app's desk (human)
+    return create_planner(name, planner_settings(cfg), model, **person), model
 
 
-def run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
+def run_one(cfg_dict: dict, key: tuple[str, str, int], desk=None) -> dict:
     """Run one episode and write its trace; returns the result row. Runs in a worker.
 
     Whatever goes wrong around the episode (a model server that cannot be reached, a world that
     cannot be built) becomes a failed row with the error, so that the run goes on.
     """
     try:
-        return _run_one(cfg_dict, key)
+        return _run_one(cfg_dict, key, desk)
     except Exception as e:  # noqa: BLE001 - recorded, not raised
         cfg = EvalConfig(**cfg_dict)
         planner_name, task_id, seed = key
@@ -253,7 +254,7 @@ def _model_name(cfg: EvalConfig, planner_name: str) -> str | None:
         return None
 
 
-def _run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
+def _run_one(cfg_dict: dict, key: tuple[str, str, int], desk=None) -> dict:
     cfg = EvalConfig(**cfg_dict)
     planner_name, task_id, seed = key
     eid = episode_id(planner_name, task_id, seed)
@@ -265,7 +266,7 @@ def _run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
                                   "seed": seed, "instruction": task.instruction, "objects": task.object_list()})
     ran = False
     try:
-        planner, model = _planner(cfg, planner_name)
+        planner, model = _planner(cfg, planner_name, desk)
         world = create_world(cfg.sim, task, {"physics": cfg.physics})
         img_dir = out / "images" / file_id(eid)
 
@@ -381,17 +382,19 @@ def _config_record(cfg: EvalConfig, n_episodes: int, ts=None, tasks=None) -> dic
             "machine": {"cpus": os.cpu_count(), "node": platform.node()}, "api_key_set": bool(os.environ.get((cfg.model_options or {}).get("key_env") or "OPENAI_API_KEY"))}
 
 
-def run_eval(cfg: EvalConfig, log=print) -> dict:
+def run_eval(cfg: EvalConfig, log=print, desk=None) -> dict:
     """Run (or resume) the evaluation ``cfg``; returns the summary. Writes everything under ``cfg.out``.
 
     Refuses (:class:`QuarcError`, one line) a configuration that cannot run or has options that
     would do nothing, a folder it may not write into, and a resume with other settings. A
     Ctrl-C keeps every finished episode and raises :class:`~quarc.errors.Interrupted`.
+    ``desk``: where a person plays the planners that need one (:class:`quarc.planners.human.Desk`,
+    made by the serving command; the episodes then run in this process).
     """
     check_config(cfg)
     ts, tasks = select_tasks(cfg)
     with folder_lock(cfg, "eval --resume" if cfg.resume else "eval"):
-        return _run_eval(cfg, ts, tasks, log)
+        return _run_eval(cfg, ts, tasks, log, desk)
 
 
 @contextlib.contextmanager
@@ -404,7 +407,7 @@ def folder_lock(cfg: EvalConfig, command: str = "eval"):
         yield path
 
 
-def _run_eval(cfg: EvalConfig, ts, tasks, log) -> dict:
+def _run_eval(cfg: EvalConfig, ts, tasks, log, desk=None) -> dict:
     out = Path(cfg.out)
     results_path = out / "results.jsonl"
     keys = episode_keys(cfg, tasks)
@@ -441,7 +444,7 @@ def _run_eval(cfg: EvalConfig, ts, tasks, log) -> dict:
     try:
         with _sigterm_as_interrupt(), ResultsWriter(results_path) as writer, \
                 run_marker(out, len(keys), len(done_rows), cfg.workers), _shared_pauses(cfg, cfg_dict):
-            for row in _execute(cfg, cfg_dict, todo, stop=breaker.tripped):
+            for row in _execute(cfg, cfg_dict, todo, stop=breaker.tripped, desk=desk):
                 writer.write(row)
                 rows.append(row)
                 progress.update(row)
@@ -545,7 +548,7 @@ def _threaded_worker_start(workers: int, cfg_dict: dict) -> None:
     _warm(cfg_dict)
 
 
-def _execute(cfg: EvalConfig, cfg_dict: dict, todo, stop=lambda: False):
+def _execute(cfg: EvalConfig, cfg_dict: dict, todo, stop=lambda: False, desk=None):
     """Yield result rows as episodes finish; no new episode starts once ``stop()`` is true.
 
     At most ``workers x concurrency`` episodes are in flight (so that a stop acts at once, and an
@@ -560,7 +563,7 @@ def _execute(cfg: EvalConfig, cfg_dict: dict, todo, stop=lambda: False):
     k = concurrency(cfg)
     if cfg.workers <= 1 and k > 1:
         _warm(cfg_dict)
-        yield from in_threads(functools.partial(run_one, cfg_dict), todo, k, stop)
+        yield from in_threads(functools.partial(run_one, cfg_dict, desk=desk), todo, k, stop)
         return
     if k > 1:
         yield from in_processes(functools.partial(run_one, cfg_dict), todo, cfg.workers, k, stop,
@@ -570,7 +573,7 @@ def _execute(cfg: EvalConfig, cfg_dict: dict, todo, stop=lambda: False):
         for key in todo:
             if stop():
                 return
-            yield run_one(cfg_dict, key)
+            yield run_one(cfg_dict, key, desk)
         return
     pool = ProcessPoolExecutor(max_workers=cfg.workers, mp_context=mp.get_context("spawn"),
                                initializer=_worker_start, initargs=(cfg.workers,))

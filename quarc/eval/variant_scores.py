@@ -12,7 +12,6 @@ error are no score: a group counts only its scored variants and says how many it
 from __future__ import annotations
 
 from collections import defaultdict
-from html import escape
 
 from quarc.tasks.model import CONSTRAINTS, TABLE_ORDER
 
@@ -94,26 +93,3 @@ def markdown(table: dict, k: int) -> str:
         for c in _rows(table, "constraints"):
             lines.append(f"| {c} | " + " | ".join(cell(table[p].get("constraints", {}).get(c)) for p in planners) + " |")
     return "\n".join(lines)
-
-
-def html(table: dict, k: int) -> str:
-    """The robustness tables and the per-task list for ``report.html``."""
-    planners = list(table)
-    head = "".join(f"<th>{escape(p)}</th>" for p in planners)
-
-    def part(name: str, ident: str) -> str:
-        rows = "".join(f"<tr><th>{escape(c)}</th>"
-                       + "".join(f"<td>{escape(cell(table[p].get(name, {}).get(c)))}</td>" for p in planners) + "</tr>"
-                       for c in _rows(table, name))
-        return f'<table id="{ident}"><tr><th></th>{head}</tr>{rows}</table>'
-
-    tasks = "".join(
-        f"<tr><td>{escape(p)}</td><td>{escape(g['task'])}</td><td>{g['seed']}</td><td>{g['success']}/{g['k']}</td>"
-        f"<td>{'success' if g['worst'] else 'failure'}</td><td>{g['missing'] or ''}</td></tr>"
-        for p in planners for g in table[p]["tasks"])
-    body = (f"<h2>Robustness: {k} variants per task</h2><p>mean / worst-of-{k} success % (tasks): the worst is a "
-            f"success when every variant of the task succeeded.</p>{part('categories', 'variants-table')}")
-    if any("constraints" in v for v in table.values()):
-        body += part("constraints", "variants-constraints-table")
-    return (body + '<table id="variants-tasks"><tr><th>planner</th><th>task</th><th>seed</th><th>succeeded</th>'
-            f"<th>worst of {k}</th><th>errors</th></tr>{tasks}</table>")

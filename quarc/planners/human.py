@@ -9,8 +9,10 @@ affordance check as ``cot-sc-sa``: an infeasible skill is not executed; its stru
 is added to the turn and the person chooses again. The trace records every choice.
 
 The desk is a rendezvous inside one process: the episode must run in the process that serves
-the person (``--workers 1``, local backend). ``HumanPlanner()`` uses the process's :data:`DESK`,
-since the planner registry builds planners by name.
+the person (``--workers 1``, local backend). The serving command makes the desk, gives it to
+its web app and to the run (``run_eval(cfg, desk=desk)``), which hands it to every planner that
+needs a person; a ``HumanPlanner`` built without one has a desk nobody attends: its episode ends
+with the error that it needs a person.
 """
 
 from __future__ import annotations
@@ -159,10 +161,6 @@ class Desk:
                 self._cv.wait(min(0.2, max(0.0, end - time.monotonic())))
 
 
-#: The desk of this process (the planner registry builds planners without arguments).
-DESK = Desk()
-
-
 class HumanPlanner(Planner):
     """A person chooses every skill at a user interface attached to ``desk``."""
 
@@ -171,7 +169,7 @@ class HumanPlanner(Planner):
     uses_image = False  # the person sees the saved observation image (``Observation.image_path``)
 
     def __init__(self, desk: Desk | None = None, **_ignored):
-        self.desk = desk if desk is not None else DESK
+        self.desk = desk if desk is not None else Desk()  # nobody attends it: the episode says it needs a person
 
     def reset(self, task: Task) -> None:
         super().reset(task)

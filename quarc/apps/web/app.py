@@ -13,7 +13,6 @@ import secrets
 from pathlib import Path
 from urllib.parse import quote
 
-from jinja2 import Environment, FileSystemLoader, select_autoescape
 from markupsafe import Markup
 from starlette.applications import Starlette
 from starlette.middleware import Middleware
@@ -23,22 +22,17 @@ from starlette.responses import FileResponse, HTMLResponse, JSONResponse, Redire
 from starlette.routing import Route
 
 from quarc.apps.web import compare as cmp
-from quarc.apps.web import views
 from quarc.apps.web.play import play_choose, play_page, play_start, suites_offered
 from quarc.apps.web.guard import inside, media_type
-from quarc.apps.web.runs import Run, discover, fmt_seconds, resolve, run_url
-from quarc.eval import paper
-from quarc.eval.efficiency import COLUMNS as EFFICIENCY_COLUMNS, cells as efficiency_cells, efficiency_table, unsolvable_list
-from quarc.eval.noreturn import unsolvable_text
-from quarc.eval.results import episode_id, file_id
-from quarc.eval.rows import outcome
+from quarc.apps.web.runs import Run, discover, resolve, run_url
+from quarc.eval import pages
+from quarc.eval.pages import views
+from quarc.eval.results import episode_id, file_id, invalid_tasks
 from quarc.eval.table import success_table
 from quarc.world.faults import FAULTS
 from quarc.world.perception import PERTURBATIONS
-from quarc.world.worlds import world_label
 
 HERE = Path(__file__).parent
-STATIC = {"app.js": "text/javascript; charset=utf-8", "style.css": "text/css; charset=utf-8"}
 #: Every page: no script, style or frame from anywhere else; no Referer leaves for another site.
 SECURITY_HEADERS = {
     "Content-Security-Policy": "default-src 'self'; img-src 'self'; media-src 'self'; style-src 'self' 'unsafe-inline'; "
@@ -49,6 +43,8 @@ SECURITY_HEADERS = {
     "Cache-Control": "no-store",
 }
 LOOPBACK_HOSTS = ["127.0.0.1", "localhost", "::1", "[::1]"]
+#: Pairs per page of compare's task-by-task list (each pair holds both plans, aligned step by step).
+COMPARE_PAGE_SIZE = 50
 
 
 class WebApp:
@@ -63,13 +59,10 @@ class WebApp:
         self.play_thread = None
         self.play_error: str | None = None
         self.csrf = secrets.token_urlsafe(24)
-        self.env = Environment(loader=FileSystemLoader(str(HERE / "templates")), autoescape=select_autoescape(["html"]))
-        self.env.globals["fmt"] = fmt_seconds
-        self.env.globals["verdict"] = _verdict_span
-        self.env.globals["categories"] = views.CATEGORIES
-        self.env.globals["unsolvable_text"] = unsolvable_text
+        self.env = pages.environment(HERE / "templates")  # the run's pages (quarc.eval.pages) and the app's own
         self._play_episodes: dict[int, str] = {}  # desk episode number -> episode id, seen while it ran
         self._finished_html: dict[str, tuple] = {}  # run id -> (rows version, table and episode list)
+        self._compared: dict[tuple, tuple] = {}  # compare's latest two sets of episodes (see _comparison)
 
     def page(self, name: str, status: int = 200, **ctx) -> HTMLResponse:
         """Render template ``name``; ``live`` in ``ctx`` (the page changes still) also goes in X-Quarc-Live."""
@@ -94,12 +87,9 @@ def error_page(app: WebApp, message: str, detail: str = "", back: str | None = N
 
 
 def _run_summary(run: Run) -> dict:
-    c = run.config
     rows = [r for r in run.rows if isinstance(r.get("planner"), str)]
-    world = world_label(str(c.get("sim", "?")), c.get("physics"))
-    return {"id": run.id, "url": run_url(run.id), "status": run.status, "tasks": c.get("tasks", "?"), "world": world,
-            "planners": run.planners, "model": views.model_of(c, rows, run.planners), "progress": run.progress(),
-            "marks": views.marks(c)}
+    return {**views.run_info(run.id, run.config, rows, run.planners, run.status), "url": run_url(run.id),
+            "progress": run.progress()}
 
 
 # --- pages ----------------------------------------------------------------------------------
@@ -124,7 +114,7 @@ def _view_args(request: Request) -> tuple[str | None, bool, int]:
     return q.get("sort"), q.get("desc") == "1", page
 
 
-def _finished_part(app: WebApp, run: Run, sort: str | None = None, desc: bool = False, page: int = 1) -> str:
+def _finished_part(app: WebApp, run: Run, sort: str | None = None, desc: bool = False, page: int = 1) -> Markup:
     """Every table of the report, the plots and one page of the episode list: rendered again only
     when results.jsonl (or the plots) changed."""
     plots = [p for p in ("success_by_category.png", "calls_per_step.png") if (run.path / p).is_file()]
@@ -137,39 +127,15 @@ def _finished_part(app: WebApp, run: Run, sort: str | None = None, desc: bool = 
         return hit[1]
     rows = run.sorted_rows()
     rows_ok = [r for r in rows if isinstance(r.get("category"), str)]
-    tables = views.tables(rows_ok, run.planners, run.config) if rows_ok else {}
-    beside = _beside_paper(run, rows_ok)
-    html = app.env.get_template("run_rows.html").render(tables=tables, beside=beside, plots=plots,
-                                                        episodes=views.episode_list(rows, sort, desc, page),
-                                                        base=run_url(run.id))
-    html += _efficiency_part(app, run, rows_ok)
+    # the table beside the paper's figures: a run of --preset paper, or one quarc report --compare-paper compared
+    beside = run.config.get("preset") == "paper" or run.compared_to_paper
+    tables = views.tables(rows_ok, run.planners, run.config, beside_paper=beside) if rows_ok else {}
+    base = run_url(run.id)
+    html = Markup(app.env.get_template("run_rows.html").render(
+        tables=tables, plots=[{"name": p, "href": base + p, "src": base + p} for p in plots],
+        episodes=views.episode_list(rows, sort, desc, page), base=base, invalid=invalid_tasks(run.path)))
     app._finished_html[run.id] = (key, html)
     return html
-
-
-def _beside_paper(run: Run, rows: list[dict]) -> str:
-    """The table beside the paper's figures, for a run of ``--preset paper`` or one that
-    ``quarc report --compare-paper`` compared (its summary.json holds ``"paper"``); ``""`` otherwise."""
-    c = run.config
-    if not rows or not isinstance(c.get("tasks"), str):
-        return ""
-    if c.get("preset") != "paper" and not run.compared_to_paper:
-        return ""
-    planners = [p for p in run.planners if any(r["planner"] == p for r in rows)]
-    if paper.v1_problem(c["tasks"], planners):
-        return ""
-    entries = paper.comparison(success_table(rows, planners), rows)
-    return paper.html(entries, paper.where(c["tasks"], str(c.get("sim", "?")), str(c.get("physics", "?"))))
-
-
-def _efficiency_part(app: WebApp, run: Run, rows: list[dict]) -> str:
-    """Efficiency beside success, and the episodes that became unsolvable (quarc.eval.efficiency)."""
-    if not rows:
-        return ""
-    return app.env.get_template("run_efficiency.html").render(
-        table=efficiency_table(rows, run.planners), columns=EFFICIENCY_COLUMNS, cells=efficiency_cells,
-        unsolvable=unsolvable_list(rows), base=run_url(run.id),
-        fid=lambda u: file_id(episode_id(u["planner"], u["task"], u["seed"])))
 
 
 def _run_context(app: WebApp, run: Run, request: Request | None = None) -> dict:
@@ -183,7 +149,7 @@ def _run_context(app: WebApp, run: Run, request: Request | None = None) -> dict:
     sort, desc, page = _view_args(request) if request is not None else (None, False, 1)
     query = "".join(f"&{k}={quote(str(v))}" for k, v in (("sort", sort), ("desc", "1" if desc else None),
                                                           ("page", page if page > 1 else None)) if v)
-    return {"run": run, "base": base, "running": running, "finished": _finished_part(app, run, sort, desc, page),
+    return {"base": base, "run_href": base, "running": running, "finished": _finished_part(app, run, sort, desc, page),
             "progress": run.progress(), "info": _run_summary(run), "live": run.status == "running" or run.outputs_pending,
             "query": query, "has_report": (run.path / "report.html").is_file()}
 
@@ -206,8 +172,7 @@ def _episode_view(run: Run, fid: str) -> dict | None:
         if tr is None:
             return {"tr": None, "missing_task": row["task"], "live": False, "title": f"{row['task']} {row['planner']}",
                     "missing_why": row.get("error") or "the trace of this episode is missing"}
-        return {"tr": tr, "live": False, "title": f"{row['task']} {row['planner']}",
-                "unsolvable_from": row.get("unsolvable_from")}
+        return views.episode_view(tr, row)
     lv = run.live_episode(fid)
     if lv is not None:
         last = lv.steps[-1]["skill"] if lv.steps else None
@@ -231,9 +196,10 @@ def episode_page(app: WebApp, request: Request, run: Run, fid: str) -> Response:
         return error_page(app, "No such episode", f"The run {run.id} has no episode {fid}.", base,
                           f"the episodes of {run.id}")
     url = f"{base}episodes/{quote(fid)}.html"
-    ctx = {"nsteps": 0, "latest": None, "current_image": None, "unsolvable_from": None, **view, "run": run,
-           "base": base, "url": url}
-    ctx["steps"] = views.steps_view(ctx["tr"]) if ctx.get("tr") else []
+    ctx = {"nsteps": 0, "latest": None, "current_image": None, "unsolvable_from": None, "unsolvable_unknown": [],
+           **view, "run_id": run.id, "run_href": base, "base": base, "url": url}
+    if "steps" not in ctx:
+        ctx["steps"] = views.steps_view(ctx["tr"]) if ctx.get("tr") else []
     if request.query_params.get("part") == "live":
         return app.page("episode_part.html", **ctx)
     return app.page("episode.html", **ctx)
@@ -269,7 +235,9 @@ def runs_dispatch(app: WebApp, request: Request) -> Response:
         if p is None:
             return error_page(app, "No static report", f"The run {rid} has no report.html yet (quarc report "
                               "writes it).", run_url(rid), f"the run {rid}")
-        return FileResponse(p, media_type="text/html; charset=utf-8", headers={"Cache-Control": "no-cache"})
+        # its own policy (that of its meta tag): its inlined script runs, nothing else does
+        return FileResponse(p, media_type="text/html; charset=utf-8",
+                            headers={"Cache-Control": "no-cache", "Content-Security-Policy": pages.static_csp()})
     if rest.startswith("episodes/") and rest.endswith(".html"):
         return episode_page(app, request, run, rest[len("episodes/"):-len(".html")])
     return run_file(app, run, rest)
@@ -306,28 +274,49 @@ def compare_page(app: WebApp, request: Request) -> Response:
     if missing:
         return app.page("compare.html", status=404, **ctx)
     if ra is not None and rb is not None and sel["pa"] and sel["pb"]:
-        rows_a = [r for r in ra.sorted_rows() if r["planner"] == sel["pa"]]
-        rows_b = [r for r in rb.sorted_rows() if r["planner"] == sel["pb"]]
-        pairs, only_a, only_b = cmp.compare_rows(rows_a, rows_b)
-        for c in pairs:
+        pairs, only_a, only_b, tables, label_a, label_b = _comparison(app, ra, sel["pa"], rb, sel["pb"])
+        _, _, page = _view_args(request)
+        size = COMPARE_PAGE_SIZE
+        pages_n = max(1, -(-len(pairs) // size))
+        page = min(max(1, page), pages_n)
+        shown = pairs[(page - 1) * size:page * size]  # a page of pairs: the tally counts all
+        for c in shown:
             c.fid_a = file_id(episode_id(c.a["planner"], c.a["task"], c.a["seed"]))
             c.fid_b = file_id(episode_id(c.b["planner"], c.b["task"], c.b["seed"]))
-        label_a, label_b = f"{ra.id} · {sel['pa']}", f"{rb.id} · {sel['pb']}"
-        ok_a = [dict(r, planner=label_a) for r in rows_a if isinstance(r.get("category"), str)]
-        ok_b = [dict(r, planner=label_b) for r in rows_b if isinstance(r.get("category"), str)]
-        ctx["result"] = {"pairs": pairs, "only_a": only_a, "only_b": only_b, "tally": cmp.tally(pairs),
-                         "label_a": label_a, "label_b": label_b,
-                         "table_a": success_table(ok_a, [label_a]), "table_b": success_table(ok_b, [label_b]),
+        pick = "&".join(f"{k}={quote(str(v))}" for k, v in sel.items() if v)
+        ctx["pager"] = {"page": page, "pages": pages_n, "total": len(pairs), "first": (page - 1) * size + 1,
+                        "last": (page - 1) * size + len(shown), "query": pick}
+        ctx["result"] = {"pairs": shown, "n_pairs": len(pairs), "only_a": only_a, "only_b": only_b, "tally": tables[2],
+                         "label_a": label_a, "label_b": label_b, "table_a": tables[0], "table_b": tables[1],
                          "marks_a": views.marks(ra.config), "marks_b": views.marks(rb.config),
                          "base_a": run_url(ra.id), "base_b": run_url(rb.id)}
     return app.page("compare.html", **ctx)
 
 
+def _comparison(app: WebApp, ra: Run, pa: str, rb: Run, pb: str) -> tuple:
+    """The pairs of two sets of episodes, those on one side only, both success tables and the
+    tally: made again only when either results.jsonl changed (a page of compare shows a few)."""
+    key = (ra.id, ra.version, pa, rb.id, rb.version, pb)
+    hit = app._compared.get(key)
+    if hit is not None:
+        return hit
+    rows_a = [r for r in ra.sorted_rows() if r["planner"] == pa]
+    rows_b = [r for r in rb.sorted_rows() if r["planner"] == pb]
+    pairs, only_a, only_b = cmp.compare_rows(rows_a, rows_b)
+    label_a, label_b = f"{ra.id} · {pa}", f"{rb.id} · {pb}"
+    ok_a = [dict(r, planner=label_a) for r in rows_a if isinstance(r.get("category"), str)]
+    ok_b = [dict(r, planner=label_b) for r in rows_b if isinstance(r.get("category"), str)]
+    tables = (success_table(ok_a, [label_a]), success_table(ok_b, [label_b]), cmp.tally(pairs))
+    app._compared.clear()  # the latest comparison only: a reader pages through one at a time
+    app._compared[key] = (pairs, only_a, only_b, tables, label_a, label_b)
+    return app._compared[key]
+
+
 def static(app: WebApp, request: Request) -> Response:
     name = request.path_params["name"]
-    if name not in STATIC:
+    if name not in pages.ASSETS:
         return Response("not found\n", status_code=404, media_type="text/plain")
-    return FileResponse(HERE / "static" / name, media_type=STATIC[name])
+    return FileResponse(pages.STATIC / name, media_type=pages.ASSETS[name])
 
 
 # --- the app --------------------------------------------------------------------------------
@@ -352,12 +341,6 @@ class _SecurityHeaders:
             await send(message)
 
         await self.app(scope, receive, send_with_headers)
-
-
-def _verdict_span(row: dict) -> Markup:
-    """A row's verdict as the report shows it: an error is an error, never a failure."""
-    kind = outcome(row)
-    return Markup('<span class="{}">{}</span>').format({"success": "ok", "failure": "fail", "error": "error"}[kind], kind)
 
 
 def create_app(root: str | Path, desk=None, play_run: str | None = None, remote: bool = False,

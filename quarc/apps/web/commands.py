@@ -21,7 +21,7 @@ from quarc.files import write_atomic
 from quarc.eval.results import file_id
 from quarc.eval.runconfig import PAPER_IMAGE_SIZE
 from quarc.eval.runner import EvalConfig, folder_lock, run_eval
-from quarc.planners.human import DESK
+from quarc.planners.human import Desk
 from quarc.planners.registry import needs_person
 from quarc.suites import load_tasks
 from quarc.world.faults import parse_faults
@@ -91,7 +91,7 @@ def cmd_serve(args) -> int:
 
     one_run = list(discover(folder).values()) == [folder]  # a run folder itself: no play/ inside it
     app = create_app(folder, remote=not is_loopback(args.host), host=args.host,
-                     launcher=None if one_run else DESK)
+                     launcher=None if one_run else Desk())  # the desk a game started from the index plays at
     print(f"quarc: serving {folder} at {url_of(sock)} (Ctrl-C to stop)", flush=True)
     Server(app, sock).run()
     return 0
@@ -142,7 +142,7 @@ def serve_eval(cfg, host: str, port: int, allow_remote: bool, open_browser: bool
     human = any(needs_person(p) for p in cfg.planners)
     out = Path(cfg.out)
     rid = out.resolve().name
-    desk = DESK if human else None
+    desk = Desk() if human else None  # where the person plays: this app's play page, this run's planner
     writing = contextlib.ExitStack()  # the folder's one writer: refused before a port is taken
     writing.enter_context(folder_lock(cfg, "play" if human else "eval --serve"))
     try:
@@ -163,7 +163,7 @@ def serve_eval(cfg, host: str, port: int, allow_remote: bool, open_browser: bool
         if desk is not None:
             desk.attach()
         try:
-            summary = run_eval(cfg, log=log)
+            summary = run_eval(cfg, log=log, desk=desk)
         finally:
             if desk is not None:
                 desk.close()

@@ -7,7 +7,7 @@ also simply end there).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 
 @dataclass(frozen=True)
@@ -29,11 +29,12 @@ def align(a, b) -> list[AlignedStep]:
 
 
 def first_divergence(a, b) -> int | None:
-    """The 1-based step where the plans first differ, or None when they are the same."""
-    for s in align(a, b):
-        if not s.same:
-            return s.index
-    return None
+    """The 1-based step where the plans first differ (one may end there), or None when they are the same."""
+    a, b = list(a), list(b)
+    for i, (x, y) in enumerate(zip(a, b)):
+        if x != y:
+            return i + 1
+    return None if len(a) == len(b) else min(len(a), len(b)) + 1
 
 
 @dataclass
@@ -43,8 +44,12 @@ class TaskComparison:
     category: str
     a: dict  # the result rows
     b: dict
-    steps: list[AlignedStep] = field(default_factory=list)
     divergence: int | None = None
+
+    @property
+    def steps(self) -> list[AlignedStep]:
+        """Both plans aligned step by step (made when shown: a page shows a few of many pairs)."""
+        return align(self.a.get("plan") or [], self.b.get("plan") or [])
 
     @property
     def outcome(self) -> str:
@@ -69,8 +74,7 @@ def compare_rows(rows_a, rows_b) -> tuple[list[TaskComparison], list[dict], list
             only_a.append(ra)
             continue
         pa, pb = list(ra.get("plan") or []), list(rb.get("plan") or [])
-        pairs.append(TaskComparison(ra["task"], ra["seed"], ra.get("category", ""), ra, rb, align(pa, pb),
-                                    first_divergence(pa, pb)))
+        pairs.append(TaskComparison(ra["task"], ra["seed"], ra.get("category", ""), ra, rb, first_divergence(pa, pb)))
     pairs.sort(key=lambda c: (c.category, c.task, c.seed))
     return pairs, only_a, list(by_b.values())
 

@@ -29,6 +29,7 @@ def _play_context(app) -> dict:
                                                      "planner": None, "last": None, "attached": False}
     run = app.run(app.play_run) if app.play_run else None
     ctx = {**snap, "csrf": app.csrf, "base": run_url(run.id) if run else "/", "row": None, "finished": False,
+           "yours_done": False,
            "episode_url": None, "title": "play", "play_error": getattr(app, "play_error", None)}
     if run is None or snap["episode"] == 0:
         return ctx
@@ -43,8 +44,18 @@ def _play_context(app) -> dict:
             fid = file_id(episode_id(row["planner"], row["task"], row["seed"]))
             left = run.progress()["left"]
             ctx.update(phase="over", row=row, finished=snap["phase"] == "closed" or run.status != "running" or left == 0,
+                       yours_done=_person_left(run, snap["planner"]) == 0,
                        episode_url=f"{run_url(run.id)}episodes/{quote(fid)}.html")
     return ctx
+
+
+def _person_left(run, planner: str | None) -> int | None:
+    """The episodes of ``planner`` (the one the person plays as) not yet played: the run is every
+    planner times the same episodes, so each has ``total / planners`` (None when unknown)."""
+    named = run.config.get("planners") or []
+    if run.total is None or planner not in named:
+        return None
+    return max(0, run.total // len(named) - sum(1 for r in run.rows if r.get("planner") == planner))
 
 
 def play_page(app, request: Request) -> Response:
@@ -170,7 +181,7 @@ async def play_start(app, request: Request) -> Response:
 
     def play():
         try:
-            run_eval(cfg, log=lambda m: None)
+            run_eval(cfg, log=lambda m: None, desk=desk)
         except Exception as e:  # shown on /play: the game could not go on
             app.play_error = str(e) or type(e).__name__
         finally:

@@ -15,7 +15,7 @@ from pathlib import Path
 from urllib.parse import quote
 
 from quarc.apps.web.guard import inside
-from quarc.apps.web.redact import public_config
+from quarc.eval.pages.redact import public_config
 from quarc.eval.live import LIVE_DIR, live_episodes, process_alive, read_live_episode, read_run_marker
 from quarc.eval.results import episode_id, file_id, read_results
 from quarc.eval.rows import score
@@ -250,9 +250,3 @@ def _is_row(r: dict) -> bool:
 def load(root: str | Path) -> dict[str, Run]:
     return {rid: Run(rid, p) for rid, p in discover(root).items()}
 
-
-def fmt_seconds(s: float | None) -> str:
-    if s is None:
-        return "--"
-    s = int(round(s))
-    return f"{s // 3600}h{s // 60 % 60:02d}m" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"

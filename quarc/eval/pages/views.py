@@ -1,21 +1,27 @@
-"""What the app's pages show of a run, in words: its marks, its model, every table of the report
+"""What the pages of a run show, in words: its marks, its model, every table of the report
 (computed by the same eval functions that write ``summary.json``), the episode list sorted and
-paged, and one episode's steps prepared for the stepper.
+paged, and one episode's steps prepared for the stepper. The web app and the static export
+(``report.html``) build their pages' contexts here, from a run's rows, configuration and traces.
 
-Nothing here computes a score of its own: the tables come from :func:`quarc.eval.summary.summarise`
-and :func:`quarc.eval.variant_scores.variant_scores`, as the report's do.
+Nothing here computes a score of its own: the tables come from :func:`quarc.eval.summary.summarise`,
+:func:`quarc.eval.variant_scores.variant_scores`, :func:`quarc.eval.efficiency.efficiency_table`
+and :func:`quarc.eval.paper.comparison`, as ``summary.json``'s do.
 """
 
 from __future__ import annotations
 
 import json
 
-from quarc.eval import variant_scores as V
+from quarc.eval import efficiency as F, paper, variant_scores as V
+from quarc.eval.noreturn import unsolvable_text
 from quarc.eval.results import episode_id, file_id
-from quarc.eval.summary import summarise
+from quarc.eval.rows import outcome, score
 from quarc.eval.table import constraint_order
 from quarc.tasks.model import TABLE_ORDER
 from quarc.planners.registry import needs_model
+from quarc.world.worlds import world_label
+
+__all__ = ["unsolvable_text"]  # a helper of the templates, from quarc.eval.noreturn
 
 #: The success table's rows, in the paper's order.
 CATEGORIES = [c.title for c in TABLE_ORDER]
@@ -94,8 +100,12 @@ def variant_count(config: dict) -> int:
     return n("paraphrases") * n("jitter")
 
 
-def tables(rows: list[dict], planners: list[str], config: dict) -> dict:
-    """Every table of the report for ``rows``: what :func:`summarise` and :func:`variant_scores` give."""
+def tables(rows: list[dict], planners: list[str], config: dict, beside_paper: bool = False) -> dict:
+    """Every table of the report for ``rows``: what :func:`summarise`, :func:`variant_scores` and
+    :func:`efficiency_table` give, and with ``beside_paper`` the table beside the paper's figures
+    (for a run that can be compared: :func:`quarc.eval.paper.v1_problem`)."""
+    from quarc.eval.summary import summarise  # when used: summary.py imports the report's writer, which uses these views
+
     planners = [p for p in planners if any(r["planner"] == p for r in rows)]
     if not planners:
         return {}
@@ -103,28 +113,37 @@ def tables(rows: list[dict], planners: list[str], config: dict) -> dict:
     out = {"table": s["table"], "planners": s["planners"], "constraints": s.get("constraints"),
            "constraint_rows": constraint_order(s["constraints"]) if s.get("constraints") else [],
            "recovery": s.get("recovery"), "perturbation": s.get("perturbation"),
-           "models": {p: planner_model(p, rows, config) for p in planners}}
+           "models": {p: planner_model(p, rows, config) for p in planners},
+           "efficiency": s.get("efficiency") or {}, "efficiency_columns": F.COLUMNS, "efficiency_cells": F.cells,
+           "unsolvable": [dict(u, fid=file_id(episode_id(u["planner"], u["task"], u["seed"])))
+                          for u in s.get("unsolvable") or []]}
     variants = V.variant_scores(rows, planners)
     if variants:
         k = variant_count(config)
         out["variants"] = {"k": k, "planners": variants, "cell": V.cell,
                            "categories": V._rows(variants, "categories"),
                            "constraints": V._rows(variants, "constraints")}
+    tasks = config.get("tasks")
+    if beside_paper and isinstance(tasks, str) and not paper.v1_problem(tasks, planners):
+        out["paper"] = {"entries": paper.comparison(s["table"], rows), "note": paper.NOTE, "source": paper.SOURCE,
+                        "where": paper.where(tasks, str(config.get("sim", "?")), str(config.get("physics", "?"))),
+                        "cell": paper.cell_text, "diff": paper.diff_text}
     return out
 
 
-def episode_list(rows: list[dict], sort: str | None, desc: bool, page: int) -> dict:
+def episode_list(rows: list[dict], sort: str | None, desc: bool, page: int, size: int | None = PAGE_SIZE) -> dict:
     """The page ``page`` (1-based) of the episodes, sorted by ``sort`` (default: planner, then the
-    success table's category order)."""
+    success table's category order), ``size`` to a page (None: all on one page)."""
     key = SORTS.get(sort or "planner", SORTS["planner"])
     ordered = sorted(rows, key=key, reverse=desc)
-    pages = max(1, -(-len(ordered) // PAGE_SIZE))
+    size = size or max(1, len(ordered))
+    pages = max(1, -(-len(ordered) // size))
     page = min(max(1, page), pages)
     shown = [dict(r, fid=file_id(episode_id(r["planner"], r["task"], r["seed"])))
-             for r in ordered[(page - 1) * PAGE_SIZE:page * PAGE_SIZE]]
+             for r in ordered[(page - 1) * size:page * size]]
     return {"rows": shown, "page": page, "pages": pages, "total": len(ordered), "sort": sort if sort in SORTS else "",
-            "desc": desc, "first": (page - 1) * PAGE_SIZE + 1 if shown else 0,
-            "last": (page - 1) * PAGE_SIZE + len(shown)}
+            "desc": desc, "first": (page - 1) * size + 1 if shown else 0,
+            "last": (page - 1) * size + len(shown)}
 
 
 def steps_view(tr: dict) -> list[dict]:
@@ -155,3 +174,48 @@ def steps_view(tr: dict) -> list[dict]:
                     "calls": list(t.get("calls") or []), "record": record, "source": t.get("source"),
                     "faults": struck.get(s.get("index"), [])})
     return out
+
+
+def episode_view(tr: dict, row: dict | None = None) -> dict:
+    """What an episode page shows of a finished episode's trace (and its result row)."""
+    u = (row or {}).get("unsolvable_from") or tr.get("unsolvable_from")
+    return {"tr": tr, "live": False, "title": f"{tr.get('task', '')} {tr.get('planner', '')}".strip(),
+            "unsolvable_from": u, "unsolvable_unknown": list(tr.get("unsolvable_unknown") or []),
+            "steps": steps_view(tr)}
+
+
+def run_info(rid: str, config: dict, rows: list[dict], planners: list[str], status: str) -> dict:
+    """A run's header: its id, tasks, world, planners, model (``-`` when they use none), marks."""
+    world = world_label(str(config.get("sim", "?")), config.get("physics"))
+    return {"id": rid, "status": status, "tasks": config.get("tasks", "?"), "world": world, "planners": planners,
+            "model": model_of(config, rows, planners), "marks": marks(config), "preset": config.get("preset")}
+
+
+def progress(rows: list[dict], total: int | None) -> dict:
+    """How far a finished (or stopped) run came: done, left, success over the scored episodes
+    (errors apart: they are no failures and no score)."""
+    sc = score(rows)
+    return {"done": len(rows), "total": total, "left": None if total is None else max(0, total - len(rows)),
+            "success": sc["success"], "scored": sc["scored"], "errors": sc["errors"], "rate": sc["rate"],
+            "elapsed_s": None, "eta_s": None, "running": 0}
+
+
+def planners_of(config: dict, rows: list[dict]) -> list[str]:
+    """The run's planners: those its configuration names, then any other its rows name."""
+    named = [p for p in config.get("planners") or [] if isinstance(p, str)]
+    return named + sorted({r["planner"] for r in rows if isinstance(r.get("planner"), str)} - set(named))
+
+
+def verdict_span(row: dict):
+    """A row's verdict as the pages show it: an error is an error, never a failure."""
+    from markupsafe import Markup  # Jinja2's (the templates' dependency), loaded only when a page renders
+
+    kind = outcome(row)
+    return Markup('<span class="{}">{}</span>').format({"success": "ok", "failure": "fail", "error": "error"}[kind], kind)
+
+
+def fmt_seconds(s: float | None) -> str:
+    if s is None:
+        return "--"
+    s = int(round(s))
+    return f"{s // 3600}h{s // 60 % 60:02d}m" if s >= 3600 else f"{s // 60}m{s % 60:02d}s"
