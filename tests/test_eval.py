@@ -66,7 +66,7 @@ def test_torn_last_line_is_repaired_on_resume(tmp_path):
     lines = path.read_text().splitlines(keepends=True)
     path.write_text("".join(lines[:2]) + lines[2][: len(lines[2]) // 2])  # a kill in the middle of a write
     assert len(read_results(path)) == 2
-    c.resume = True
+    c = c.replace(resume=True)  # the configuration is frozen: workers share it
     run_eval(c, log=lambda m: None)
     again = read_results(path)
     assert stable(again) == stable(full) and len(again) == 5
@@ -192,7 +192,7 @@ def test_an_episode_that_cannot_run_is_recorded_and_the_run_goes_on(tmp_path):
         assert summary["table"]["oracle"]["Average"]["success"] == 5
         assert summary["planners"]["broken"]["errors"] == 5
         # a resume keeps them; --retry-errors runs them again (still failing here), once each
-        c.resume, c.retry_errors = True, True
+        c = c.replace(resume=True, retry_errors=True)
         run_eval(c, log=lambda m: None)
         rows = read_results(tmp_path / "results.jsonl")
         assert len(rows) == 10 and sum(r["planner"] == "broken" for r in rows) == 5
@@ -273,11 +273,10 @@ def test_a_worker_gives_its_embedded_model_a_share_of_the_cpus(monkeypatch):
 
 def test_observations_default_to_the_papers_1920x1080():
     from quarc.apps.cli import build_parser
-    from quarc.eval.runconfig import RunConfig
+    from quarc.apps.eval_commands import config_from_args
 
     p = build_parser()
-    assert p.parse_args(["eval"]).image_size == (1920, 1080) == EvalConfig().image_size
+    assert config_from_args(p.parse_args(["eval"])).image_size == (1920, 1080) == EvalConfig().image_size
     assert p.parse_args(["bench", "loop"]).image_size == (1920, 1080)
     assert p.parse_args(["eval", "--image-size", "960x540"]).image_size == (960, 540)
     assert p.parse_args(["eval", "--image-size", "none"]).image_size is None
-    assert RunConfig.model_fields["image_size"].default == (1920, 1080)

@@ -210,10 +210,10 @@ def test_a_run_with_variants_keys_them_apart_and_resumes_without_double_counting
     trace = json.loads((out / p1["trace"]).read_text())
     assert trace["instruction"] != SUITES["quarc"].get("obstacles/2").instruction
     # resuming runs nothing again; another number of variants is another run
-    s2 = run_eval(replace(cfg, resume=True), log=lambda m: None)
+    s2 = run_eval(cfg.replace(resume=True), log=lambda m: None)
     assert s2["episodes"] == 4 and len((out / "results.jsonl").read_text().splitlines()) == 4
     with pytest.raises(QuarcError, match="other settings .*paraphrases"):
-        run_eval(replace(cfg, resume=True, paraphrases=3), log=lambda m: None)
+        run_eval(cfg.replace(resume=True, paraphrases=3), log=lambda m: None)
 
 
 def test_runs_without_variants_are_unchanged(tmp_path):

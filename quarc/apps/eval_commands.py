@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
+from typing import Literal, get_args, get_origin
 from pathlib import Path
 
 from quarc.apps.argtypes import (add_robustness_arguments, image_size, non_negative_int, output_dir, output_file,
@@ -18,8 +20,8 @@ from quarc.errors import QuarcError
 from quarc.eval.paper import PRESETS, is_v1_source
 from quarc.eval.lock import run_lock
 from quarc.eval.results import read_results
-from quarc.eval.runconfig import PAPER_IMAGE_SIZE, check_config, read_run_record
-from quarc.eval.runner import EvalConfig, run_episodes, run_eval
+from quarc.eval.runconfig import DEFAULT_SERVER_CONCURRENCY, PAPER_IMAGE_SIZE, EvalConfig, check_config, read_run_record
+from quarc.eval.runner import run_episodes, run_eval
 from quarc.eval.summary import write_outputs
 from quarc.models.cache import default_cache_path
 from quarc.planners.registry import needs_person
@@ -29,55 +31,7 @@ from quarc.world.worlds import WORLDS, takes_setting
 
 
 def add_parsers(sub, bench_sub) -> None:
-    e = sub.add_parser("eval", help="evaluate planners and models on a suite (results, table, report)")
-    e.add_argument("--tasks", default=None, help="suite name (quarc, quarc-plus, quarc-v1 once fetched), task file or "
-                                                  "folder (default: quarc; with --preset paper: quarc-v1)")
-    e.add_argument("--planner", action="append", dest="planners", help="planner name (repeatable; default cot-sc-sa)")
-    e.add_argument("--preset", choices=sorted(PRESETS), default=None,
-                   help="paper: the paper's five planners on quarc-v1 with its settings (gpt-4o unless --model, "
-                        "temperature 0, 5 replans, 1920x1080), and the table beside the paper's figures")
-    add_model_arguments(e, default=None, cache_default="readwrite")
-    e.add_argument("--categories", nargs="+", default=[], help="category keys or names (default: all)")
-    e.add_argument("--task", action="append", dest="task_ids", default=[], help="only this task id (repeatable)")
-    e.add_argument("--limit", type=positive_int, help="at most N tasks per category")
-    e.add_argument("--seeds", nargs="+", type=non_negative_int, default=[0], help="seeds (each once)")
-    e.add_argument("--workers", type=positive_int, default=1, help="episodes run at once")
-    e.add_argument("--concurrency", type=positive_int, default=None, metavar="K",
-                   help="episodes in flight per worker while others wait on a model server (default 8 for a "
-                        "model behind a server, 1 otherwise; e.g. 16-32 for an API model)")
-    e.add_argument("--rpm", type=positive_int, default=None, help="at most N requests per minute to the model server, "
-                   "shared by every episode of the run (a 429's Retry-After pauses them all)")
-    e.add_argument("--tpm", type=positive_int, default=None, help="at most N tokens per minute, likewise")
-    e.add_argument("--backend", default="local", choices=["local", "ray"], help="local processes or a Ray cluster")
-    e.add_argument("--ray-address", help="address of an existing Ray cluster (default: start a local one)")
-    e.add_argument("--out", default="runs/eval", type=output_dir, help="output folder (new or empty; --resume: a run's)")
-    e.add_argument("--resume", action="store_true", help="continue an interrupted run in --out")
-    e.add_argument("--retry-errors", action="store_true", help="with --resume: rerun episodes that ended in an error")
-    e.add_argument("--sim", default="mujoco", choices=WORLDS.names())
-    e.add_argument("--physics", default="fast", choices=["fast", "full"])
-    e.add_argument("--image-size", default=PAPER_IMAGE_SIZE, type=image_size,
-                   help="observation image WxH, or none (default 1920x1080, the paper's camera)")
-    e.add_argument("--video", action="store_true", help="record an mp4 of every episode (MuJoCo)")
-    e.add_argument("--temperature", type=temperature, default=0.0)
-    e.add_argument("--max-tokens", type=positive_int)
-    e.add_argument("--constrain", choices=["auto", "on", "off"], default="auto",
-                   help="grammar-constrained answers (auto: on for the embedded model)")
-    e.add_argument("--knowledge", choices=["auto", "on", "off"], default="auto",
-                   help="tell model planners the scene facts the task's suite states (staging spot, door, camera; "
-                        "auto: only cot-sc-sav, the paper's planners keep the paper's prompt)")
-    e.add_argument("--max-replans", type=non_negative_int, default=5)
-    e.add_argument("--samples", type=positive_int, default=5, help="samples per step of sc-sample")
-    e.add_argument("--stop-after-unreachable", type=non_negative_int, default=3, metavar="N",
-                   help="stop scheduling episodes after N in a row could not reach the model (0: never; default 3)")
-    e.add_argument("--paraphrases", type=variant_count, default=0, metavar="K",
-                   help="K phrasings per task from the generator's templates (the task's own first; built-in suites)")
-    e.add_argument("--jitter", type=variant_count, default=0, metavar="N",
-                   help="N layouts per task, bowls moved within their constraint's region (the task's own first)")
-    e.add_argument("--variant-seed", type=non_negative_int, default=0, help="seed of the phrasings and layouts")
-    e.add_argument("--quiet", action="store_true", help="no progress lines")
-    add_robustness_arguments(e)
-    add_serve_arguments(e, flag=True)
-    e.set_defaults(func=cmd_eval)
+    add_eval_parser(sub)
 
     r = sub.add_parser("report", help="rebuild summary, table, plots and report.html of a run folder")
     r.add_argument("out")
@@ -127,52 +81,138 @@ def add_parsers(sub, bench_sub) -> None:
     q.set_defaults(func=cmd_demo)
 
 
+def _shown(value) -> str:
+    if value is None:
+        return "none"
+    if isinstance(value, tuple) and len(value) == 2 and all(isinstance(v, int) for v in value):
+        return f"{value[0]}x{value[1]}"
+    if isinstance(value, (list, tuple)):
+        return " ".join(str(v) for v in value)
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def _choices(name: str):
+    """The values the field ``name`` allows, when it is a ``Literal`` (its choices on the command line)."""
+    ann = EvalConfig.model_fields[name].annotation
+    for t in (ann, *get_args(ann)):
+        if get_origin(t) is Literal:
+            return list(get_args(t))
+    return None
+
+
+def _run_option(p, flag: str, name: str, help: str = "", shown: str | None = None, **kw) -> None:
+    """``flag`` sets the run option ``name`` (a field of :class:`EvalConfig`). Nothing is recorded
+    when it is not given (``argparse.SUPPRESS``): the model's default applies and the option is not
+    "given" (:meth:`EvalConfig.given`); the help says the model's default."""
+    if "choices" not in kw and kw.get("action") not in ("store_true", "append") and _choices(name):
+        kw["choices"] = _choices(name)
+    if kw.get("action") != "store_true":
+        help = f"{help} (default {shown or _shown(EvalConfig.default(name))})".strip()
+    p.add_argument(flag, dest=name, default=argparse.SUPPRESS, help=help, **kw)
+
+
+_SWITCH = {"auto": None, "on": True, "off": False}  # --constrain / --knowledge
+
+
+def add_eval_parser(sub) -> argparse.ArgumentParser:
+    """``quarc eval``: its run options are the fields of :class:`EvalConfig` (defaults and choices
+    from the model; a test checks the two agree)."""
+    e = sub.add_parser("eval", help="evaluate planners and models on a suite (results, table, report)")
+    _run_option(e, "--tasks", "tasks", "suite name (quarc, quarc-plus, quarc-v1 once fetched), task file or folder",
+                shown=f"{EvalConfig.default('tasks')}; with --preset paper: {PRESETS['paper']['tasks']}")
+    _run_option(e, "--planner", "planners", "planner name (repeatable)", action="append")
+    _run_option(e, "--preset", "preset", "paper: the paper's five planners on quarc-v1 with its settings (gpt-4o "
+                "unless --model, temperature 0, 5 replans, 1920x1080), and the table beside the paper's figures",
+                choices=sorted(PRESETS))
+    add_model_arguments(e, default=None, cache_default=EvalConfig.default("cache"))
+    _run_option(e, "--categories", "categories", "category keys or names", nargs="+", shown="all")
+    _run_option(e, "--task", "task_ids", "only this task id (repeatable)", action="append", shown="all")
+    _run_option(e, "--limit", "limit", "at most N tasks per category", type=positive_int, shown="all")
+    _run_option(e, "--seeds", "seeds", "seeds (each once)", nargs="+", type=non_negative_int)
+    _run_option(e, "--workers", "workers", "episodes run at once", type=positive_int)
+    _run_option(e, "--concurrency", "concurrency", "episodes in flight per worker while others wait on a model "
+                "server (e.g. 16-32 for an API model)", type=positive_int, metavar="K",
+                shown=f"{DEFAULT_SERVER_CONCURRENCY} for a model behind a server, 1 otherwise")
+    e.add_argument("--rpm", type=positive_int, default=None, help="at most N requests per minute to the model server, "
+                   "shared by every episode of the run (a 429's Retry-After pauses them all)")
+    e.add_argument("--tpm", type=positive_int, default=None, help="at most N tokens per minute, likewise")
+    _run_option(e, "--backend", "backend", "local processes or a Ray cluster")
+    _run_option(e, "--ray-address", "ray_address", "address of an existing Ray cluster", shown="start a local one")
+    _run_option(e, "--out", "out", "output folder (new or empty; --resume: a run's)", type=output_dir)
+    _run_option(e, "--resume", "resume", "continue an interrupted run in --out", action="store_true")
+    _run_option(e, "--retry-errors", "retry_errors", "with --resume: rerun episodes that ended in an error",
+                action="store_true")
+    _run_option(e, "--sim", "sim", "the world", choices=WORLDS.names())
+    _run_option(e, "--physics", "physics", "MuJoCo physics")
+    _run_option(e, "--image-size", "image_size", "observation image WxH, or none (the paper's camera)",
+                type=image_size)
+    _run_option(e, "--video", "video", "record an mp4 of every episode (MuJoCo)", action="store_true")
+    _run_option(e, "--temperature", "temperature", type=temperature)
+    _run_option(e, "--max-tokens", "max_tokens", type=positive_int, shown="the model's")
+    _run_option(e, "--constrain", "constrain", "grammar-constrained answers (auto: on for the embedded model)",
+                choices=list(_SWITCH), shown="auto")
+    _run_option(e, "--knowledge", "knowledge", "tell model planners the scene facts the task's suite states (staging "
+                "spot, door, camera; auto: only cot-sc-sav, the paper's planners keep the paper's prompt)",
+                choices=list(_SWITCH), shown="auto")
+    _run_option(e, "--max-replans", "max_replans", "replans per step of cot-sc-sa", type=non_negative_int)
+    _run_option(e, "--samples", "samples", "samples per step of sc-sample", type=positive_int)
+    _run_option(e, "--stop-after-unreachable", "stop_after_unreachable", "stop scheduling episodes after N in a row "
+                "could not reach the model (0: never)", type=non_negative_int, metavar="N")
+    _run_option(e, "--paraphrases", "paraphrases", "K phrasings per task from the generator's templates (the task's "
+                "own first; built-in suites)", type=variant_count, metavar="K")
+    _run_option(e, "--jitter", "jitter", "N layouts per task, bowls moved within their constraint's region (the "
+                "task's own first)", type=variant_count, metavar="N")
+    _run_option(e, "--variant-seed", "variant_seed", "seed of the phrasings and layouts", type=non_negative_int)
+    e.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_robustness_arguments(e)
+    add_serve_arguments(e, flag=True)
+    e.set_defaults(func=cmd_eval)
+    return e
+
+
 def apply_preset(args) -> None:
     """``--preset NAME`` fills in its settings: the task source and the model when not given
     (``--model`` may name another model: the table says which), the planners when not given (a
     subset of its planners may be given). A setting given with another value than the preset's,
     a planner or a source outside it, is refused: the run would not be the preset's."""
     name = getattr(args, "preset", None)
-    if args.tasks is None:
-        args.tasks = PRESETS[name]["tasks"] if name else "quarc"
-    if args.model is None:
-        args.model = PRESETS[name]["model"] if name else "local"
     if not name:
         return
     p = PRESETS[name]
+    args.tasks = getattr(args, "tasks", p["tasks"])
+    args.model = args.model or p["model"]
     if args.tasks != p["tasks"] and not is_v1_source(args.tasks):
         raise QuarcError(f"--preset {name} runs on {p['tasks']} (or a folder of its original files), not --tasks "
                          f"{args.tasks}")
-    other = [x for x in args.planners or [] if x not in p["planners"]]
+    other = [x for x in getattr(args, "planners", []) if x not in p["planners"]]
     if other:
         raise QuarcError(f"--preset {name} runs the planners {', '.join(p['planners'])} (or some of them), not "
                          f"{', '.join(other)}")
-    args.planners = args.planners or list(p["planners"])
+    args.planners = getattr(args, "planners", None) or list(p["planners"])
     for flag, key, shown in (("--temperature", "temperature", lambda v: f"{v:g}"),
                              ("--max-replans", "max_replans", str),
                              ("--image-size", "image_size", lambda v: "none" if v is None else f"{v[0]}x{v[1]}")):
-        if getattr(args, key) != p[key]:
+        value = getattr(args, key, EvalConfig.default(key))
+        if value != p[key]:
             raise QuarcError(f"--preset {name} uses {flag} {shown(p[key])} (the paper's); {flag} "
-                             f"{shown(getattr(args, key))} is another setting: leave it out, or run without --preset")
+                             f"{shown(value)} is another setting: leave it out, or run without --preset")
 
 
 def config_from_args(args) -> EvalConfig:
+    """The run ``quarc eval``'s arguments describe: the options given, the model's defaults for the
+    rest (so that :meth:`EvalConfig.given` tells which were given)."""
     apply_preset(args)
-    return EvalConfig(
-        tasks=args.tasks, planners=args.planners or ["cot-sc-sa"], model=args.model, base_url=args.base_url,
-        model_options=_with_limits(model_options(args), args),
-        categories=args.categories, task_ids=args.task_ids, limit=args.limit, seeds=args.seeds, workers=args.workers,
-        concurrency=args.concurrency,
-        backend=args.backend, ray_address=args.ray_address, out=args.out, resume=args.resume, retry_errors=args.retry_errors, sim=args.sim,
-        physics=args.physics, image_size=args.image_size, video=args.video, temperature=args.temperature,
-        max_tokens=args.max_tokens, constrain={"auto": None, "on": True, "off": False}[args.constrain],
-        knowledge={"auto": None, "on": True, "off": False}[args.knowledge],
-        cache=args.cache, cache_path=args.cache_path or str(default_cache_path()), max_replans=args.max_replans, samples=args.samples,
-        progress=not args.quiet, stop_after_unreachable=args.stop_after_unreachable,
-        faults=parse_faults(args.faults), perturb=parse_perturbations(args.perturb),
-        paraphrases=args.paraphrases, jitter=args.jitter, variant_seed=args.variant_seed,
-        preset=getattr(args, "preset", None),
-    )
+    given = {k: v for k, v in vars(args).items() if k in EvalConfig.model_fields}
+    for k in ("constrain", "knowledge"):
+        if k in given:
+            given[k] = _SWITCH[given[k]]
+    for k in ("model", "base_url"):  # the model's arguments (shared with quarc models): None when not given
+        if given.get(k) is None:
+            given.pop(k, None)
+    given.update(cache_path=args.cache_path or str(default_cache_path()), progress=not args.quiet,
+                 model_options=_with_limits(model_options(args), args), faults=parse_faults(args.faults),
+                 perturb=parse_perturbations(args.perturb))
+    return EvalConfig(**given)
 
 
 def _with_limits(opts: dict, args) -> dict:
@@ -220,8 +260,7 @@ def cmd_report(args) -> int:
 
 
 def _report(out: Path, say, compare_paper: bool = False) -> int:
-    rec, rc_cfg = read_run_record(out)
-    cfg = EvalConfig(**rc_cfg.model_dump())
+    rec, cfg = read_run_record(out)
     rows = read_results(out / "results.jsonl", expected=_episodes_or_none(cfg, say))
     for w in rows.warnings:  # the same lines --resume reports (and sets aside)
         say(f"warning: {w}")

@@ -1,15 +1,23 @@
-"""The schema of a run's configuration, and the rules for the folder a run writes into.
+"""The run configuration (:class:`EvalConfig`, one pydantic model), and the rules for the folder a
+run writes into.
 
-:func:`check_config` validates an :class:`~quarc.eval.runner.EvalConfig` before anything runs:
+:class:`EvalConfig` is the one declaration of a run's options: each field's type, bounds and
+default are written on it once (the planners' settings take their defaults from
+:mod:`quarc.planners.options`); the fields that decide which episodes a run holds are marked
+:data:`IDENTITY` on the field itself; ``quarc eval``'s arguments are made from its fields
+(:mod:`quarc.apps.eval_commands`); a worker receives it as it is (it pickles). Building one checks
 types and ranges (``workers >= 1``, ``samples >= 1``, ``0 <= temperature <= 2``, image sizes,
-unique seeds, planners and task ids, known planner names, the model backend's options) and options that would do nothing in
-this combination (``retry_errors`` without ``resume``, ``video`` in the symbolic world,
-``physics`` other than the default in the symbolic world, ``ray_address`` without the Ray
-backend, a planner setting such as ``max_replans`` or ``samples`` that no planner of the run
-declares in its ``run_settings``, model settings with model-free planners only). Each problem is
-one line.
+unique seeds, planners and task ids, known worlds, faults and presets): a bad value is
+:class:`~quarc.errors.QuarcError` with one line.
 
-:func:`read_run_record` reads ``config.json`` of a run folder through the same schema.
+:func:`check_config` then refuses what cannot run in this combination: unknown planner names, the
+model backend's options, and options that would do nothing (``retry_errors`` without ``resume``,
+``video`` in the symbolic world, ``physics`` other than the default in the symbolic world,
+``ray_address`` without the Ray backend, a planner setting such as ``max_replans`` or
+``samples`` given (:meth:`EvalConfig.given`) while no planner of the run declares it in its
+``run_settings``, model settings with model-free planners only). Each problem is one line.
+
+:func:`read_run_record` reads ``config.json`` of a run folder through the same model.
 :func:`prepare_folder` decides whether a run may write into its folder: a new run needs a new or
 empty folder (it never overwrites what it did not write); ``--resume`` needs a folder that holds
 a quarc run (its ``config.json``), or an empty or missing one (then there is nothing to resume).
@@ -17,21 +25,24 @@ a quarc run (its ``config.json``), or an empty or missing one (then there is not
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import Field, ValidationError, model_validator
+from pydantic import Field, ValidationError, field_validator, model_validator
 
 from quarc.errors import QuarcError
 from quarc.eval.paper import PRESETS
 from quarc.eval.lock import LOCK_NAME
 from quarc.files import is_scratch
+from quarc.models.cache import DEFAULT_PATH as DEFAULT_CACHE_PATH
 from quarc.models.registry import backend_name, check_options
+from quarc.planners.options import MAX_REPLANS, SAMPLES, TEMPERATURE
 from quarc.planners.registry import declared, names, needs_model
+from quarc.secrets import public_options, public_url
 from quarc.strict import Strict, did_you_mean, one_line
 from quarc.tasks.variants import MAX_VARIANTS
 from quarc.world.faults import FAULTS, check_world
+from quarc.world.judge import EXTRA_STEPS
 from quarc.world.perception import PERTURBATIONS
 from quarc.world.worlds import WORLDS
 
@@ -41,8 +52,22 @@ PAPER_IMAGE_SIZE = (1920, 1080)
 Positive = Annotated[int, Field(ge=1)]
 NonNegative = Annotated[int, Field(ge=0)]
 Side = Annotated[int, Field(ge=16, le=7680)]
-_DEFAULT_MAX_REPLANS = 5
-_DEFAULT_SAMPLES = 5
+Rate = Annotated[float, Field(ge=0.0, le=1.0)]
+Variants = Annotated[int, Field(ge=0, le=MAX_VARIANTS)]
+
+
+class _Identity:
+    """The mark of a field that decides which episodes a run holds (``Annotated[T, IDENTITY]``):
+    a resumed run must match the run it continues in each of them."""
+
+    def __repr__(self) -> str:
+        return "IDENTITY"
+
+
+IDENTITY = _Identity()
+
+#: Backend options that change how a request is made, not what it answers: not part of a run's identity.
+_TRANSPORT_OPTIONS = ("timeout", "max_retries", "key_env", "base_url", "rpm", "tpm", "pause_file")
 
 
 def _unique(name: str, values) -> None:
@@ -53,46 +78,66 @@ def _unique(name: str, values) -> None:
         seen.add(v)
 
 
-class RunConfig(Strict):
-    """Every field of :class:`~quarc.eval.runner.EvalConfig`, typed and bounded."""
+class EvalConfig(Strict):
+    """A run: which episodes (the fields marked :data:`IDENTITY`), and how they are run."""
 
-    tasks: Annotated[str, Field(min_length=1)]
-    planners: Annotated[list[str], Field(min_length=1)]
-    model: Annotated[str, Field(min_length=1)]
-    base_url: str | None = None
-    model_options: dict[str, Any] = {}
-    categories: list[str] = []
-    task_ids: list[str] = []
-    limit: Positive | None = None
-    seeds: Annotated[list[NonNegative], Field(min_length=1)]
+    tasks: Annotated[str, Field(min_length=1), IDENTITY] = "quarc"  # suite name, task file or folder
+    planners: Annotated[list[str], Field(min_length=1), IDENTITY] = ["cot-sc-sa"]
+    #: "local" (embedded Gemma), an OpenAI-compatible model name, "replay:FILE", ...
+    model: Annotated[str, Field(min_length=1), IDENTITY] = "local"
+    #: an OpenAI-compatible server (credentials in it are used, never recorded: public_record)
+    base_url: Annotated[str | None, IDENTITY] = None
+    #: backend options (timeout, max_retries, key_env, vision, ...); identity: those that change answers
+    model_options: Annotated[dict[str, Any], IDENTITY] = {}
+    categories: Annotated[list[str], IDENTITY] = []  # empty: all five
+    task_ids: Annotated[list[str], IDENTITY] = []  # empty: all
+    limit: Annotated[Positive | None, IDENTITY] = None  # at most this many tasks per category
+    seeds: Annotated[list[NonNegative], Field(min_length=1), IDENTITY] = [0]
     workers: Positive = 1
+    #: episodes in flight per worker (a model behind a server); None: :func:`concurrency` decides
     concurrency: Annotated[int, Field(ge=1, le=1024)] | None = None
-    backend: Literal["local", "ray"] = "local"
-    ray_address: str | None = None
-    out: Annotated[str, Field(min_length=1)]
+    backend: Literal["local", "ray"] = "local"  # local processes or a Ray cluster
+    ray_address: str | None = None  # an existing Ray cluster; None starts a local one
+    out: Annotated[str, Field(min_length=1)] = "runs/eval"
     resume: bool = False
-    retry_errors: bool = False
-    sim: str = "mujoco"  # a registered world (quarc.world.worlds.WORLDS: built-in or a plugin's)
-    physics: Literal["fast", "full"] = "fast"
-    image_size: tuple[Side, Side] | None = PAPER_IMAGE_SIZE
+    retry_errors: bool = False  # with resume: run again the episodes that ended in an error
+    sim: Annotated[str, IDENTITY] = "mujoco"  # a registered world (quarc.world.worlds.WORLDS: built-in or a plugin's)
+    physics: Annotated[Literal["fast", "full"], IDENTITY] = "fast"
+    #: observation images (the paper's 1920x1080); None: none
+    image_size: Annotated[tuple[Side, Side] | None, IDENTITY] = PAPER_IMAGE_SIZE
     video: bool = False
-    temperature: Annotated[float, Field(ge=0.0, le=2.0)] = 0.0
-    max_tokens: Positive | None = None
-    constrain: bool | None = None
-    knowledge: bool | None = None
+    temperature: Annotated[float, Field(ge=0.0, le=2.0), IDENTITY] = TEMPERATURE
+    max_tokens: Annotated[Positive | None, IDENTITY] = None
+    constrain: Annotated[bool | None, IDENTITY] = None  # grammar-constrained answers; None: on for the embedded model
+    knowledge: Annotated[bool | None, IDENTITY] = None  # tell the suite's scene facts; None: the planner's default
     cache: Literal["off", "read", "write", "readwrite"] = "readwrite"
-    cache_path: str = ".quarc-cache/models.sqlite"
-    max_replans: NonNegative = _DEFAULT_MAX_REPLANS
-    samples: Positive = _DEFAULT_SAMPLES
-    extra_steps: NonNegative = 3
+    cache_path: str = str(DEFAULT_CACHE_PATH)
+    max_replans: Annotated[NonNegative, IDENTITY] = MAX_REPLANS
+    samples: Annotated[Positive, IDENTITY] = SAMPLES
+    extra_steps: Annotated[NonNegative, IDENTITY] = EXTRA_STEPS
     progress: bool = True
+    #: stop scheduling after this many episodes in a row cannot reach the model (0: never)
     stop_after_unreachable: NonNegative = 3
-    faults: dict[str, Annotated[float, Field(ge=0.0, le=1.0)]] = {}
-    perturb: dict[str, Annotated[float, Field(ge=0.0, le=1.0)]] = {}
-    paraphrases: Annotated[int, Field(ge=0, le=MAX_VARIANTS)] = 0
-    jitter: Annotated[int, Field(ge=0, le=MAX_VARIANTS)] = 0
-    variant_seed: NonNegative = 0
-    preset: str | None = None
+    #: execution faults, name -> P (quarc.world.faults); empty: none
+    faults: Annotated[dict[str, Rate], IDENTITY] = {}
+    perturb: Annotated[dict[str, Rate], IDENTITY] = {}  # perception perturbations, name -> P (quarc.world.perception)
+    #: K phrasings per task (the task's own first; 0: only its own), quarc.suites.variants
+    paraphrases: Annotated[Variants, IDENTITY] = 0
+    jitter: Annotated[Variants, IDENTITY] = 0  # N layouts per task (the task's own first; 0: only its own)
+    variant_seed: Annotated[NonNegative, IDENTITY] = 0  # draws other phrasings and layouts
+    #: the named settings the run was made with (quarc.eval.paper.PRESETS: "paper")
+    preset: Annotated[str | None, IDENTITY] = None
+
+    def __init__(self, **data):
+        try:
+            super().__init__(**data)
+        except ValidationError as e:
+            raise QuarcError(one_line(e, "run configuration")) from None
+
+    @field_validator("image_size", mode="before")
+    @classmethod
+    def _pair(cls, v):
+        return tuple(v) if isinstance(v, list) else v  # JSON (config.json) has no tuples
 
     @model_validator(mode="after")
     def _sensible(self):
@@ -112,6 +157,48 @@ class RunConfig(Strict):
         _unique("task ids", self.task_ids)
         _unique("categories", self.categories)
         return self
+
+    @classmethod
+    def identity_fields(cls) -> list[str]:
+        """The fields marked :data:`IDENTITY`, in their order."""
+        return [k for k, f in cls.model_fields.items() if IDENTITY in f.metadata]
+
+    @classmethod
+    def default(cls, name: str):
+        """The default of the field ``name`` (the one place it is written)."""
+        return cls.model_fields[name].get_default(call_default_factory=True)
+
+    def given(self, name: str) -> bool:
+        """Whether ``name`` was set when the configuration was made (not left to its default; None
+        is "not set" for the fields whose default is None)."""
+        return name in self.model_fields_set and getattr(self, name) is not None
+
+    def replace(self, **changes) -> EvalConfig:
+        """This configuration with ``changes``, checked as a new one (what was given stays given)."""
+        return EvalConfig(**{**{k: getattr(self, k) for k in self.model_fields_set}, **changes})
+
+    def record(self) -> dict:
+        """The configuration as ``config.json`` holds it (:func:`public_record`; without ``progress``)."""
+        d = public_record(self.model_dump())
+        d.pop("progress", None)
+        return d
+
+    def identity(self) -> dict:
+        d = public_record(self.model_dump())  # as config.json holds it (a resume compares the two)
+        d["model_options"] = {k: v for k, v in sorted((d.get("model_options") or {}).items())
+                              if k not in _TRANSPORT_OPTIONS and v is not None}
+        return {k: (list(d[k]) if isinstance(d[k], tuple) else d[k]) for k in self.identity_fields()}
+
+
+def public_record(d: dict) -> dict:
+    """A run's configuration (:meth:`EvalConfig.model_dump`) as it is recorded and shown: the base
+    URL without user, password or credential-like query values, the model options without the
+    values of credential-like names (:func:`quarc.secrets.public_options`). The one place a
+    configuration is redacted; the writers guard the rest (:mod:`quarc.files`)."""
+    d = dict(d)
+    d["base_url"] = public_url(d.get("base_url"))
+    d["model_options"] = public_options(d.get("model_options") or {})
+    return d
 
 
 def _model_planners(planners) -> list[str]:
@@ -157,7 +244,7 @@ def concurrency(c) -> int:
     return 1
 
 
-def idle_options(c: RunConfig) -> list[str]:
+def idle_options(c: EvalConfig) -> list[str]:
     """Options set to something that changes nothing in this combination (one line each). What a
     planner takes is what its class declares in ``run_settings``, what the world can do what its
     class declares (``records_video``, ``run_settings``); no planner or world is named here."""
@@ -167,7 +254,7 @@ def idle_options(c: RunConfig) -> list[str]:
     world = WORLDS.load(c.sim)  # what the world can do is what its class declares (quarc.world.interface.World)
     if c.video and not world.records_video:
         out.append(f"--video records MuJoCo episodes; the {c.sim} world records no video (use --sim mujoco)")
-    if c.physics != "fast" and "physics" not in world.run_settings:
+    if c.physics != EvalConfig.default("physics") and "physics" not in world.run_settings:
         out.append(f"--physics {c.physics} is a MuJoCo setting; the {c.sim} world takes no physics setting")
     if c.ray_address and c.backend != "ray":
         out.append("--ray-address only acts with --backend ray")
@@ -193,32 +280,16 @@ def idle_options(c: RunConfig) -> list[str]:
                             ("--model-option/--timeout/--max-retries/--rpm/--tpm", c.model_options or None)):
             if value is not None:
                 out.append(f"{name} only acts on model planners, and {planners} use no model")
-    for flag, setting, given in (("--max-replans", "max_replans", c.max_replans != _DEFAULT_MAX_REPLANS),
-                                 ("--samples", "samples", c.samples != _DEFAULT_SAMPLES),
-                                 ("--temperature", "temperature", c.temperature != 0.0),
-                                 ("--max-tokens", "max_tokens", c.max_tokens is not None),
-                                 ("--constrain", "constrain", c.constrain is not None),
-                                 ("--knowledge", "knowledge", c.knowledge is not None)):
-        if given and not _takers(c.planners, setting):
-            out.append(f"{flag} acts on no planner of this run ({planners} do not take it)")
+    for setting in ("max_replans", "samples", "temperature", "max_tokens", "constrain", "knowledge"):
+        if c.given(setting) and not _takers(c.planners, setting):
+            out.append(f"--{setting.replace('_', '-')} acts on no planner of this run ({planners} do not take it)")
     return out
 
 
-def _run_config(d: dict) -> RunConfig:
-    """``d`` (an EvalConfig as a dict, or as read back from ``config.json``) through the schema;
-    the image size is a pair either way (JSON has no tuples)."""
-    d = dict(d)
-    if isinstance(d.get("image_size"), list):
-        d["image_size"] = tuple(d["image_size"])
-    return RunConfig.model_validate(d)
-
-
-def check_config(cfg) -> RunConfig:
-    """Validate ``cfg`` (an EvalConfig); :class:`QuarcError` with one line when it cannot run."""
-    try:
-        c = _run_config(dataclasses.asdict(cfg))
-    except ValidationError as e:
-        raise QuarcError(one_line(e, "run configuration")) from None
+def check_config(cfg: EvalConfig) -> EvalConfig:
+    """``cfg`` when it can run; :class:`QuarcError` with one line when not (its types and ranges
+    were checked when it was made)."""
+    c = cfg
     known = names()
     for p in c.planners:
         if p not in known:
@@ -251,7 +322,7 @@ class RunRecord(Strict):
     suite: dict[str, Any] | None = None
 
 
-def read_run_record(folder: Path) -> tuple[RunRecord, RunConfig]:
+def read_run_record(folder: Path) -> tuple[RunRecord, EvalConfig]:
     """The record and the configuration of the run in ``folder``; :class:`QuarcError` when
     ``folder/config.json`` is not a quarc run's."""
     p = Path(folder) / "config.json"
@@ -265,7 +336,7 @@ def read_run_record(folder: Path) -> tuple[RunRecord, RunConfig]:
         raise QuarcError(f"cannot read {p}: {e}") from None
     try:
         rec = RunRecord.model_validate_json(text)
-        cfg = _run_config(rec.config)
+        cfg = EvalConfig.model_validate(rec.config)
     except ValidationError as e:
         raise QuarcError(one_line(e, f"{p} is not the configuration of a quarc run")) from None
     return rec, cfg

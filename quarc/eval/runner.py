@@ -23,7 +23,6 @@ import tempfile
 import threading
 import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
 
@@ -37,13 +36,12 @@ from quarc.eval.lock import run_lock
 from quarc.eval.progress import Progress
 from quarc.eval.results import ResultsWriter, episode_id, file_id, read_results, write_json_atomic
 from quarc.eval.rows import error_kind, row_line, tags
-from quarc.eval.runconfig import (PAPER_IMAGE_SIZE, RUN_FORMAT, check_config, concurrency, prepare_folder,
+from quarc.eval.runconfig import (RUN_FORMAT, EvalConfig, check_config, concurrency, prepare_folder, public_record,  # noqa: F401 - EvalConfig, public_record: re-exported
                                   read_run_record, waits_on_server)
 from quarc.eval.summary import write_outputs
 from quarc.files import is_scratch, write_atomic, write_content_addressed
 from quarc.models.local import THREADS_ENV, cpu_count
 from quarc.models.registry import BACKENDS, backend_name, create_cached, default_constrain
-from quarc.secrets import public_options, public_url
 from quarc.planners.prompts import prompt_hash
 from quarc.planners.registry import create_for_run as create_planner
 from quarc.planners.registry import factory, needs_model
@@ -53,73 +51,6 @@ from quarc.tasks.model import Category
 from quarc.tasks.variants import SEP, base_id
 from quarc.world.worlds import WORLDS
 from quarc.world.worlds import create_for_run as create_world
-
-#: Fields that decide which episodes a run holds; a resumed run must match them.
-_IDENTITY = ("tasks", "planners", "model", "base_url", "categories", "task_ids", "limit", "seeds", "sim", "physics",
-             "temperature", "max_tokens", "constrain", "knowledge", "max_replans", "samples", "extra_steps", "image_size",
-             "model_options", "faults", "perturb", "paraphrases", "jitter", "variant_seed", "preset")
-
-#: Backend options that change how a request is made, not what it answers: not part of a run's identity.
-_TRANSPORT_OPTIONS = ("timeout", "max_retries", "key_env", "base_url", "rpm", "tpm", "pause_file")
-
-
-@dataclass
-class EvalConfig:
-    tasks: str = "quarc"  # suite name, task file or folder
-    planners: list[str] = field(default_factory=lambda: ["cot-sc-sa"])
-    model: str = "local"  # "local" (embedded Gemma), an OpenAI-compatible model name, "replay:FILE", ...
-    base_url: str | None = None  # OpenAI-compatible server (credentials in it are used, never recorded: public_record)
-    model_options: dict = field(default_factory=dict)  # backend options (timeout, max_retries, key_env, vision, ...)
-    categories: list[str] = field(default_factory=list)  # empty: all five
-    task_ids: list[str] = field(default_factory=list)  # empty: all
-    limit: int | None = None  # at most this many tasks per category
-    seeds: list[int] = field(default_factory=lambda: [0])
-    workers: int = 1
-    concurrency: int | None = None  # episodes in flight per worker (a model behind a server); None: 1
-    backend: str = "local"  # "local" (processes) or "ray"
-    ray_address: str | None = None  # an existing Ray cluster; None starts a local one
-    out: str = "runs/eval"
-    resume: bool = False
-    retry_errors: bool = False  # with resume: run again the episodes that ended in an error
-    sim: str = "mujoco"  # "mujoco" or "symbolic"
-    physics: str = "fast"
-    image_size: tuple[int, int] | None = PAPER_IMAGE_SIZE  # observation images (the paper's 1920x1080); None: none
-    video: bool = False
-    temperature: float = 0.0
-    max_tokens: int | None = None
-    constrain: bool | None = None  # grammar-constrained answers; None: on for the embedded model
-    knowledge: bool | None = None  # tell the suite's scene facts (Task.knowledge); None: the planner's default
-    cache: str = "readwrite"  # off | read | write | readwrite
-    cache_path: str = ".quarc-cache/models.sqlite"
-    max_replans: int = 5
-    samples: int = 5
-    extra_steps: int = 3
-    progress: bool = True
-    stop_after_unreachable: int = 3  # stop scheduling after this many episodes in a row cannot reach the model (0: never)
-    faults: dict = field(default_factory=dict)  # execution faults, name -> P (quarc.world.faults); empty: none
-    perturb: dict = field(default_factory=dict)  # perception perturbations, name -> P (quarc.world.perception)
-    paraphrases: int = 0  # K phrasings per task (the task's own first; 0: only its own), quarc.suites.variants
-    jitter: int = 0  # N layouts per task (the task's own first; 0: only its own)
-    variant_seed: int = 0  # draws other phrasings and layouts
-    preset: str | None = None  # the named settings the run was made with (quarc.eval.paper.PRESETS: "paper")
-
-    def identity(self) -> dict:
-        d = public_record(dataclasses.asdict(self))  # as config.json holds it (a resume compares the two)
-        d["model_options"] = {k: v for k, v in sorted((d.get("model_options") or {}).items())
-                              if k not in _TRANSPORT_OPTIONS and v is not None}
-        return {k: (list(d[k]) if isinstance(d[k], tuple) else d[k]) for k in _IDENTITY}
-
-
-def public_record(d: dict) -> dict:
-    """A run's configuration (``dataclasses.asdict`` of an :class:`EvalConfig`) as it is recorded
-    and shown: the base URL without user, password or credential-like query values, the model
-    options without the values of credential-like names (:func:`quarc.secrets.public_options`).
-    The one place a configuration is redacted; the writers guard the rest (:mod:`quarc.files`)."""
-    d = dict(d)
-    d["base_url"] = public_url(d.get("base_url"))
-    d["model_options"] = public_options(d.get("model_options") or {})
-    return d
-
 
 # --- episodes -------------------------------------------------------------------------------
 def select_tasks(cfg: EvalConfig):
@@ -223,16 +154,15 @@ def _planner(cfg: EvalConfig, name: str):
     return create_planner(name, planner_settings(cfg), model), model
 
 
-def run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
+def run_one(cfg: EvalConfig, key: tuple[str, str, int]) -> dict:
     """Run one episode and write its trace; returns the result row. Runs in a worker.
 
     Whatever goes wrong around the episode (a model server that cannot be reached, a world that
     cannot be built) becomes a failed row with the error, so that the run goes on.
     """
     try:
-        return _run_one(cfg_dict, key)
+        return _run_one(cfg, key)
     except Exception as e:  # noqa: BLE001 - recorded, not raised
-        cfg = EvalConfig(**cfg_dict)
         planner_name, task_id, seed = key
         try:
             cat = Category.parse(task_id.split("/")[0]).title if "/" in task_id else ""
@@ -253,8 +183,7 @@ def _model_name(cfg: EvalConfig, planner_name: str) -> str | None:
         return None
 
 
-def _run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
-    cfg = EvalConfig(**cfg_dict)
+def _run_one(cfg: EvalConfig, key: tuple[str, str, int]) -> dict:
     planner_name, task_id, seed = key
     eid = episode_id(planner_name, task_id, seed)
     out = Path(cfg.out)
@@ -371,9 +300,7 @@ def tasks_digest(tasks) -> str:
 
 
 def _config_record(cfg: EvalConfig, n_episodes: int, ts=None, tasks=None) -> dict:
-
-    d = public_record(dataclasses.asdict(cfg))
-    d.pop("progress", None)
+    d = cfg.record()
     suite = {"source": ts.source, "version": ts.version, "tasks": len(ts.tasks), "invalid": len(ts.invalid)} if ts else None
     if suite is not None and tasks is not None:
         suite["digest"] = tasks_digest(tasks)
@@ -410,10 +337,9 @@ def _run_eval(cfg: EvalConfig, ts, tasks, log) -> dict:
     keys = episode_keys(cfg, tasks)
     if prepare_folder(out, cfg.resume, log):
         rec, old = read_run_record(out)
-        old_cfg = EvalConfig(**old.model_dump())
-        old_id = old_cfg.identity()
-        if old_id != cfg.identity():
-            diff = [k for k in _IDENTITY if old_id.get(k) != cfg.identity().get(k)]
+        old_id, new_id = old.identity(), cfg.identity()
+        if old_id != new_id:
+            diff = [k for k in EvalConfig.identity_fields() if old_id.get(k) != new_id.get(k)]
             raise QuarcError(f"--resume: the run in {out} was made with other settings ({', '.join(diff)})")
         was = (rec.suite or {}).get("digest")  # absent in runs made before tasks were digested
         if was and was != tasks_digest(tasks):
@@ -435,13 +361,12 @@ def _run_eval(cfg: EvalConfig, ts, tasks, log) -> dict:
     elif (out / "invalid_tasks.json").exists():  # a resumed run whose task files were mended since
         (out / "invalid_tasks.json").unlink()
     progress = Progress(total=len(keys), done_rows=done_rows, enabled=cfg.progress, log=log)
-    cfg_dict = dataclasses.asdict(cfg)
     rows = list(done_rows)
     breaker = CircuitBreaker(cfg.stop_after_unreachable)
     try:
         with _sigterm_as_interrupt(), ResultsWriter(results_path) as writer, \
-                run_marker(out, len(keys), len(done_rows), cfg.workers), _shared_pauses(cfg, cfg_dict):
-            for row in _execute(cfg, cfg_dict, todo, stop=breaker.tripped):
+                run_marker(out, len(keys), len(done_rows), cfg.workers), _shared_pauses(cfg) as run_cfg:
+            for row in _execute(run_cfg, todo, stop=breaker.tripped):
                 writer.write(row)
                 rows.append(row)
                 progress.update(row)
@@ -461,17 +386,17 @@ def _run_eval(cfg: EvalConfig, ts, tasks, log) -> dict:
 
 
 @contextlib.contextmanager
-def _shared_pauses(cfg: EvalConfig, cfg_dict: dict):
-    """With several local worker processes and a model behind a server, a 429 in one pauses the
-    requests of all of them: their limiters share a pause file (a temp file, removed after)."""
+def _shared_pauses(cfg: EvalConfig):
+    """The configuration the workers run: with several local worker processes and a model behind
+    a server, a 429 in one pauses the requests of all of them, so their limiters share a pause
+    file (a temp file, removed after; not recorded: config.json is written before)."""
     if cfg.backend != "local" or cfg.workers <= 1 or not waits_on_server(cfg):
-        yield
+        yield cfg
         return
     fd, path = tempfile.mkstemp(prefix="quarc-pause-")
     os.close(fd)
-    cfg_dict["model_options"] = {**(cfg_dict.get("model_options") or {}), "pause_file": path}
     try:
-        yield
+        yield cfg.replace(model_options={**cfg.model_options, "pause_file": path})
     finally:
         Path(path).unlink(missing_ok=True)
 
@@ -528,10 +453,9 @@ def _worker_start(workers: int) -> None:
     _init_worker(workers)
 
 
-def _warm(cfg_dict: dict) -> None:
+def _warm(cfg: EvalConfig) -> None:
     """Import the run's world, planners and model backend in this thread before episodes start in
     threads (a module imported by several threads at once may be seen half made)."""
-    cfg = EvalConfig(**cfg_dict)
     WORLDS.load(cfg.sim)
     for p in cfg.planners:
         factory(p)
@@ -540,12 +464,12 @@ def _warm(cfg_dict: dict) -> None:
         BACKENDS.load(backend_name(cfg.model, **opts))
 
 
-def _threaded_worker_start(workers: int, cfg_dict: dict) -> None:
+def _threaded_worker_start(workers: int, cfg: EvalConfig) -> None:
     _worker_start(workers)
-    _warm(cfg_dict)
+    _warm(cfg)
 
 
-def _execute(cfg: EvalConfig, cfg_dict: dict, todo, stop=lambda: False):
+def _execute(cfg: EvalConfig, todo, stop=lambda: False):
     """Yield result rows as episodes finish; no new episode starts once ``stop()`` is true.
 
     At most ``workers x concurrency`` episodes are in flight (so that a stop acts at once, and an
@@ -553,24 +477,24 @@ def _execute(cfg: EvalConfig, cfg_dict: dict, todo, stop=lambda: False):
     if not todo:
         return
     if cfg.backend == "ray":
-        yield from _execute_ray(cfg, cfg_dict, todo, stop)
+        yield from _execute_ray(cfg, todo, stop)
         return
     if cfg.backend != "local":
         raise QuarcError(f"unknown backend {cfg.backend!r} (local or ray)")
     k = concurrency(cfg)
     if cfg.workers <= 1 and k > 1:
-        _warm(cfg_dict)
-        yield from in_threads(functools.partial(run_one, cfg_dict), todo, k, stop)
+        _warm(cfg)
+        yield from in_threads(functools.partial(run_one, cfg), todo, k, stop)
         return
     if k > 1:
-        yield from in_processes(functools.partial(run_one, cfg_dict), todo, cfg.workers, k, stop,
-                                init=_threaded_worker_start, init_args=(cfg.workers, cfg_dict))
+        yield from in_processes(functools.partial(run_one, cfg), todo, cfg.workers, k, stop,
+                                init=_threaded_worker_start, init_args=(cfg.workers, cfg))
         return
     if cfg.workers <= 1:
         for key in todo:
             if stop():
                 return
-            yield run_one(cfg_dict, key)
+            yield run_one(cfg, key)
         return
     pool = ProcessPoolExecutor(max_workers=cfg.workers, mp_context=mp.get_context("spawn"),
                                initializer=_worker_start, initargs=(cfg.workers,))
@@ -580,7 +504,7 @@ def _execute(cfg: EvalConfig, cfg_dict: dict, todo, stop=lambda: False):
         while queue or pending:
             while queue and len(pending) < cfg.workers and not stop():
                 k = queue.pop(0)
-                pending[pool.submit(run_one, cfg_dict, k)] = k
+                pending[pool.submit(run_one, cfg, k)] = k
             if not pending:
                 break
             finished, _ = wait(pending, return_when=FIRST_COMPLETED)
@@ -597,7 +521,7 @@ def _execute(cfg: EvalConfig, cfg_dict: dict, todo, stop=lambda: False):
     pool.shutdown()
 
 
-def _execute_ray(cfg: EvalConfig, cfg_dict: dict, todo, stop=lambda: False):
+def _execute_ray(cfg: EvalConfig, todo, stop=lambda: False):
     try:
         import ray  # heavy, and only for --backend ray
     except ImportError as e:
@@ -617,7 +541,7 @@ def _execute_ray(cfg: EvalConfig, cfg_dict: dict, todo, stop=lambda: False):
         window = max(1, cfg.workers) * 2
         while queue or refs:
             while queue and len(refs) < window and not stop():
-                refs.append(remote.remote(cfg_dict, queue.pop(0)))
+                refs.append(remote.remote(cfg, queue.pop(0)))
             if not refs:
                 break
             ready, refs = ray.wait(refs, num_returns=1)

@@ -30,7 +30,8 @@ from quarc.errors import QuarcError
 from quarc.models.base import Completion, GenerationParams, Message
 from quarc.planners.base import Decision, Observation, Planner, encode_png
 from quarc.planners.grammar import answer_grammar
-from quarc.planners.options import CoTSCSAOptions, ModelPlannerOptions, SCSampleOptions
+from quarc.planners.options import (CONSTRAIN, MAX_REPLANS, PARSE_RETRIES, SAMPLE_TEMPERATURE, SAMPLES, TEMPERATURE, CoTSCSAOptions,
+                                    ModelPlannerOptions, SCSampleOptions)
 from quarc.planners.parsing import ParsedAnswer, display, lettered, parse_answer, sequence_from
 from quarc.planners.prompts import PromptMode, PromptSet, pick_examples, prompt_hash, render_system, render_user
 from quarc.tasks.model import Task
@@ -52,8 +53,8 @@ class ModelPlanner(Planner):
 
     option_schema = ModelPlannerOptions
 
-    def __init__(self, model=None, prompt_dir=None, temperature: float = 0.0, max_tokens: int | None = None,
-                 parse_retries: int = 1, constrain: bool = False, knowledge: bool | None = None):
+    def __init__(self, model=None, prompt_dir=None, temperature: float = TEMPERATURE, max_tokens: int | None = None,
+                 parse_retries: int = PARSE_RETRIES, constrain: bool = CONSTRAIN, knowledge: bool | None = None):
         if model is None:
             raise QuarcError(f"planner {self.name!r} needs a model (for example --model local)")
         self.model = model
@@ -258,7 +259,7 @@ class CoTSCSAPlanner(CoTSCPlanner):
     run_settings = (*CoTSCPlanner.run_settings, "max_replans")
     option_schema = CoTSCSAOptions
 
-    def __init__(self, *args, max_replans: int = 5, on_replan_exhausted: str = "stop", **kw):
+    def __init__(self, *args, max_replans: int = MAX_REPLANS, on_replan_exhausted: str = "stop", **kw):
         super().__init__(*args, **kw)
         if on_replan_exhausted not in ("stop", "execute"):
             raise QuarcError("on_replan_exhausted must be 'stop' or 'execute'")
@@ -329,7 +330,7 @@ class SCSamplePlanner(ModelPlanner):
     run_settings = ("max_tokens", "constrain", "samples")  # it samples at its own temperature
     option_schema = SCSampleOptions
 
-    def __init__(self, *args, samples: int = 5, temperature: float = 0.7, **kw):
+    def __init__(self, *args, samples: int = SAMPLES, temperature: float = SAMPLE_TEMPERATURE, **kw):
         super().__init__(*args, temperature=temperature, **kw)
         self.samples = samples
 

@@ -17,6 +17,18 @@ from pydantic import ConfigDict, Field, ValidationError
 
 from quarc.errors import QuarcError
 from quarc.strict import Strict, one_line, unknown_key_message
+from quarc.world.judge import EXTRA_STEPS
+
+
+#: The planners' defaults, each written here once: the option schemas below, the planner classes
+#: (:mod:`quarc.planners.llm`) and the run configuration (:class:`quarc.eval.runconfig.EvalConfig`)
+#: take them from here.
+TEMPERATURE = 0.0  # greedy answers (the paper's)
+SAMPLE_TEMPERATURE = 0.7  # sc-sample's own: its samples must differ
+MAX_REPLANS = 5  # cot-sc-sa's replans per step (the paper's)
+SAMPLES = 5  # sc-sample's answers per step
+PARSE_RETRIES = 1
+CONSTRAIN = False  # grammar-constrained answers (the run turns them on for the embedded model)
 
 
 class _Options(Strict):
@@ -28,26 +40,26 @@ class _Options(Strict):
 class ModelPlannerOptions(_Options):
     model: Any = None  # an object with ``complete(messages, params)``
     prompt_dir: str | Path | None = None
-    temperature: Annotated[float, Field(ge=0.0, le=2.0)] = 0.0
+    temperature: Annotated[float, Field(ge=0.0, le=2.0)] = TEMPERATURE
     max_tokens: Annotated[int, Field(ge=1)] | None = None
-    parse_retries: Annotated[int, Field(ge=0, le=10)] = 1
-    constrain: bool = False
+    parse_retries: Annotated[int, Field(ge=0, le=10)] = PARSE_RETRIES
+    constrain: bool = CONSTRAIN
     knowledge: bool | None = None  # tell the suite's scene facts (None: the planner's default)
 
 
 class CoTSCSAOptions(ModelPlannerOptions):
-    max_replans: Annotated[int, Field(ge=0, le=100)] = 5
+    max_replans: Annotated[int, Field(ge=0, le=100)] = MAX_REPLANS
     on_replan_exhausted: Literal["stop", "execute"] = "stop"
 
 
 class SCSampleOptions(ModelPlannerOptions):
-    samples: Annotated[int, Field(ge=1, le=100)] = 5
-    temperature: Annotated[float, Field(ge=0.0, le=2.0)] = 0.7
+    samples: Annotated[int, Field(ge=1, le=100)] = SAMPLES
+    temperature: Annotated[float, Field(ge=0.0, le=2.0)] = SAMPLE_TEMPERATURE
 
 
 class OracleOptions(_Options):
     layout: Any = None  # a quarc.world.layout.Layout
-    extra_steps: Annotated[int, Field(ge=0)] = 3
+    extra_steps: Annotated[int, Field(ge=0)] = EXTRA_STEPS
 
 
 class ScriptedOptions(_Options):
