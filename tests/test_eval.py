@@ -1,6 +1,7 @@
 """The evaluation harness: outputs, streaming results, kill-and-resume, workers, Ray."""
 
 import json
+import pickle
 import os
 import random
 import signal
@@ -115,6 +116,23 @@ def test_two_workers_give_the_same_results(tmp_path):
     assert stable(read_results(tmp_path / "one" / "results.jsonl")) == stable(read_results(tmp_path / "two" / "results.jsonl"))
 
 
+def test_selecting_tasks_keeps_nothing_aside_and_the_parents_worker_takes_them_as_given(tmp_path):
+    import pickle
+
+    from quarc.eval import selection
+    from quarc.eval.selection import select_tasks
+    from quarc.eval.worker import Worker
+
+    c = cfg(tmp_path, planners=["reference"], task_ids=["obstacles/2"], paraphrases=2, jitter=2)
+    state = {k: v for k, v in vars(selection).items() if not k.startswith("__")}
+    _, tasks = select_tasks(c)
+    assert {k: v for k, v in vars(selection).items() if not k.startswith("__")} == state  # no cache filled
+    variant = next(t for t in tasks if t.id != t.variant_of)
+    assert Worker(c, tasks).task(0, variant.id) is variant  # the parent's worker: the selected task itself
+    made = pickle.loads(pickle.dumps(Worker(c, tasks))).task(0, variant.id)  # a worker process makes it again
+    assert made is not variant and made == variant
+
+
 def test_ray_backend_on_a_local_instance(tmp_path):
     pytest.importorskip("ray")
     run_eval(cfg(tmp_path / "local", limit=1), log=lambda m: None)
@@ -208,14 +226,15 @@ def _eval_args(*argv):
 
 def test_backend_options_reach_the_model_and_only_answer_changing_ones_are_identity():
     from quarc.apps.eval_commands import config_from_args
-    from quarc.eval.runner import _model_for
+    from quarc.eval.worker import Worker
 
     args = _eval_args("--model", "served-model", "--base-url", "http://127.0.0.1:9/v1", "--timeout", "3",
                       "--max-retries", "0", "--api-key-env", "MY_LAB_KEY", "--model-option", "vision=false",
                       "--cache", "off")
     c = config_from_args(args)
     assert c.model_options == {"timeout": 3.0, "max_retries": 0, "key_env": "MY_LAB_KEY", "vision": False}
-    m = _model_for(c)
+    m = Worker(c).model()
+    assert Worker(c).model() is not m and pickle.loads(pickle.dumps(Worker(c))).cfg == c  # each worker makes its own
     info = m.describe() if hasattr(m, "describe") else {}
     assert m.timeout == 3.0 and m.policy.max_retries == 0, info
     slower = config_from_args(_eval_args("--model", "served-model", "--base-url", "http://127.0.0.1:9/v1",
@@ -256,18 +275,18 @@ def test_eval_against_a_dead_server_records_failures_and_ends(tmp_path, capsys):
 def test_a_worker_gives_its_embedded_model_a_share_of_the_cpus(monkeypatch):
     import os
 
-    from quarc.eval.runner import _init_worker
+    from quarc.eval.worker import share_cpus
     from quarc.models.local import THREADS_ENV, cpu_count
 
     cpus = len(os.sched_getaffinity(0))
     monkeypatch.delenv(THREADS_ENV, raising=False)
-    _init_worker(2)
+    share_cpus(2)
     assert cpu_count() == max(1, cpus // 2)
     monkeypatch.delenv(THREADS_ENV, raising=False)
-    _init_worker(4 * cpus)
+    share_cpus(4 * cpus)
     assert cpu_count() == 1
     monkeypatch.setenv(THREADS_ENV, "3")  # the user's choice stands
-    _init_worker(2)
+    share_cpus(2)
     assert cpu_count() == 3
 
 

@@ -13,7 +13,7 @@ thread, so it needs no lock. The clock and sleep are injectable for tests.
 
 ``pause_file``: the processes of one run (``--workers N``) share their pauses through this file
 (the wall-clock time until which everybody waits); their rpm/tpm budgets are split between them
-instead (:func:`quarc.eval.runner._model_for`).
+instead (:meth:`quarc.eval.worker.Worker.model`).
 """
 
 from __future__ import annotations
