@@ -301,6 +301,38 @@ def test_bench_sweep_against_the_loopback_server(tmp_path):
     assert 0 < r["episodes_per_minute"] and 0 < r["ratio"] <= 1.1
 
 
+def test_bench_sweep_runs_each_level_and_stops_one_over_the_memory_limit(tmp_path):
+    from quarc.apps.bench_sweep import bench_sweep_levels  # starts a process per level
+
+    kw = dict(latency_s=0.02, sim="symbolic", image_size=None, limit=1)
+    r = bench_sweep_levels([2, 5], **kw)
+    assert [x["in_flight"] for x in r["levels"]] == [2, 5] and r["cores"] >= 1
+    for x in r["levels"]:
+        assert x["episodes"] == 5 and x["successes"] == 5 and x["cpu_s_per_episode"] > 0
+        lower = min(x["model_bound_episodes_per_minute"], x["cpu_bound_episodes_per_minute"])
+        assert x["ratio_to_lower_bound"] == pytest.approx(x["episodes_per_minute"] / lower, abs=0.002)
+        assert x["cpu_bound_episodes_per_minute"] == pytest.approx(
+            x["cores"] * 60 / x["cpu_s_per_episode"], rel=0.01)
+        assert x["call_latency_s_mean"] >= 0.02 and x["harness_s_per_episode"] is not None
+    r = bench_sweep_levels([2, 5], max_rss_mb=1.0, **kw)  # no process fits in 1 MB: stopped, the next not run
+    first, second = r["levels"]
+    assert "resident memory passed 1 MB" in first["stopped"] and "episodes_per_minute" not in first
+    assert second["stopped"].startswith("not run: the level at 2 was stopped")
+    with pytest.raises(QuarcError, match="distinct"):
+        bench_sweep_levels([2, 2], **kw)
+
+
+@pytest.mark.parametrize("text", ["0", "abc", "32,32", "32,,64", "32,-1", ""])
+def test_the_sweep_levels_are_distinct_whole_numbers(text, capsys):
+    from quarc.apps.cli import build_parser
+
+    with pytest.raises(SystemExit) as e:
+        build_parser().parse_args(["bench", "sweep", "--concurrency", text])
+    err = capsys.readouterr().err.strip()
+    assert e.value.code == 2 and len(err.splitlines()) == 1 and "--concurrency" in err, err
+    assert build_parser().parse_args(["bench", "sweep", "--concurrency", "32,64,128,256"]).concurrency == [32, 64, 128, 256]
+
+
 def test_the_processes_of_a_run_share_a_pause(tmp_path):
     c1, c2 = _Clock(), _Clock()
     wall = [1000.0]

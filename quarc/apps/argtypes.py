@@ -28,6 +28,17 @@ def positive_int(text: str) -> int:
     return _int(text, 1, "a whole number >= 1")
 
 
+def positive_int_list(text: str) -> list[int]:
+    """``32,64,128``: distinct whole numbers >= 1, in the order given."""
+    parts = [t.strip() for t in str(text).split(",")]
+    what = "a whole number >= 1 or a list of distinct ones (e.g. 32,64,128)"
+    out = [_int(t, 1, what) if t else _int(text, 1, what) for t in parts]
+    dup = sorted({v for v in out if out.count(v) > 1})
+    if dup:
+        raise argparse.ArgumentTypeError(f"must be {what}, got {text!r} ({', '.join(map(str, dup))} twice)")
+    return out
+
+
 def non_negative_int(text: str) -> int:
     return _int(text, 0, "a whole number >= 0")
 

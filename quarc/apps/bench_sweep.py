@@ -15,13 +15,27 @@ written:
   held before the run, per episode in flight (every worker process counted);
 - ``cpu_s_per_episode``: CPU seconds of the run's processes and the server per episode, and
   ``cpu_bound_episodes_per_minute``: what the machine's cores allow at that cost (the harness's
-  own bound; on a machine shared with other jobs the measured rate falls below both).
+  own bound; on a machine shared with other jobs the measured rate falls below both), and
+  ``ratio_to_lower_bound``: the rate over the lower of the two bounds;
+- ``call_latency_s_mean``: the time a model call took as the planner saw it (the server's
+  ``latency_s`` plus the client's and the event loop's share), and ``harness_s_per_episode``: an
+  episode's wall time minus its calls' (scene, skills, images, prompts, and the waits for a
+  core or the GIL among them): where an episode's time goes besides the model.
+
+:func:`bench_sweep_levels` runs one sweep per level of ``concurrency`` (``--concurrency
+32,64,128,256``), each in a fresh process (so that one level's memory is not the next one's),
+and stops a level whose resident memory passes ``max_rss_mb`` (or would, by the MB per episode
+of the level before it): such a level is reported as stopped, with why, and no higher one runs.
 """
 
 from __future__ import annotations
 
+import contextlib
 import heapq
+import json
+import multiprocessing as mp
 import os
+import signal
 import selectors
 import subprocess
 import sys
@@ -133,9 +147,39 @@ def model_bound_makespan(calls: list[int], latency_s: float, slots: int) -> floa
     return end
 
 
+def usable_cores() -> int:
+    """The cores this process may run on (its affinity; all of the machine's otherwise)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def time_split(out: Path, rows: list[dict]) -> dict:
+    """Where the episodes' wall time went, from their traces: per model call as the planner saw
+    it, and per episode apart from its calls (of which the skills' and the images' share)."""
+    lat, rest, exe, ren = [], [], [], []
+    for r in rows:
+        if not r.get("trace"):
+            continue
+        t = json.loads((out / r["trace"]).read_text())
+        calls = [c.get("latency_s") or 0.0 for s in t["steps"] for c in (s.get("trace") or {}).get("calls", [])]
+        lat += calls
+        rest.append(r["wall_s"] - sum(calls))
+        exe.append(sum(s.get("exec_s") or 0.0 for s in t["steps"]))
+        ren.append(sum(s.get("render_s") or 0.0 for s in t["steps"]))
+
+    def mean(xs):
+        return round(sum(xs) / len(xs), 3) if xs else None
+
+    return {"call_latency_s_mean": mean(lat), "call_latency_s_max": round(max(lat), 3) if lat else None,
+            "harness_s_per_episode": mean(rest), "skill_s_per_episode": mean(exe), "render_s_per_episode": mean(ren)}
+
+
 def bench_sweep(latency_s: float = 2.0, concurrency: int = 32, workers: int = 1, planner: str = "cot-sc-sa",
                 tasks: str = "quarc", limit: int | None = None, sim: str = "mujoco", physics: str = "fast",
                 image_size=(960, 540), out: str | None = None, log=print) -> dict:
+    load0 = os.getloadavg()
     server, url = start_server(latency_s, tasks)
     tmp = None
     try:
@@ -154,6 +198,7 @@ def bench_sweep(latency_s: float = 2.0, concurrency: int = 32, workers: int = 1,
             wall = (Path(out) / "results.jsonl").stat().st_mtime - t0
         load = os.getloadavg()
         rows = list(read_results(Path(out) / "results.jsonl"))
+        split = time_split(Path(out), rows)
     finally:
         server.terminate()
         try:
@@ -168,9 +213,11 @@ def bench_sweep(latency_s: float = 2.0, concurrency: int = 32, workers: int = 1,
         raise QuarcError(f"{len(errors)} episode(s) of the sweep ended in errors (the first: {errors[0]['error']})")
     n = len(rows)
     in_flight = workers * concurrency
+    cores = usable_cores()
     calls = [int(r["model_calls"]) for r in rows]
     bound = n / model_bound_makespan(calls, latency_s, in_flight) * 60 if n else 0.0
     rate = n / wall * 60 if wall > 0 else 0.0
+    cpu_bound = cores * 60 * n / cpu if cpu > 0 else 0.0
     return {
         "episodes_per_minute": round(rate, 2), "model_bound_episodes_per_minute": round(bound, 2),
         "ratio": round(rate / bound, 3) if bound else None, "in_flight": in_flight, "latency_s": latency_s,
@@ -181,6 +228,118 @@ def bench_sweep(latency_s: float = 2.0, concurrency: int = 32, workers: int = 1,
         "rss_before_mb": round(mem.base, 1), "planner": planner, "sim": sim, "physics": physics if takes_setting(sim, "physics") else None,
         "image_size": list(image_size) if image_size else None, "tasks": tasks, "limit_per_category": limit,
         "load_average_after": [round(x, 2) for x in load], "machine": machine(),
-        "not_run": summary.get("not_run", 0), "cpu_s_per_episode": round(cpu / max(1, n), 2),
-        "cpu_bound_episodes_per_minute": round((os.cpu_count() or 1) * 60 * n / cpu, 2) if cpu > 0 else None,
+        "not_run": summary.get("not_run", 0), "cpu_s_per_episode": round(cpu / max(1, n), 3),
+        "cores": cores, "cpu_bound_episodes_per_minute": round(cpu_bound, 2) if cpu_bound else None,
+        "ratio_to_lower_bound": round(rate / min(bound, cpu_bound), 3) if bound and cpu_bound else None,
+        "bound_by": ("model" if bound <= cpu_bound else "cpu") if bound and cpu_bound else None,
+        "load_average_before": [round(x, 2) for x in load0], **split,
     }
+
+
+#: Resident memory at which a level of :func:`bench_sweep_levels` is stopped (~16 GB, a laptop's).
+MAX_RSS_MB = 16 * 1024
+
+
+def _tree(pid: int) -> list[int]:
+    """``pid`` and every process below it (a level's run, its server, its worker processes)."""
+    out, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        out.append(p)
+        try:
+            threads = list(Path(f"/proc/{p}/task").iterdir())
+        except OSError:  # ended meanwhile
+            continue
+        for task in threads:
+            try:
+                todo += [int(k) for k in (task / "children").read_text().split()]
+            except OSError:
+                pass
+    return out
+
+
+def _level_main(kw: dict, conn) -> None:
+    try:
+        conn.send(("ok", bench_sweep(**kw)))
+    except QuarcError as e:
+        conn.send(("error", str(e)))
+    except BaseException as e:  # noqa: BLE001 - said by the parent, whose level it is
+        conn.send(("error", f"{type(e).__name__}: {e}"))
+    finally:
+        conn.close()
+
+
+def _run_level(kw: dict, max_rss_mb: float, poll_s: float = 0.5) -> dict:
+    """One level in a fresh spawned process, watched: killed (it and its children) once their
+    resident memory passes ``max_rss_mb``."""
+    ctx = mp.get_context("spawn")
+    recv, send = ctx.Pipe(duplex=False)
+    p = ctx.Process(target=_level_main, args=(kw, send), daemon=False)
+    p.start()
+    send.close()
+    peak, t0 = 0.0, time.monotonic()
+    try:
+        while not recv.poll(poll_s):
+            if not p.is_alive():
+                break
+            pids = _tree(p.pid)
+            rss = sum(_rss_mb(q) for q in pids)
+            peak = max(peak, rss)
+            if rss > max_rss_mb:
+                for q in reversed(pids):  # its own processes only, by id
+                    with contextlib.suppress(ProcessLookupError):
+                        os.kill(q, signal.SIGKILL)
+                p.join(10)
+                return {"stopped": f"resident memory passed {max_rss_mb:.0f} MB ({rss:.0f} MB) "
+                                   f"{time.monotonic() - t0:.0f} s into the level", "peak_rss_mb": round(peak, 1)}
+        status, res = recv.recv() if recv.poll(0) else ("error", f"the level's process ended (exit {p.exitcode})")
+    except EOFError:
+        status, res = "error", f"the level's process ended (exit {p.exitcode})"
+    finally:
+        p.join(30)
+        if p.is_alive():
+            p.kill()
+            p.join(5)
+        recv.close()
+    if status != "ok":
+        raise QuarcError(f"the sweep at {kw.get('concurrency')} in flight per worker: {res}")
+    return res
+
+
+def bench_sweep_levels(levels: list[int], max_rss_mb: float = MAX_RSS_MB, log=lambda m: None, **kw) -> dict:
+    """:func:`bench_sweep` at each number of episodes in flight per worker in ``levels``, each in a
+    fresh process. A level that passes ``max_rss_mb``, or would by the memory per episode of the
+    level before it, is stopped and said; no higher level runs after it."""
+    if not levels or len(set(levels)) != len(levels) or any(int(k) < 1 for k in levels):
+        raise QuarcError(f"the levels of a sweep are distinct whole numbers >= 1, got {levels}")
+    out, stopped = [], None
+    for k in levels:
+        entry = {"concurrency": k, "in_flight": k * kw.get("workers", 1)}
+        if stopped is not None:
+            out.append({**entry, "stopped": f"not run: {stopped}"})
+            continue
+        if out and out[-1].get("mb_per_episode") is not None:
+            prev = out[-1]
+            need = prev["rss_before_mb"] + prev["mb_per_episode"] * entry["in_flight"]
+            if need > max_rss_mb:
+                stopped = (f"at {prev['mb_per_episode']:g} MB per episode in flight (measured at "
+                           f"{prev['in_flight']}) {entry['in_flight']} would need ~{need:.0f} MB, over {max_rss_mb:.0f}")
+                out.append({**entry, "stopped": stopped})
+                log(f"{k} in flight: {stopped}")
+                continue
+        res = _run_level({**kw, "concurrency": k}, max_rss_mb)
+        if "stopped" in res:
+            stopped = f"the level at {k} was stopped: {res['stopped']}"
+            log(f"{k} in flight: {res['stopped']}")
+        else:
+            log(level_line(res))
+        out.append({**entry, **res})
+    return {"levels": out, "max_rss_mb": max_rss_mb, "cores": usable_cores(), "machine": machine()}
+
+
+def level_line(r: dict) -> str:
+    """One level, as the command prints it."""
+    return (f"{r['in_flight']} in flight: {r['episodes_per_minute']} episodes/min, model-bound "
+            f"{r['model_bound_episodes_per_minute']} ({r['ratio']:.0%}), CPU-bound {r['cpu_bound_episodes_per_minute']} "
+            f"({r['cpu_s_per_episode']} CPU-s per episode on {r['cores']} cores): {r['ratio_to_lower_bound']:.0%} of "
+            f"the lower; {r['mb_per_episode']} MB per episode, peak RSS {r['peak_rss_mb'] / 1024:.1f} GB")

@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 from quarc.apps.argtypes import (add_robustness_arguments, image_size, non_negative_int, output_dir, output_file,
-                                 positive_float, positive_int, temperature, variant_count)
+                                 positive_float, positive_int, positive_int_list, temperature, variant_count)
 from quarc.apps.bench_files import bench_files
 from quarc.apps.bench_loop import bench_loop
 from quarc.apps.demo import run_demo
@@ -99,7 +99,10 @@ def add_parsers(sub, bench_sub) -> None:
                              "against what the latency alone allows")
     w.add_argument("--json", default="-", type=output_file, help="output path or - (default)")
     w.add_argument("--latency", type=positive_float, default=2.0, help="seconds the server takes per answer (default 2)")
-    w.add_argument("--concurrency", type=positive_int, default=32, help="episodes in flight per worker (default 32)")
+    w.add_argument("--concurrency", type=positive_int_list, default=[32], metavar="K[,K...]",
+                   help="episodes in flight per worker, or several levels, one sweep each (32,64,128,256; default 32)")
+    w.add_argument("--max-rss-gb", type=positive_float, default=16.0,
+                   help="stop a level whose resident memory passes this (or would, by the level before; default 16)")
     w.add_argument("--workers", type=positive_int, default=1, help="worker processes (default 1)")
     w.add_argument("--planner", default="cot-sc-sa")
     w.add_argument("--tasks", default="quarc")
@@ -271,16 +274,15 @@ def cmd_bench_loop(args) -> int:
 
 
 def cmd_bench_sweep(args) -> int:
-    from quarc.apps.bench_sweep import bench_sweep  # starts a server process; only for this command
+    from quarc.apps.bench_sweep import bench_sweep_levels  # starts a server process; only for this command
 
     if args.physics != "fast" and not takes_setting(args.sim, "physics"):
         raise QuarcError(f"--physics {args.physics} is a MuJoCo setting; the {args.sim} world takes no physics setting")
-    res = bench_sweep(latency_s=args.latency, concurrency=args.concurrency, workers=args.workers, planner=args.planner,
-                      tasks=args.tasks, limit=args.limit, sim=args.sim, physics=args.physics,
-                      image_size=args.image_size)
+    res = bench_sweep_levels(args.concurrency, max_rss_mb=args.max_rss_gb * 1024, latency_s=args.latency,
+                             workers=args.workers, planner=args.planner, tasks=args.tasks, limit=args.limit, sim=args.sim,
+                             physics=args.physics, image_size=args.image_size,
+                             log=lambda m: print(m, file=sys.stderr, flush=True))
     _print_json(res, args.json)
-    print(f"{res['episodes_per_minute']} episodes/min against {res['model_bound_episodes_per_minute']} model-bound "
-          f"({res['ratio']:.0%}) with {res['in_flight']} in flight at {res['latency_s']:g} s", file=sys.stderr)
     return 0
 
 
