@@ -236,7 +236,6 @@ def test_a_pause_holds_everybody():
     (dict(model="local", base_url=None), "only acts on a model behind a server"),
     (dict(model="scripted:a", base_url=None), "only acts on a model behind a server"),
     (dict(planners=["oracle"], base_url=None, model_options={}), "only acts on a model behind a server"),
-    (dict(backend="ray"), "--backend ray"),
 ])
 def test_concurrency_that_would_do_nothing_is_refused(tmp_path, kw, needle):
     cfg = _cfg("http://127.0.0.1:9/v1", tmp_path / "x", concurrency=4, **kw)
@@ -253,7 +252,8 @@ def test_rate_limits_of_a_model_in_the_process_are_refused(tmp_path):
 
 def test_concurrency_defaults_to_several_only_for_a_model_behind_a_server(tmp_path):
     assert concurrency(_cfg("http://127.0.0.1:9/v1", tmp_path)) == DEFAULT_SERVER_CONCURRENCY > 1
-    assert concurrency(_cfg("http://127.0.0.1:9/v1", tmp_path, backend="ray")) == 1
+    assert concurrency(_cfg("http://127.0.0.1:9/v1", tmp_path, backend="ray")) == DEFAULT_SERVER_CONCURRENCY
+    check_config(_cfg("http://127.0.0.1:9/v1", tmp_path / "r", backend="ray", concurrency=4))  # per Ray worker
     assert concurrency(_cfg("http://127.0.0.1:9/v1", tmp_path, planners=["oracle"])) == 1
     assert concurrency(_cfg("http://127.0.0.1:9/v1", tmp_path, concurrency=16)) == 16
     assert concurrency(_cfg(None, tmp_path, model="local", base_url=None)) == 1
@@ -313,7 +313,7 @@ def test_bench_sweep_runs_each_level_and_stops_one_over_the_memory_limit(tmp_pat
         assert x["ratio_to_lower_bound"] == pytest.approx(x["episodes_per_minute"] / lower, abs=0.002)
         assert x["cpu_bound_episodes_per_minute"] == pytest.approx(
             x["cores"] * 60 / x["cpu_s_per_episode"], rel=0.01)
-        assert x["call_latency_s_mean"] >= 0.02 and x["harness_s_per_episode"] is not None
+        assert x["call_latency_s_mean"] >= 0.02 and x["harness_s_per_episode"] is not None and x["cores_used"] > 0
     r = bench_sweep_levels([2, 5], max_rss_mb=1.0, **kw)  # no process fits in 1 MB: stopped, the next not run
     first, second = r["levels"]
     assert "resident memory passed 1 MB" in first["stopped"] and "episodes_per_minute" not in first

@@ -16,7 +16,9 @@ written:
 - ``cpu_s_per_episode``: CPU seconds of the run's processes and the server per episode, and
   ``cpu_bound_episodes_per_minute``: what the machine's cores allow at that cost (the harness's
   own bound; on a machine shared with other jobs the measured rate falls below both), and
-  ``ratio_to_lower_bound``: the rate over the lower of the two bounds;
+  ``ratio_to_lower_bound``: the rate over the lower of the two bounds; ``cores_used``: the run's
+  CPU seconds over its wall time (below ``cores`` while it waits, or gets less than the machine:
+  ``cores_used x 60 / cpu_s_per_episode`` is the rate the CPU it got allows);
 - ``call_latency_s_mean``: the time a model call took as the planner saw it (the server's
   ``latency_s`` plus the client's and the event loop's share), and ``harness_s_per_episode``: an
   episode's wall time minus its calls' (scene, skills, images, prompts, and the waits for a
@@ -229,7 +231,8 @@ def bench_sweep(latency_s: float = 2.0, concurrency: int = 32, workers: int = 1,
         "image_size": list(image_size) if image_size else None, "tasks": tasks, "limit_per_category": limit,
         "load_average_after": [round(x, 2) for x in load], "machine": machine(),
         "not_run": summary.get("not_run", 0), "cpu_s_per_episode": round(cpu / max(1, n), 3),
-        "cores": cores, "cpu_bound_episodes_per_minute": round(cpu_bound, 2) if cpu_bound else None,
+        "cores": cores, "cores_used": round(cpu / wall, 2) if wall > 0 else None,
+        "cpu_bound_episodes_per_minute": round(cpu_bound, 2) if cpu_bound else None,
         "ratio_to_lower_bound": round(rate / min(bound, cpu_bound), 3) if bound and cpu_bound else None,
         "bound_by": ("model" if bound <= cpu_bound else "cpu") if bound and cpu_bound else None,
         "load_average_before": [round(x, 2) for x in load0], **split,
@@ -341,5 +344,5 @@ def level_line(r: dict) -> str:
     """One level, as the command prints it."""
     return (f"{r['in_flight']} in flight: {r['episodes_per_minute']} episodes/min, model-bound "
             f"{r['model_bound_episodes_per_minute']} ({r['ratio']:.0%}), CPU-bound {r['cpu_bound_episodes_per_minute']} "
-            f"({r['cpu_s_per_episode']} CPU-s per episode on {r['cores']} cores): {r['ratio_to_lower_bound']:.0%} of "
+            f"({r['cpu_s_per_episode']} CPU-s per episode on {r['cores']} cores, {r['cores_used']} used): {r['ratio_to_lower_bound']:.0%} of "
             f"the lower; {r['mb_per_episode']} MB per episode, peak RSS {r['peak_rss_mb'] / 1024:.1f} GB")
