@@ -43,6 +43,7 @@ class ReferenceServer(ThreadingHTTPServer):
         self.latency_s = float(latency_s)
         self.lock = threading.Lock()
         self.requests = 0
+        self.in_flight = self.peak_in_flight = 0  # requests being answered at once (the most of them so far)
         super().__init__((host, port), _Handler)
 
     @property
@@ -84,9 +85,16 @@ class _Handler(BaseHTTPRequestHandler):
             self._send(400, {"error": {"message": f"not a planner prompt of the suite: {type(e).__name__}: {e}",
                                        "type": "invalid_request_error"}})
             return
-        with self.server.lock:
-            self.server.requests += 1
-        time.sleep(max(0.0, self.server.latency_s - (time.monotonic() - t0)))
+        srv = self.server
+        with srv.lock:
+            srv.requests += 1
+            srv.in_flight += 1
+            srv.peak_in_flight = max(srv.peak_in_flight, srv.in_flight)
+        try:
+            time.sleep(max(0.0, srv.latency_s - (time.monotonic() - t0)))
+        finally:
+            with srv.lock:
+                srv.in_flight -= 1
         self._send(200, {"id": "chatcmpl-reference", "object": "chat.completion", "created": int(time.time()),
                          "model": MODEL_NAME,
                          "choices": [{"index": 0, "message": {"role": "assistant", "content": c.text},

@@ -145,14 +145,14 @@ DEFAULT_SERVER_CONCURRENCY = 8
 
 def concurrency(c) -> int:
     """Episodes in flight per worker: ``c.concurrency`` if given; else
-    :data:`DEFAULT_SERVER_CONCURRENCY` for model planners behind a server on the local backend,
-    and 1 for everything that computes in the process (the embedded, replayed and scripted models,
-    model-free planners: threads would only share its cores) and for ``--backend ray`` (each
-    episode is a Ray task). With more than one in flight, a dead server still stops the run after
+    :data:`DEFAULT_SERVER_CONCURRENCY` for model planners behind a server (per local worker
+    process, or per Ray worker: :mod:`quarc.eval.ray_backend`), and 1 for everything that
+    computes in the process (the embedded, replayed and scripted models, model-free planners:
+    threads would only share its cores). With more than one in flight, a dead server still stops the run after
     ``stop_after_unreachable`` episodes, and the ones already in flight end as errors."""
     if c.concurrency is not None:
         return c.concurrency
-    if getattr(c, "backend", "local") == "local" and waits_on_server(c):
+    if waits_on_server(c):
         return DEFAULT_SERVER_CONCURRENCY
     return 1
 
@@ -178,9 +178,6 @@ def idle_options(c: RunConfig) -> list[str]:
         if not waits_on_server(c):
             out.append(f"--concurrency {c.concurrency} only acts on a model behind a server (an OpenAI-compatible "
                        f"--model or --base-url); {c.model!r} with {', '.join(c.planners)} computes in the process")
-        elif c.backend == "ray":
-            out.append("--concurrency acts on the local backend; with --backend ray each episode is a Ray task "
-                       "(use --workers)")
     for flag, k in (("--paraphrases", c.paraphrases), ("--jitter", c.jitter)):
         if k == 1:
             out.append(f"{flag} 1 runs only the task's own {'phrasing' if flag == '--paraphrases' else 'layout'}; "

@@ -552,8 +552,10 @@ def _execute(cfg: EvalConfig, cfg_dict: dict, todo, stop=lambda: False):
     interrupt loses at most those): :mod:`quarc.eval.inflight`."""
     if not todo:
         return
-    if cfg.backend == "ray":
-        yield from _execute_ray(cfg, cfg_dict, todo, stop)
+    if cfg.backend == "ray":  # several episodes in flight per Ray worker: quarc.eval.ray_backend
+        from quarc.eval.ray_backend import execute_ray
+
+        yield from execute_ray(cfg, cfg_dict, todo, stop)
         return
     if cfg.backend != "local":
         raise QuarcError(f"unknown backend {cfg.backend!r} (local or ray)")
