@@ -18,7 +18,7 @@ from quarc.eval.ray_backend import in_ray_actors  # noqa: E402
 
 cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the workers cannot import this test module
 
-_LOCK = threading.Lock()
+_STATE: dict = {}  # in the worker: its lock, made there (a lock is not pickled)
 _NOW = [0, 0]  # in flight in this process, the most at once
 
 
@@ -29,32 +29,21 @@ def _slow(key, marker=None):
         open(marker, "w").close()
         time.sleep(0.2)
         os._exit(1)
-    with _LOCK:
+    lock = _STATE.setdefault("lock", threading.Lock())  # atomic: one lock per process
+    with lock:
         _NOW[0] += 1
         _NOW[1] = max(_NOW[1], _NOW[0])
     time.sleep(0.4)
-    with _LOCK:
+    with lock:
         _NOW[0] -= 1
         return {"key": key, "pid": os.getpid(), "peak": _NOW[1]}
 
 
 @pytest.fixture(scope="module")
 def local_ray():
-    from ray_cluster import LoopbackCluster  # fixed ports: no waiting for the agents' port files
-
-    with LoopbackCluster(1, cpus_per_node=2) as cluster:
-        env = {k: os.environ.get(k) for k in ("RAY_AUTH_MODE", "RAY_AUTH_TOKEN", "RAY_USAGE_STATS_ENABLED")}
-        os.environ.update({k: cluster.env[k] for k in env})
-        ray.init(address=cluster.address, log_to_driver=False)
-        try:
-            yield
-        finally:
-            ray.shutdown()
-            for k, v in env.items():
-                if v is None:
-                    os.environ.pop(k, None)
-                else:
-                    os.environ[k] = v
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    yield
+    ray.shutdown()
 
 
 @pytest.mark.slow  # a Ray instance takes seconds to start
