@@ -103,19 +103,6 @@ class Worker:
             raise QuarcError(f"{task_id} is no variant of this run") from None
 
 
-#: The worker of each run in a process that runs one episode per call (a Ray task): its model is
-#: made once per process, as in a worker of the local pool.
-_PROCESS_WORKERS: dict[str, Worker] = {}
-_PROCESS_LOCK = threading.Lock()
-
-
-def run_in_process(cfg: EvalConfig, key) -> dict:
-    """:func:`run_one` of ``key`` by this process's worker of the run ``cfg``."""
-    with _PROCESS_LOCK:
-        worker = _PROCESS_WORKERS.setdefault(cfg.model_dump_json(), Worker(cfg))
-    return worker(key)
-
-
 def share_cpus(workers: int) -> None:
     """An embedded model in a worker process gets its share of the CPUs (``$QUARC_THREADS``, unless
     set), so that the workers' llama.cpp threads do not outnumber the cores."""
