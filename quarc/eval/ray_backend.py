@@ -61,7 +61,7 @@ def in_ray_actors(run: Callable, todo: Iterable, workers: int, per_worker: int, 
     records errors as rows). No new key starts once ``stop()`` is true. Starts a local Ray
     instance unless one is running or ``address`` names a cluster."""
     ray = _ray()
-    from ray.exceptions import ActorDiedError, ActorUnavailableError, RayActorError
+    from ray.exceptions import ActorDiedError, ActorUnavailableError, RayActorError  # with ray itself, only for --backend ray
 
     lost_errors = (RayActorError, ActorDiedError, ActorUnavailableError)
     started = False
