@@ -30,6 +30,7 @@ from pathlib import Path
 from quarc.errors import Interrupted, QuarcError, Terminated
 from quarc.eval.breaker import CircuitBreaker
 from quarc.eval.inflight import in_processes, in_threads
+from quarc.eval import pool as world_pool
 from quarc.eval.episode import run_episode
 from quarc.eval.robustness import robustness, robustness_fields
 from quarc.eval.live import LiveEpisode, run_marker
@@ -52,7 +53,6 @@ from quarc.suites.variants import expand, expand_all
 from quarc.tasks.model import Category
 from quarc.tasks.variants import SEP, base_id
 from quarc.world.worlds import WORLDS
-from quarc.world.worlds import create_for_run as create_world
 
 #: Fields that decide which episodes a run holds; a resumed run must match them.
 _IDENTITY = ("tasks", "planners", "model", "base_url", "categories", "task_ids", "limit", "seeds", "sim", "physics",
@@ -266,7 +266,7 @@ def _run_one(cfg_dict: dict, key: tuple[str, str, int]) -> dict:
     ran = False
     try:
         planner, model = _planner(cfg, planner_name)
-        world = create_world(cfg.sim, task, {"physics": cfg.physics})
+        world = world_pool.world_for(cfg.sim, task, {"physics": cfg.physics}, video=cfg.video)
         img_dir = out / "images" / file_id(eid)
 
         def sink(step: int, png: bytes) -> str:
@@ -543,6 +543,7 @@ def _warm(cfg_dict: dict) -> None:
 def _threaded_worker_start(workers: int, cfg_dict: dict) -> None:
     _worker_start(workers)
     _warm(cfg_dict)
+    world_pool.activate(max(1, cpu_count() // max(1, workers)))  # the worlds its episodes share
 
 
 def _execute(cfg: EvalConfig, cfg_dict: dict, todo, stop=lambda: False):
@@ -560,7 +561,8 @@ def _execute(cfg: EvalConfig, cfg_dict: dict, todo, stop=lambda: False):
     k = concurrency(cfg)
     if cfg.workers <= 1 and k > 1:
         _warm(cfg_dict)
-        yield from in_threads(functools.partial(run_one, cfg_dict), todo, k, stop)
+        with world_pool.serving(cpu_count()):  # one world per core, shared by the episodes in flight
+            yield from in_threads(functools.partial(run_one, cfg_dict), todo, k, stop)
         return
     if k > 1:
         yield from in_processes(functools.partial(run_one, cfg_dict), todo, cfg.workers, k, stop,

@@ -14,6 +14,7 @@ moves the balls with the skills (:mod:`quarc.sim.food`) and simulates everything
 
 from __future__ import annotations
 
+import copy
 import time
 from dataclasses import replace
 
@@ -62,6 +63,7 @@ class MujocoWorld:
     renders = True  # render() returns the camera image
     records_video = True  # record_video() / stop_video(): --video
     run_settings = ("physics",)  # what it takes of a run's settings (quarc.world.worlds.create_for_run)
+    saves_state = True  # save_state() / restore_state(): a pool of worlds serves many episodes (quarc.eval.pool)
 
     def __init__(self, task: Task, physics: str = "fast", width: int | None = None, height: int | None = None,
                  cfg: SceneConfig | None = None, video: str | None = None, video_fps: int = 25,
@@ -172,6 +174,47 @@ class MujocoWorld:
             self._renderer.close()
             self._renderer = None
 
+    # -- saving and restoring (quarc.eval.pool) ------------------------------------------------------
+    def _pinned(self) -> dict:
+        """What a saved state leaves out, by name: what a world built for the same task and physics
+        holds the same (compiled models, handles, reach engine, renderer), and the MuJoCo data,
+        saved apart (:func:`_save_data`). The episode's faults are the pool's to give back."""
+        sim = self.sim
+        return {"world": self, "task": self.task, "cfg": self.cfg, "layout": self.layout, "scene": self.scene,
+                "ik": self.ik, "model": sim.m, "data": sim.d, "drawn": sim.drawn, "drawn_data": sim.drawn_data,
+                "handles": sim.h, "renderer": self._renderer, "contype": self._contype,
+                "conaffinity": self._conaffinity}
+
+    def save_state(self) -> "_Saved":
+        """All that an episode needs to go on exactly from here in another world built for the same
+        task and physics (:meth:`restore_state`): the MuJoCo data of the scene and of the drawn
+        balls, the model's fields the skills change (welds, collision masks), and the world's own
+        bookkeeping (spills, loads, door, events, the robot's targets...), without the scene."""
+        if self._video is not None:
+            raise RuntimeError("a world that records a video cannot be saved")
+        pins = {k: _Pin(k) for k, v in self._pinned().items() if v is not None}
+        memo = {id(v): pins[k] for k, v in self._pinned().items() if v is not None}
+        own = {k: v for k, v in self.__dict__.items() if k not in _NOT_SAVED}
+        m = self.sim.m
+        return _Saved(copy.deepcopy(own, memo), tuple(pins.values()), _save_data(m, self.sim.d),
+                      _save_data(self.sim.drawn, self.sim.drawn_data) if self.sim.drawn_data is not None else None,
+                      {f: getattr(m, f).copy() for f in _MODEL_FIELDS})
+
+    def restore_state(self, saved: "_Saved") -> None:
+        """Put this world (built for the task and physics of the saved one) in the state of
+        :meth:`save_state`; what follows is what would have followed in the saved world."""
+        m, d, faults = self.sim.m, self.sim.d, self.faults
+        pinned = self._pinned()
+        memo = {id(p): pinned[p.name] for p in saved.pins}
+        self.__dict__.update(copy.deepcopy(saved.own, memo))
+        self.faults = faults
+        for f, v in saved.model.items():
+            getattr(m, f)[:] = v
+        _load_data(m, d, saved.data)
+        if saved.drawn is not None:
+            _load_data(self.sim.drawn, self.sim.drawn_data, saved.drawn)
+        self.sim._ball_blocks = self.sim._block_views()  # views into the data's positions and velocities
+
     # -- video --------------------------------------------------------------------------------------
     @property
     def renderer(self) -> Renderer | None:
@@ -198,3 +241,78 @@ class MujocoWorld:
         if self.sim.sim_time + 1e-9 >= self._video_next:
             self._video.add(self.render(*self._video.size))
             self._video_next += 1.0 / self._video.fps
+
+
+#: Attributes of a world that its saved state leaves out (pinned, or the episode's).
+_NOT_SAVED = ("task", "cfg", "layout", "scene", "ik", "_renderer", "_video", "faults", "_contype", "_conaffinity")
+#: The model's fields that the skills change (welds' poses; collision masks while a bowl is carried).
+_MODEL_FIELDS = ("eq_data", "geom_contype", "geom_conaffinity")
+
+
+class _Pin:
+    """A place holder, in a saved world, for an object the restoring world has its own of."""
+
+    def __init__(self, name: str):
+        self.name = name
+
+    def __deepcopy__(self, memo):
+        return memo.get(id(self), self)
+
+
+class _Saved:
+    __slots__ = ("own", "pins", "data", "drawn", "model")
+
+    def __init__(self, own, pins, data, drawn, model):
+        self.own, self.pins, self.data, self.drawn, self.model = own, pins, data, drawn, model
+
+
+_DATA_FIELDS: dict = {}  # the model's sizes -> the names of its data's fixed-size arrays
+_STATE = mujoco.mjtState.mjSTATE_INTEGRATION
+
+
+def _fixed_arrays(m) -> tuple[str, ...]:
+    """The arrays of an MjData of ``m`` that do not live in its arena (their size is the model's:
+    positions, velocities, derived poses, the islands asleep...); the arena's (contacts,
+    constraints), empty in a new MjData, are made again from the state (:func:`_load_data`)."""
+    key = (m.nq, m.nv, m.nu, m.na, m.nbody, m.ngeom, m.nsite, m.nmocap, m.neq, m.ntendon, m.nsensordata)
+    names = _DATA_FIELDS.get(key)
+    if names is None:
+        d = mujoco.MjData(m)
+        names = _DATA_FIELDS[key] = tuple(n for n in dir(d) if not n.startswith("_")
+                                          and isinstance(getattr(d, n, None), np.ndarray) and getattr(d, n).size)
+    return names
+
+
+def _save_data(m, d) -> tuple:
+    """``d``'s MuJoCo state (``mj_getState``, the integration spec: time, positions, velocities,
+    actuation, controls, applied forces, equality activations, mocap poses, warm start) and a
+    copy of its fixed-size arrays (derived quantities and the sleeping islands, which no state
+    spec of MuJoCo 4.0.1 holds), with its warning counters."""
+    state = np.empty(mujoco.mj_stateSize(m, _STATE))
+    mujoco.mj_getState(m, d, state, _STATE)
+    arrays = {n: getattr(d, n).copy() for n in _fixed_arrays(m)}
+    warnings = [(w.number, w.lastinfo) for w in d.warning]
+    return state, arrays, {n: getattr(d, n) for n in _SCALARS}, warnings
+
+
+def _load_data(m, d, saved: tuple) -> None:
+    state, arrays, scalars, warnings = saved
+    mujoco.mj_setState(m, d, state, _STATE)
+    for n, v in arrays.items():
+        getattr(d, n)[...] = v
+    for n, v in scalars.items():
+        setattr(d, n, v)
+    mujoco.mj_forward(m, d)  # the arena (contacts, constraints, islands) for this state and its sleeping trees
+    for n, v in arrays.items():  # the derived quantities as the saved world left them (its last step's)
+        if n not in _ISLANDS:
+            getattr(d, n)[...] = v
+    for w, (number, last) in zip(d.warning, warnings):
+        w.number, w.lastinfo = number, last
+
+
+#: The data's counts of what is awake, and its flags of what was computed (with the arrays, the sleeping trees).
+_SCALARS = ("nbody_awake", "nparent_awake", "ntree_awake", "nv_awake", "flg_energypos", "flg_energyvel",
+            "flg_rnepost", "flg_subtreevel", "efm_active")
+#: Arrays that mj_forward derives from the sleeping trees with the arena's islands (kept as it makes them).
+_ISLANDS = ("body_awake", "body_awake_ind", "dof_awake_ind", "parent_awake_ind", "tree_awake", "dof_island",
+            "tree_island", "map_dof2idof", "map_idof2dof", "map_itree2tree", "bvh_active")

@@ -32,6 +32,11 @@ class World(Protocol):
     #: the run settings it takes as keyword arguments (``("physics",)`` for MuJoCo;
     #: :func:`quarc.world.worlds.create_for_run`)
     run_settings: tuple[str, ...]
+    #: optional (a class without it is taken as False): ``save_state()`` returns what the world
+    #: needs to go on exactly from its present state, and ``restore_state(saved)`` puts a world
+    #: made for the same task and settings in it, so that a pool of worlds serves many episodes
+    #: (:mod:`quarc.eval.pool`); such a world's :meth:`check` leaves it as it is
+    saves_state: bool
 
     def reset(self) -> WorldState:
         """Put the scene in the task's initial configuration and return its state."""

@@ -17,6 +17,7 @@ class SymbolicWorld:
     renders = False  # no images: render() returns None
     records_video = False
     run_settings: tuple[str, ...] = ()  # takes none of a run's settings
+    saves_state = True  # save_state() / restore_state() (quarc.eval.pool)
 
     def __init__(self, task: Task, layout: Layout = DEFAULT_LAYOUT):
         self.task = task
@@ -38,6 +39,12 @@ class SymbolicWorld:
     def execute(self, skill: str) -> Outcome:
         self._state, outcome = apply(self._state, skill, self.layout, faults=self.faults)
         return outcome
+
+    def save_state(self) -> WorldState:
+        return self._state  # a frozen snapshot
+
+    def restore_state(self, saved: WorldState) -> None:
+        self._state = saved
 
     def render(self, width=None, height=None):
         return None

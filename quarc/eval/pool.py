@@ -1,0 +1,322 @@
+"""A pool of worlds per process: the episodes in flight share a few simulators.
+
+An episode that waits on a model needs no simulator. With a pool active (:func:`activate`), the
+runner gives each episode a :class:`PooledWorld` instead of a world of its own: every call on it
+(reset, check, execute, render) runs on one of the pool's threads, in a world built there for the
+episode's task and settings. Between two calls the episode keeps only its saved state
+(``World.save_state()``, a few hundred kB for MuJoCo) while the world serves others; before its
+next call a world of the same scene is restored from it (``restore_state``), or the world it left
+is still as it left it and goes on. A world is saved when another episode takes it, so an episode
+whose world nobody wanted in between pays nothing.
+
+Each world lives and dies on its thread (MuJoCo's GL context and the thread's reach engine stay
+with it). A job goes to the thread that holds the episode's world, else to a free thread holding
+a world of the same scene (a restore: milliseconds), else to any free thread (a world is built:
+~0.1-0.2 s in MuJoCo ``fast``). A world class that does not declare ``saves_state`` is never
+pooled: each episode builds its own, as without a pool.
+
+The trajectory is that of a world never left, bit for bit (``tests/test_pool.py``): the episode's
+fault plan is given back to the world at every call (its draws stay the episode's).
+"""
+
+from __future__ import annotations
+
+import collections
+import contextlib
+import dataclasses
+import hashlib
+import json
+import threading
+from collections.abc import Callable, Mapping
+from typing import Any
+
+from quarc.world.worlds import WORLDS
+from quarc.world.worlds import create_for_run as create_world
+
+_CURRENT: WorldPool | None = None
+_CURRENT_LOCK = threading.Lock()
+
+
+def pooled(world_class) -> bool:
+    """Whether worlds of ``world_class`` can be pooled (they declare ``saves_state``)."""
+    return bool(getattr(world_class, "saves_state", False))
+
+
+class _Slot:
+    """A pool thread and the world it holds: for which scene (``key``), whose state (``owner``)."""
+
+    def __init__(self, index: int):
+        self.index = index
+        self.key = None
+        self.world = None
+        self.initial = None  # the saved state of the world as built (a new episode starts from it)
+        self.owner: PooledWorld | None = None  # the episode in flight whose state it holds
+        self.holds = None  # the episode whose state the world is in (also once it has ended)
+        self.job = None
+        self.wake = threading.Event()
+        self.last = 0  # when it last took a job (the least recently used is rebuilt first)
+
+
+class WorldPool:
+    """``size`` threads, each holding at most one world at a time, shared by the episodes in flight."""
+
+    def __init__(self, size: int):
+        self.size = max(1, int(size))
+        self._lock = threading.Lock()
+        self._pending: collections.deque = collections.deque()
+        self._slots = [_Slot(i) for i in range(self.size)]
+        self._idle = list(self._slots)
+        self._clock = 0
+        self._closed = False
+        self.stats = {"jobs": 0, "restored": 0, "built": 0, "kept": 0}
+        self._threads = [threading.Thread(target=self._serve, args=(s,), name=f"quarc-world-{s.index}", daemon=True)
+                         for s in self._slots]
+        for t in self._threads:
+            t.start()
+
+    # -- the episodes' side ------------------------------------------------------------------------
+    def world(self, kind: str, task, settings: Mapping[str, Any]) -> PooledWorld:
+        """An episode's world ``kind`` for ``task`` with the run's ``settings``, served by the pool."""
+        cls = WORLDS.load(kind)
+        content = json.dumps(dataclasses.asdict(task), sort_keys=True, default=str)
+        key = (kind, hashlib.sha256(content.encode()).hexdigest(), json.dumps(dict(settings), sort_keys=True, default=str))
+        return PooledWorld(self, cls, key, lambda: create_world(kind, task, settings), task)
+
+    def run(self, episode: PooledWorld, fn: Callable):
+        """``fn(world)`` on a pool thread, in a world in ``episode``'s state; its result (or its error)."""
+        job = _Job(episode, fn)
+        with self._lock:
+            if self._closed:
+                raise RuntimeError("the world pool is closed")
+            slot = self._free_slot_for(episode)
+            if slot is None:
+                self._pending.append(job)
+            else:
+                self._give(slot, job)
+        job.done.wait()
+        if job.error is not None:
+            raise job.error
+        return job.result
+
+    def release(self, episode: PooledWorld) -> None:
+        """The episode has ended: the world that holds its state is free for any other."""
+        with self._lock:
+            slot = episode.home
+            if slot is not None and slot.owner is episode:
+                slot.owner = None
+            episode.home = None
+            episode.saved = None
+
+    def close(self) -> None:
+        """End the threads (each closes its world)."""
+        with self._lock:
+            self._closed = True
+            for s in self._slots:
+                s.job = None
+                s.wake.set()
+        for t in self._threads:
+            t.join(timeout=30)
+
+    # -- scheduling (under the lock) ------------------------------------------------------------
+    def _free_slot_for(self, episode: PooledWorld) -> _Slot | None:
+        if not self._idle:
+            return None
+        home = episode.home
+        if home is not None and home in self._idle:
+            return home
+        same = [s for s in self._idle if s.key == episode.key and s.owner is None]
+        if same:
+            return same[0]
+        same = [s for s in self._idle if s.key == episode.key]
+        if same:
+            return min(same, key=lambda s: s.last)
+        empty = [s for s in self._idle if s.owner is None]
+        return min(empty or self._idle, key=lambda s: s.last)
+
+    def _next_for(self, slot: _Slot):
+        """The pending job ``slot`` takes: one of its scene (a restore), else the oldest. (A pending
+        job's episode has no world holding its state: a free one would have taken the job.)"""
+        if not self._pending:
+            return None
+        if slot.key is not None:
+            for j in self._pending:
+                if j.episode.key == slot.key:
+                    self._pending.remove(j)
+                    return j
+        return self._pending.popleft()
+
+    def _give(self, slot: _Slot, job: _Job) -> None:
+        self._idle.remove(slot)
+        ep, prev = job.episode, slot.owner
+        if prev is not None and prev is not ep:  # its state is saved by the slot's thread before the job
+            prev.home = None
+            prev.ready.clear()
+            job.evict = prev
+        if ep.home is not None and ep.home is not slot:  # (cannot be: an episode's home serves it)
+            raise AssertionError("an episode's world is held by another thread")
+        slot.owner, ep.home = ep, slot
+        self._clock += 1
+        slot.last = self._clock
+        slot.job = job
+        slot.wake.set()
+
+    # -- the pool threads ------------------------------------------------------------------------
+    def _serve(self, slot: _Slot) -> None:
+        try:
+            while True:
+                slot.wake.wait()
+                slot.wake.clear()
+                job = slot.job
+                if job is None:
+                    return
+                self._do(slot, job)
+                with self._lock:
+                    slot.job = None
+                    self._idle.append(slot)
+                    nxt = None if self._closed else self._next_for(slot)
+                    if nxt is not None:
+                        self._give(slot, nxt)
+        finally:
+            if slot.world is not None:
+                slot.world.close()
+                slot.world = None
+
+    def _do(self, slot: _Slot, job: _Job) -> None:
+        ep = job.episode
+        try:
+            if job.evict is not None:
+                try:
+                    job.evict.saved = slot.world.save_state()
+                finally:
+                    job.evict.ready.set()
+            ep.ready.wait()
+            world = slot.world
+            if slot.key != ep.key or world is None:
+                if world is not None:
+                    slot.world = None
+                    world.close()
+                slot.key = slot.initial = None
+                world = slot.world = ep.make()
+                slot.key = ep.key
+                slot.initial = world.save_state()
+                self.stats["built"] += 1
+                if ep.saved is not None:
+                    world.restore_state(ep.saved)
+                    self.stats["restored"] += 1
+            elif slot.holds is not ep:
+                world.restore_state(ep.saved if ep.saved is not None else slot.initial)
+                self.stats["restored"] += 1
+            else:
+                self.stats["kept"] += 1
+            slot.holds = ep
+            ep.saved = None  # the world holds it now
+            world.faults = ep.faults
+            job.result = job.fn(world)
+            ep.state_now = world.state
+        except BaseException as e:  # noqa: BLE001 - the episode's error; this world is not trusted again
+            job.error = e
+            with self._lock:
+                if slot.owner is ep:
+                    slot.owner = None
+                ep.home = None
+            slot.holds = None
+            if slot.world is not None:
+                w, slot.world, slot.key = slot.world, None, None
+                try:
+                    w.close()
+                except Exception:  # noqa: BLE001
+                    pass
+        finally:
+            self.stats["jobs"] += 1
+            job.done.set()
+
+
+@dataclasses.dataclass(eq=False)
+class _Job:
+    episode: PooledWorld
+    fn: Callable
+    result: Any = None
+    error: BaseException | None = None
+    evict: PooledWorld | None = None  # the episode whose state the world held: saved first
+    done: threading.Event = dataclasses.field(default_factory=threading.Event)
+
+
+class PooledWorld:
+    """An episode's world whose simulator is one of a :class:`WorldPool`'s: the World interface
+    (:class:`quarc.world.interface.World`), each call run in a pooled world restored to this
+    episode's state. ``check`` leaves the world as it was (the interface's contract)."""
+
+    records_video = False  # an episode with a video keeps a world of its own (quarc.eval.pool.world_for)
+    saves_state = False  # (it is the pool's: not pooled again)
+
+    def __init__(self, pool: WorldPool, world_class, key, make: Callable, task):
+        self.takes_faults = world_class.takes_faults
+        self.renders = world_class.renders
+        self.run_settings = world_class.run_settings
+        self.name = getattr(world_class, "name", world_class.__name__)
+        self.task = task
+        self.key, self.make = key, make
+        self.faults = None  # the episode's FaultPlan (quarc.world.faults.install), given to the world at every call
+        self.saved = None  # its state while no world holds it (None: as built)
+        self.home: _Slot | None = None  # the thread whose world holds its state
+        self.ready = threading.Event()  # cleared while that world is being saved for it
+        self.ready.set()
+        self.state_now = None
+        self._pool = pool
+        self.layout = pool.run(self, lambda w: w.layout)
+
+    def reset(self):
+        return self._pool.run(self, lambda w: w.reset())
+
+    @property
+    def state(self):
+        return self.state_now
+
+    def check(self, skill: str):
+        return self._pool.run(self, lambda w: w.check(skill))
+
+    def execute(self, skill: str):
+        return self._pool.run(self, lambda w: w.execute(skill))
+
+    def render(self, width: int | None = None, height: int | None = None):
+        return self._pool.run(self, lambda w: w.render(width, height))
+
+    def close(self) -> None:
+        self._pool.release(self)
+
+
+# -- the process's pool ------------------------------------------------------------------------------
+def activate(size: int) -> WorldPool:
+    """Start this process's pool of ``size`` worlds (the runner, while episodes run in threads)."""
+    global _CURRENT
+    with _CURRENT_LOCK:
+        if _CURRENT is None:
+            _CURRENT = WorldPool(size)
+        return _CURRENT
+
+
+@contextlib.contextmanager
+def serving(size: int):
+    """This process's pool of ``size`` worlds for the block."""
+    activate(size)
+    try:
+        yield
+    finally:
+        deactivate()
+
+
+def deactivate() -> None:
+    global _CURRENT
+    with _CURRENT_LOCK:
+        pool, _CURRENT = _CURRENT, None
+    if pool is not None:
+        pool.close()
+
+
+def world_for(kind: str, task, settings: Mapping[str, Any], video: bool = False):
+    """The world of an episode: from this process's pool when one is active, the world class
+    saves its state and no video is recorded; else a world of its own."""
+    pool = _CURRENT
+    if pool is None or video or not pooled(WORLDS.load(kind)):
+        return create_world(kind, task, settings)
+    return pool.world(kind, task, settings)
