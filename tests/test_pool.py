@@ -77,9 +77,10 @@ def _compare(builtin, kind, physics, ids_seeds, faults, image_size, size):
         stats = dict(pool.stats)
     finally:
         pool.close()
+    for (_, ra, ia), (_, rb, ib) in zip(alone, pooled):  # what differs, if anything
+        assert ra == rb
+        assert sorted(ia) == sorted(ib) and all(ia[k] == ib[k] for k in ia), "the images differ"
     assert [h for h, *_ in pooled] == [h for h, *_ in alone]
-    for (_, ra, ia), (_, rb, ib) in zip(alone, pooled):  # (what differs, when a hash does)
-        assert ra == rb and ia == ib
     # the worlds really served several episodes: restored from saved states, built again for a scene
     assert stats["restored"] >= len(ids_seeds) and stats["jobs"] > stats["kept"]
     return alone, stats

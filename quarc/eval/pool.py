@@ -23,18 +23,40 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import ctypes
 import dataclasses
+import gc
 import hashlib
 import json
+import sys
 import threading
+import time
 from collections.abc import Callable, Mapping
 from typing import Any
 
 from quarc.world.worlds import WORLDS
 from quarc.world.worlds import create_for_run as create_world
 
+#: Seconds a thread keeps its world for the episode it just served while others wait: the
+#: episode's next call (check, then execute, then render) usually comes within microseconds.
+HOLD_S = 0.02
+
 _CURRENT: WorldPool | None = None
 _CURRENT_LOCK = threading.Lock()
+
+
+def _trim() -> None:
+    """Give the C heap's free memory back to the system (glibc): a world closed and another
+    built leave its pages fragmented (~7 MB per MuJoCo world and frame at 960x540 otherwise)."""
+    if _LIBC is not None:
+        _LIBC.malloc_trim(0)
+
+
+try:
+    _LIBC = ctypes.CDLL("libc.so.6") if sys.platform.startswith("linux") else None
+    _LIBC.malloc_trim  # noqa: B018 - glibc's
+except (OSError, AttributeError):
+    _LIBC = None
 
 
 def pooled(world_class) -> bool:
@@ -55,6 +77,7 @@ class _Slot:
         self.job = None
         self.wake = threading.Event()
         self.last = 0  # when it last took a job (the least recently used is rebuilt first)
+        self.held_until = 0.0  # (monotonic) kept for its owner's next call until then
 
 
 class WorldPool:
@@ -119,19 +142,21 @@ class WorldPool:
 
     # -- scheduling (under the lock) ------------------------------------------------------------
     def _free_slot_for(self, episode: PooledWorld) -> _Slot | None:
-        if not self._idle:
-            return None
         home = episode.home
         if home is not None and home in self._idle:
             return home
-        same = [s for s in self._idle if s.key == episode.key and s.owner is None]
+        now = time.monotonic()
+        idle = [s for s in self._idle if s.owner is None or s.held_until <= now]  # not kept for another
+        if not idle:
+            return None
+        same = [s for s in idle if s.key == episode.key and s.owner is None]
         if same:
             return same[0]
-        same = [s for s in self._idle if s.key == episode.key]
+        same = [s for s in idle if s.key == episode.key]
         if same:
             return min(same, key=lambda s: s.last)
-        empty = [s for s in self._idle if s.owner is None]
-        return min(empty or self._idle, key=lambda s: s.last)
+        empty = [s for s in idle if s.owner is None]
+        return min(empty or idle, key=lambda s: s.last)
 
     def _next_for(self, slot: _Slot):
         """The pending job ``slot`` takes: one of its scene (a restore), else the oldest. (A pending
@@ -145,8 +170,14 @@ class WorldPool:
                     return j
         return self._pending.popleft()
 
+    def _take_next(self, slot: _Slot) -> None:
+        nxt = None if self._closed else self._next_for(slot)
+        if nxt is not None:
+            self._give(slot, nxt)
+
     def _give(self, slot: _Slot, job: _Job) -> None:
         self._idle.remove(slot)
+        slot.held_until = 0.0
         ep, prev = job.episode, slot.owner
         if prev is not None and prev is not ep:  # its state is saved by the slot's thread before the job
             prev.home = None
@@ -173,9 +204,16 @@ class WorldPool:
                 with self._lock:
                     slot.job = None
                     self._idle.append(slot)
-                    nxt = None if self._closed else self._next_for(slot)
-                    if nxt is not None:
-                        self._give(slot, nxt)
+                    hold = bool(self._pending) and slot.owner is not None and not self._closed
+                    if hold:  # its episode's next call usually follows at once (check, execute, render)
+                        slot.held_until = time.monotonic() + HOLD_S
+                    else:
+                        self._take_next(slot)
+                if hold and not slot.wake.wait(HOLD_S):
+                    with self._lock:
+                        if slot.job is None and slot in self._idle:
+                            slot.held_until = 0.0
+                            self._take_next(slot)
         finally:
             if slot.world is not None:
                 slot.world.close()
@@ -195,6 +233,9 @@ class WorldPool:
                 if world is not None:
                     slot.world = None
                     world.close()
+                    del world
+                    gc.collect()  # the closed world's simulation (model and data) is in reference cycles
+                    _trim()
                 slot.key = slot.initial = None
                 world = slot.world = ep.make()
                 slot.key = ep.key
