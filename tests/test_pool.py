@@ -139,3 +139,15 @@ def test_an_error_in_a_pooled_world_is_the_episodes(builtin):
         assert other.reset() == create_for_run("symbolic", builtin.tasks[1], {}).state
     finally:
         pool.close()
+
+
+def test_the_pools_size_comes_from_the_cores_or_quarc_worlds(monkeypatch):
+    from quarc.errors import QuarcError
+
+    monkeypatch.delenv("QUARC_WORLDS", raising=False)
+    assert world_pool.pool_size(2) == 2 and world_pool.pool_size(0) == 1
+    monkeypatch.setenv("QUARC_WORLDS", "0")
+    assert world_pool.pool_size(2) == 0 and world_pool.activate(0) is None  # a world per episode
+    monkeypatch.setenv("QUARC_WORLDS", "many")
+    with pytest.raises(QuarcError, match="QUARC_WORLDS"):
+        world_pool.pool_size(2)

@@ -28,12 +28,14 @@ import dataclasses
 import gc
 import hashlib
 import json
+import os
 import sys
 import threading
 import time
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from quarc.errors import QuarcError
 from quarc.world.worlds import WORLDS
 from quarc.world.worlds import create_for_run as create_world
 
@@ -327,11 +329,31 @@ class PooledWorld:
 
 
 # -- the process's pool ------------------------------------------------------------------------------
-def activate(size: int) -> WorldPool:
-    """Start this process's pool of ``size`` worlds (the runner, while episodes run in threads)."""
+#: The environment variable that sets the worlds of a process's pool (0: none, a world per episode).
+SIZE_ENV = "QUARC_WORLDS"
+
+
+def pool_size(cores: int) -> int:
+    """The worlds of a process's pool: ``$QUARC_WORLDS`` when set, else ``cores`` (one per core
+    the process may use)."""
+    v = os.environ.get(SIZE_ENV)
+    if v is None or v == "":
+        return max(1, cores)
+    try:
+        n = int(v)
+    except ValueError:
+        n = -1
+    if n < 0:
+        raise QuarcError(f"${SIZE_ENV}={v!r}: the worlds of a process's pool are a whole number (0: no pool)")
+    return n
+
+
+def activate(size: int) -> WorldPool | None:
+    """Start this process's pool of ``size`` worlds (the runner, while episodes run in threads);
+    none for ``size`` 0."""
     global _CURRENT
     with _CURRENT_LOCK:
-        if _CURRENT is None:
+        if _CURRENT is None and size > 0:
             _CURRENT = WorldPool(size)
         return _CURRENT
 

@@ -543,7 +543,7 @@ def _warm(cfg_dict: dict) -> None:
 def _threaded_worker_start(workers: int, cfg_dict: dict) -> None:
     _worker_start(workers)
     _warm(cfg_dict)
-    world_pool.activate(max(1, cpu_count() // max(1, workers)))  # the worlds its episodes share
+    world_pool.activate(world_pool.pool_size(cpu_count() // max(1, workers)))  # the worlds its episodes share
 
 
 def _execute(cfg: EvalConfig, cfg_dict: dict, todo, stop=lambda: False):
@@ -561,7 +561,7 @@ def _execute(cfg: EvalConfig, cfg_dict: dict, todo, stop=lambda: False):
     k = concurrency(cfg)
     if cfg.workers <= 1 and k > 1:
         _warm(cfg_dict)
-        with world_pool.serving(cpu_count()):  # one world per core, shared by the episodes in flight
+        with world_pool.serving(world_pool.pool_size(cpu_count())):  # one world per core, shared by the episodes in flight
             yield from in_threads(functools.partial(run_one, cfg_dict), todo, k, stop)
         return
     if k > 1:
