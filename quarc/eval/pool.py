@@ -39,8 +39,9 @@ from quarc.errors import QuarcError
 from quarc.world.worlds import WORLDS
 from quarc.world.worlds import create_for_run as create_world
 
-#: Seconds a thread keeps its world for the episode it just served while others wait: the
-#: episode's next call (check, then execute, then render) usually comes within microseconds.
+#: Seconds a thread keeps its world for the episode it just served while others wait, when its
+#: last switch to another episode took longer: the episode's next call (check, then execute,
+#: then render) usually comes within microseconds.
 HOLD_S = 0.02
 
 _CURRENT: WorldPool | None = None
@@ -80,6 +81,7 @@ class _Slot:
         self.wake = threading.Event()
         self.last = 0  # when it last took a job (the least recently used is rebuilt first)
         self.held_until = 0.0  # (monotonic) kept for its owner's next call until then
+        self.switch_s = 0.0  # what its last build or restore for another episode took
 
 
 class WorldPool:
@@ -206,7 +208,8 @@ class WorldPool:
                 with self._lock:
                     slot.job = None
                     self._idle.append(slot)
-                    hold = bool(self._pending) and slot.owner is not None and not self._closed
+                    hold = (bool(self._pending) and slot.owner is not None and not self._closed
+                            and slot.switch_s > HOLD_S)  # (a symbolic world switches in microseconds)
                     if hold:  # its episode's next call usually follows at once (check, execute, render)
                         slot.held_until = time.monotonic() + HOLD_S
                     else:
@@ -230,6 +233,7 @@ class WorldPool:
                 finally:
                     job.evict.ready.set()
             ep.ready.wait()
+            t0 = time.perf_counter()
             world = slot.world
             if slot.key != ep.key or world is None:
                 if world is not None:
@@ -251,6 +255,8 @@ class WorldPool:
                 self.stats["restored"] += 1
             else:
                 self.stats["kept"] += 1
+            if slot.holds is not ep:
+                slot.switch_s = time.perf_counter() - t0
             slot.holds = ep
             ep.saved = None  # the world holds it now
             world.faults = ep.faults
