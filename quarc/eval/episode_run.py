@@ -12,6 +12,7 @@ import os
 import time
 from pathlib import Path
 
+from quarc.eval import pool as world_pool
 from quarc.eval.episode import run_episode
 from quarc.eval.live import LiveEpisode
 from quarc.eval.results import EpisodeKey, file_id, write_json_atomic
@@ -21,7 +22,6 @@ from quarc.eval.runconfig import EvalConfig
 from quarc.eval.selection import model_name
 from quarc.files import write_atomic, write_content_addressed
 from quarc.planners.prompts import prompt_hash
-from quarc.world.worlds import create_for_run as create_world
 
 
 def run_one(worker, key: EpisodeKey, desk=None) -> dict:
@@ -51,7 +51,7 @@ def _run_one(worker, key: EpisodeKey, desk=None) -> dict:
     ran = False
     try:
         planner, model = worker.planner(planner_name, desk)
-        world = create_world(cfg.sim, task, {"physics": cfg.physics})
+        world = world_pool.world_for(cfg.sim, task, {"physics": cfg.physics}, video=cfg.video)
         img_dir = out / "images" / file_id(eid)
 
         def sink(step: int, png: bytes) -> str:

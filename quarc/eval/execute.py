@@ -11,6 +11,8 @@ run that is interrupted (Ctrl-C, SIGTERM) are ended.
 from __future__ import annotations
 
 from quarc.errors import QuarcError
+from quarc.models.local import cpu_count
+from quarc.eval import pool as world_pool
 from quarc.eval.inflight import in_processes, in_threads
 from quarc.eval.ray_backend import execute_ray
 from quarc.eval.runconfig import EvalConfig, concurrency
@@ -32,7 +34,8 @@ def execute(cfg: EvalConfig, todo, stop=lambda: False, selected=(), desk=None):
     if cfg.workers <= 1:
         if k > 1:
             warm(cfg)
-        yield from in_threads(Worker(cfg, selected, desk), todo, k, stop)
+        with world_pool.serving(world_pool.pool_size(cpu_count()) if k > 1 else 0):  # $QUARC_WORLDS: worlds shared in flight
+            yield from in_threads(Worker(cfg, selected, desk), todo, k, stop)
         return
     yield from in_processes(Worker(cfg), todo, cfg.workers, k, stop, init=start_process,
                             init_args=(cfg.workers, cfg, k > 1))

@@ -15,6 +15,7 @@ import signal
 import threading
 
 from quarc.errors import QuarcError
+from quarc.eval import pool as world_pool
 from quarc.eval.episode_run import run_one
 from quarc.eval.runconfig import EvalConfig
 from quarc.models.local import THREADS_ENV, cpu_count
@@ -129,3 +130,4 @@ def start_process(workers: int, cfg: EvalConfig, threaded: bool) -> None:
     share_cpus(workers)
     if threaded:
         warm(cfg)
+        world_pool.activate(world_pool.pool_size(cpu_count() // max(1, workers)))  # the worlds its episodes share
