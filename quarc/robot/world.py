@@ -222,7 +222,7 @@ class MujocoWorld(World):
         _load_data(m, d, saved.data)
         if saved.drawn is not None:
             _load_data(self.sim.drawn, self.sim.drawn_data, saved.drawn)
-        self.sim._ball_blocks = self.sim._block_views()  # views into the data's positions and velocities
+        self.sim.balls.rebind()  # views into the data's positions and velocities (full physics)
 
     # -- video --------------------------------------------------------------------------------------
     @property

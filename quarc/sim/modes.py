@@ -74,6 +74,11 @@ class Balls(ABC):
     def restore(self, snap) -> None:
         """Back to a :meth:`snapshot` (after the MuJoCo data is restored)."""
 
+    def rebind(self) -> None:
+        """After this object was copied beside the simulation's MuJoCo data (a world's saved state
+        restored, :meth:`quarc.robot.world.MujocoWorld.restore_state`): make again whatever views
+        it keeps into that data. Nothing to make by default."""
+
     @abstractmethod
     def wake(self, idx) -> None:
         """The balls ``idx`` must not sleep now (those in a carried bowl)."""
@@ -374,6 +379,9 @@ class BodyBalls(Balls):
         self.sim = sim
         self.blocks = self._block_views()
         self.per_step = self.cap_speed if sim.n_balls else None
+
+    def rebind(self) -> None:
+        self.blocks = self._block_views()
 
     def _block_views(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """Per run of consecutive ball free joints, views into ``d.qpos`` and ``d.qvel`` made
