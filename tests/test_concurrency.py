@@ -13,6 +13,7 @@ import time
 import pytest
 
 from fake_openai import FakeOpenAI
+from row_helpers import untimed
 from quarc.apps.reference_server import MODEL_NAME, ReferenceServer
 from quarc.errors import QuarcError
 from quarc.eval.results import EpisodeKey, read_results
@@ -23,7 +24,6 @@ from quarc.models.base import GenerationParams, Message
 from quarc.models.ratelimit import RateLimiter
 
 #: Fields that say how long something took, not what happened.
-_TIMING = {"wall_s", "latency_s", "exec_s", "render_s"}
 
 
 @pytest.fixture(scope="module")
@@ -47,23 +47,16 @@ def _rows(out) -> list[dict]:
     return list(read_results(out / "results.jsonl"))
 
 
-def _untimed(obj):
-    if isinstance(obj, dict):
-        return {k: _untimed(v) for k, v in obj.items() if k not in _TIMING}
-    if isinstance(obj, list):
-        return [_untimed(v) for v in obj]
-    return obj
-
 
 def _by_episode(out) -> dict:
     rows = _rows(out)
     keys = [EpisodeKey.of(r) for r in rows]
     assert len(keys) == len(set(keys)), "an episode was counted twice"
-    return {k: _untimed(r) for k, r in zip(keys, rows)}
+    return {k: untimed(r) for k, r in zip(keys, rows)}
 
 
 def _traces(out) -> dict:
-    return {p.name: _untimed(json.loads(p.read_text())) for p in sorted((out / "traces").glob("*.json"))}
+    return {p.name: untimed(json.loads(p.read_text())) for p in sorted((out / "traces").glob("*.json"))}
 
 
 def test_episodes_in_flight_give_the_rows_and_traces_of_a_sequential_run(reference_server, tmp_path):

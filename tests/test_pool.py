@@ -7,6 +7,8 @@ import json
 
 import pytest
 
+from row_helpers import untimed
+
 from quarc.eval import pool as world_pool
 from quarc.eval.episode import EpisodeLoop
 from quarc.eval.pool import PooledWorld, WorldPool, world_for
@@ -15,16 +17,8 @@ from quarc.world.faults import FaultPlan
 from quarc.world.worlds import create_for_run
 
 #: What says how long something took, not what happened.
-_TIMING = {"wall_s", "exec_s", "render_s", "latency_s"}
 FAULTS = {"scoop-empty": 0.4, "drop-miss": 0.4, "grasp-slip": 0.3}
 
-
-def _untimed(obj):
-    if isinstance(obj, dict):
-        return {k: _untimed(v) for k, v in obj.items() if k not in _TIMING}
-    if isinstance(obj, list):
-        return [_untimed(v) for v in obj]
-    return obj
 
 
 def _episodes(builtin, ids_seeds, faults):
@@ -57,7 +51,7 @@ def _run(episodes, world, image_size):
     out = []
     for loop, _, images, w in loops:
         ep = loop.finish("reference")
-        record = _untimed({"episode": ep.to_dict(), "steps": [s.to_dict() for s in ep.steps],
+        record = untimed({"episode": ep.to_dict(), "steps": [s.to_dict() for s in ep.steps],
                            "injected": ep.injected, "final": ep.final_image, "state": repr(loop.world.state)})
         w.close()
         digest = hashlib.sha256(json.dumps(record, sort_keys=True, default=str).encode())
