@@ -114,9 +114,9 @@ def test_a_world_without_save_and_restore_is_not_pooled(builtin):
 
     assert not world_pool.pooled(Plain)
     task = builtin.tasks[0]
-    assert not isinstance(world_for("symbolic", task, {}), PooledWorld)  # no pool active
+    assert not isinstance(world_for("symbolic", task, {}, video=False), PooledWorld)  # no pool active
     with world_pool.serving(1):
-        w = world_for("symbolic", task, {})
+        w = world_for("symbolic", task, {}, video=False)
         assert isinstance(w, PooledWorld) and w.state == create_for_run("symbolic", task, {}).state
         w.close()
         assert not isinstance(world_for("symbolic", task, {}, video=True), PooledWorld)

@@ -387,7 +387,7 @@ def deactivate() -> None:
         pool.close()
 
 
-def world_for(kind: str, task, settings: Mapping[str, Any], video: bool = False):
+def world_for(kind: str, task, settings: Mapping[str, Any], *, video: bool):
     """The world of an episode: from this process's pool when one is active, the world class
     saves its state and no video is recorded; else a world of its own."""
     pool = _CURRENT
