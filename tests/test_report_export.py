@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from web_helpers import CHROMIUM, Quarc
+from web_helpers import CHROMIUM, server_fixture
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 ROOT = Path(__file__).resolve().parent.parent
@@ -49,11 +49,7 @@ def runs(tmp_path_factory):
     return root
 
 
-@pytest.fixture(scope="module")
-def server(runs):
-    s = Quarc("serve", "runs", "--port", "0", cwd=runs.parent)
-    yield s
-    assert s.stop() in (0, -15)
+server = server_fixture()
 
 
 @pytest.fixture(scope="module")

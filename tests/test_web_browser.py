@@ -7,7 +7,6 @@ screenshots of docs/web.md (web-runs.png, web-live.png); docs/screenshots.py mak
 
 import http.client
 import json
-import os
 import re
 import threading
 import time
@@ -15,13 +14,9 @@ from pathlib import Path
 
 import pytest
 
-from web_helpers import CHROMIUM, GatedPlanner, browser_fixtures, sim_available, FAKE_KEY, Quarc, quarc, screenshot, tree
+from web_helpers import GatedPlanner, browser_fixtures, sim_available, FAKE_KEY, Quarc, quarc, screenshot, tree, require_browser, server_fixture
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-for _module in ("starlette", "uvicorn", "jinja2"):  # the web extra
-    pytest.importorskip(_module)
-pytest.importorskip("playwright.sync_api")
-pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (.ci/run installs it)")
+pytestmark = require_browser()
 
 
 SIM = "mujoco" if sim_available() else "symbolic"
@@ -54,11 +49,7 @@ def runs(tmp_path_factory):
     return root
 
 
-@pytest.fixture(scope="module")
-def server(runs):
-    s = Quarc("serve", "runs", "--port", "0", cwd=runs.parent)
-    yield s
-    assert s.stop() in (0, -15)
+server = server_fixture()
 
 
 def _images_loaded(page) -> tuple[int, int]:

@@ -4,20 +4,15 @@ appear when a live run ends, and playing from ``quarc serve``'s index."""
 
 import http.client
 import json
-import os
 import shutil
 import threading
 import time
 
 import pytest
 
-from web_helpers import CHROMIUM, GatedPlanner, browser_fixtures, sim_available, Quarc, screenshot
+from web_helpers import GatedPlanner, browser_fixtures, sim_available, Quarc, screenshot, require_browser, server_fixture
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-for _module in ("starlette", "uvicorn", "jinja2"):  # the web extra
-    pytest.importorskip(_module)
-pytest.importorskip("playwright.sync_api")
-pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (.ci/run installs it)")
+pytestmark = require_browser()
 
 
 SIM = "mujoco" if sim_available() else "symbolic"
@@ -84,11 +79,7 @@ UNSOLVABLE_FIELD = False
 UNSOLVABLE = {"step": 2, "skill": "scoop", "bowl": "white"}  # as the point-of-no-return check records it
 
 
-@pytest.fixture(scope="module")
-def server(runs):
-    s = Quarc("serve", "runs", "--port", "0", cwd=runs.parent)
-    yield s
-    assert s.stop() in (0, -15)
+server = server_fixture()
 
 
 # --- defect 1: every table of the report; the static report itself -------------------------

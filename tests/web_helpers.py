@@ -142,6 +142,32 @@ def browser_fixtures(width: int, height: int):
     return browser, page
 
 
+def require_browser():
+    """What a browser test module needs (the web extra, Playwright, Debian's chromium): skips the
+    module when a part is missing; returns its ``pytestmark`` (skipped without chromium)."""
+    import pytest
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    for module in ("starlette", "uvicorn", "jinja2"):  # the web extra
+        pytest.importorskip(module)
+    pytest.importorskip("playwright.sync_api")
+    return pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (.ci/run installs it)")
+
+
+def server_fixture():
+    """The ``server`` fixture of a browser test module: ``quarc serve runs`` on a free port, in
+    the folder above the module's ``runs`` fixture (the runs it serves), stopped at the end."""
+    import pytest
+
+    @pytest.fixture(scope="module")
+    def server(runs):
+        s = Quarc("serve", "runs", "--port", "0", cwd=runs.parent)
+        yield s
+        assert s.stop() in (0, -15)
+
+    return server
+
+
 class GatedPlanner:
     """The reference answer, one step each time the test opens ``gate`` (a semaphore), so that a
     browser test sees a run while it is being written."""
