@@ -82,13 +82,17 @@ class SearchResult(NamedTuple):
     states: int
 
 
+#: The distinct states a search may hold before it gives up (``exhausted`` stays false).
+MAX_STATES = 200_000
+
+
 def search(
     start: WorldState,
     goal: Goal,
     colors,
     max_steps: int,
     layout: Layout = DEFAULT_LAYOUT,
-    max_states: int = 200_000,
+    max_states: int = MAX_STATES,
 ) -> list[str] | None:
     """A shortest list of feasible skills, ending in DONE, that takes ``start`` to ``goal``."""
     return search_result(start, goal, colors, max_steps, layout, max_states).plan
@@ -112,7 +116,7 @@ def search_result(
     colors,
     max_steps: int,
     layout: Layout = DEFAULT_LAYOUT,
-    max_states: int = 200_000,
+    max_states: int = MAX_STATES,
     prune_load: bool = True,
     after_move: bool = True,
     bound: bool = False,
