@@ -11,7 +11,6 @@ run that is interrupted (Ctrl-C, SIGTERM) are ended.
 from __future__ import annotations
 
 from quarc.errors import QuarcError
-from quarc.models.local import cpu_count
 from quarc.eval import pool as world_pool
 from quarc.eval.inflight import in_processes, in_threads
 from quarc.eval.ray_backend import execute_ray
@@ -34,7 +33,7 @@ def execute(cfg: EvalConfig, todo, stop=lambda: False, selected=(), desk=None):
     if cfg.workers <= 1:
         if k > 1:
             warm(cfg)
-        with world_pool.serving(world_pool.pool_size(cpu_count()) if k > 1 else 0):  # $QUARC_WORLDS: worlds shared in flight
+        with world_pool.serving(world_pool.process_size(1, k > 1)):  # $QUARC_WORLDS: worlds shared in flight
             yield from in_threads(Worker(cfg, selected, desk), todo, k, stop)
         return
     yield from in_processes(Worker(cfg), todo, cfg.workers, k, stop, init=start_process,

@@ -36,6 +36,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from quarc.errors import QuarcError
+from quarc.models.local import cpu_count
 from quarc.world.worlds import WORLDS
 from quarc.world.worlds import create_for_run as create_world
 
@@ -357,6 +358,13 @@ def pool_size(cores: int) -> int:
     if n < 0:
         raise QuarcError(f"${SIZE_ENV}={v!r}: the worlds of a process's pool are a whole number or auto (0: no pool)")
     return n
+
+
+def process_size(workers: int, threaded: bool) -> int:
+    """The worlds of the pool of one of a run's ``workers`` processes: none unless its episodes
+    run several at once in threads (``threaded``), else :func:`pool_size` of its share of the
+    cores."""
+    return pool_size(cpu_count() // max(1, workers)) if threaded else 0
 
 
 def activate(size: int) -> WorldPool | None:

@@ -130,4 +130,4 @@ def start_process(workers: int, cfg: EvalConfig, threaded: bool) -> None:
     share_cpus(workers)
     if threaded:
         warm(cfg)
-        world_pool.activate(world_pool.pool_size(cpu_count() // max(1, workers)))  # the worlds its episodes share
+        world_pool.activate(world_pool.process_size(workers, threaded))  # the worlds its episodes share
