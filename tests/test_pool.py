@@ -11,7 +11,7 @@ from row_helpers import untimed
 
 from quarc.eval import pool as world_pool
 from quarc.eval.episode import EpisodeLoop
-from quarc.eval.pool import PooledWorld, WorldPool, world_for
+from quarc.eval.pool import PooledWorld, WorldPool, make_world
 from quarc.planners.scripted import ReferencePlanner
 from quarc.world.faults import FaultPlan
 from quarc.world.worlds import create_for_run
@@ -114,12 +114,15 @@ def test_a_world_without_save_and_restore_is_not_pooled(builtin):
 
     assert not world_pool.pooled(Plain)
     task = builtin.tasks[0]
-    assert not isinstance(world_for("symbolic", task, {}, video=False), PooledWorld)  # no pool active
-    with world_pool.serving(1):
-        w = world_for("symbolic", task, {}, video=False)
+    assert not isinstance(make_world(None, "symbolic", task, {}, video=False), PooledWorld)  # no pool
+    pool = WorldPool(1)
+    try:
+        w = make_world(pool, "symbolic", task, {}, video=False)
         assert isinstance(w, PooledWorld) and w.state == create_for_run("symbolic", task, {}).state
         w.close()
-        assert not isinstance(world_for("symbolic", task, {}, video=True), PooledWorld)
+        assert not isinstance(make_world(pool, "symbolic", task, {}, video=True), PooledWorld)
+    finally:
+        pool.close()
 
 
 def test_an_error_in_a_pooled_world_is_the_episodes(builtin):
@@ -145,7 +148,108 @@ def test_the_pools_size_comes_from_the_cores_or_quarc_worlds(monkeypatch):
     monkeypatch.setenv("QUARC_WORLDS", "3")
     assert world_pool.pool_size(2) == 3
     monkeypatch.setenv("QUARC_WORLDS", "0")
-    assert world_pool.pool_size(2) == 0 and world_pool.activate(0) is None  # a world per episode
+    assert world_pool.pool_size(2) == 0  # a world per episode
     monkeypatch.setenv("QUARC_WORLDS", "many")
     with pytest.raises(QuarcError, match="QUARC_WORLDS"):
         world_pool.pool_size(2)
+
+
+def test_process_size_refuses_a_bad_quarc_worlds_even_with_one_episode_in_flight(monkeypatch):
+    from quarc.errors import QuarcError
+
+    monkeypatch.setenv("QUARC_WORLDS", "-2")
+    with pytest.raises(QuarcError, match="QUARC_WORLDS"):
+        world_pool.process_size(1, threaded=False)  # no pool would be made: still not ignored
+    monkeypatch.setenv("QUARC_WORLDS", "auto")
+    assert world_pool.process_size(1, threaded=False) == 0 and world_pool.process_size(1, True, cores=1) == 1
+
+
+def _paraphrased(builtin, tid):
+    from quarc.suites.variants import expand
+
+    base = {t.id: t for t in builtin.tasks}[tid]
+    variants = expand(base, paraphrases=2)
+    assert len({v.instruction for v in variants}) == len(variants) >= 2 and len({v.bowls for v in variants}) == 1
+    return variants
+
+
+def test_paraphrases_of_a_task_share_a_pooled_world(builtin):
+    """The pool's worlds are built for a scene (the bowls), not for a task: the phrasings of one
+    task and their seeds take turns in one MuJoCo world, built once and restored between them,
+    and each goes on as in a world of its own."""
+    variants = _paraphrased(builtin, "amount_ambiguity/1")
+    def episodes():  # (a fault plan draws as the episode goes: each run gets new ones)
+        return [(t, s, FaultPlan(dict(FAULTS), s, t.id)) for t in variants for s in (0, 1)]
+
+    settings = {"physics": "fast"}
+    keys = {world_pool.scene_key("mujoco", t, settings) for t in variants}
+    assert len(keys) == 1 and world_pool.scene_key("mujoco", builtin.tasks[0], settings) not in keys
+    alone = _run(episodes(), lambda t: create_for_run("mujoco", t, settings), (96, 54))
+    pool = WorldPool(1)
+    try:
+        pooled = _run(episodes(), lambda t: pool.world("mujoco", t, settings), (96, 54))
+        stats = dict(pool.stats)
+    finally:
+        pool.close()
+    assert [h for h, *_ in pooled] == [h for h, *_ in alone]
+    assert stats["built"] == 1 and stats["restored"] >= 2 * len(variants)
+    assert any(r["injected"] for _, r, _ in alone)  # faults struck
+
+
+def test_a_run_with_a_pool_schedules_a_scenes_episodes_together(builtin):
+    from quarc.eval.execute import by_scene
+    from quarc.eval.results import episode_keys
+    from quarc.eval.runconfig import EvalConfig
+
+    a, b = _paraphrased(builtin, "amount_ambiguity/1"), _paraphrased(builtin, "general_easy/2")
+    keys = episode_keys(["oracle", "reference"], a + b, [0, 1])  # planner by planner, seed by seed
+    cfg = EvalConfig(tasks="quarc", planners=["oracle", "reference"], sim="symbolic", seeds=[0, 1])
+    order = by_scene(cfg, keys, a + b)
+    assert sorted(order) == sorted(keys)  # the same episodes
+    assert [k.task in {t.id for t in a} for k in order] == [True] * (4 * len(a)) + [False] * (4 * len(b))
+    assert [k for k in order if k.task.startswith("general")] == [k for k in keys if k.task.startswith("general")]
+
+
+@pytest.fixture(scope="module")
+def reference_server(builtin):
+    import threading
+
+    from quarc.apps.reference_server import ReferenceServer
+
+    srv = ReferenceServer("127.0.0.1", 0, builtin.tasks, latency_s=0.01)
+    t = threading.Thread(target=srv.serve_forever, kwargs={"poll_interval": 0.05}, daemon=True)
+    t.start()
+    yield srv
+    srv.shutdown()
+    srv.server_close()
+
+
+def test_an_eval_with_a_pool_gives_the_rows_of_one_without(reference_server, tmp_path, monkeypatch):
+    """quarc eval with episodes in flight against a model server and $QUARC_WORLDS=1, three seeds
+    and faults: the rows of the run without a pool."""
+    from quarc.apps.reference_server import MODEL_NAME
+    from quarc.eval.results import read_results
+    from quarc.eval.runconfig import EvalConfig
+    from quarc.eval.runner import run_eval
+
+    def rows(out, worlds):
+        if worlds is None:
+            monkeypatch.delenv("QUARC_WORLDS", raising=False)
+        else:
+            monkeypatch.setenv("QUARC_WORLDS", worlds)
+        cfg = EvalConfig(tasks="quarc", planners=["cot-sc-sa"], model=MODEL_NAME, base_url=reference_server.url,
+                         model_options={"max_retries": 0}, cache="off", sim="symbolic", image_size=None, limit=1,
+                         seeds=[0, 1, 2], concurrency=6, faults={"scoop-empty": 0.5}, out=str(tmp_path / out),
+                         progress=False)
+        run_eval(cfg, log=lambda m: None)
+        got = [untimed(r) for r in read_results(tmp_path / out / "results.jsonl")]
+        return sorted(got, key=lambda r: json.dumps(r, sort_keys=True))
+
+    served = []
+    world = WorldPool.world
+    monkeypatch.setattr(WorldPool, "world", lambda self, *a: served.append(a[1].id) or world(self, *a))
+    own = rows("own", None)
+    assert not served
+    pooled = rows("pooled", "1")
+    assert len(served) == 15  # every episode's world was the pool's
+    assert own == pooled and len(own) == 15 and any(r["injected"] for r in own)

@@ -12,7 +12,6 @@ import os
 import time
 from pathlib import Path
 
-from quarc.eval import pool as world_pool
 from quarc.eval.episode import run_episode
 from quarc.eval.live import LiveEpisode
 from quarc.eval.results import EpisodeKey, file_id, write_json_atomic
@@ -51,7 +50,7 @@ def _run_one(worker, key: EpisodeKey, desk=None) -> dict:
     ran = False
     try:
         planner, model = worker.planner(planner_name, desk)
-        world = world_pool.world_for(cfg.sim, task, {"physics": cfg.physics}, video=cfg.video)
+        world = worker.world(task)
         img_dir = out / "images" / file_id(eid)
 
         def sink(step: int, png: bytes) -> str:

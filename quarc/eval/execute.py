@@ -24,17 +24,40 @@ def execute(cfg: EvalConfig, todo, stop=lambda: False, selected=(), desk=None):
     person plays the planners that need one (those run in this process)."""
     if not todo:
         return
-    if cfg.backend == "ray":  # several episodes in flight per Ray worker
-        yield from execute_ray(cfg, todo, stop)
-        return
-    if cfg.backend != "local":
+    if cfg.backend not in ("local", "ray"):
         raise QuarcError(f"unknown backend {cfg.backend!r} (local or ray)")
     k = concurrency(cfg)
-    if cfg.workers <= 1:
+    workers = max(1, cfg.workers)
+    # $QUARC_WORLDS: the worlds each worker's episodes in flight share (a Ray worker has one core)
+    worlds = world_pool.process_size(workers, k > 1, cores=1 if cfg.backend == "ray" else None)
+    if worlds:
+        todo = by_scene(cfg, todo, selected)
+    if cfg.backend == "ray":  # several episodes in flight per Ray worker
+        yield from execute_ray(cfg, todo, stop, worlds)
+        return
+    if workers == 1:
         if k > 1:
             warm(cfg)
-        with world_pool.serving(world_pool.process_size(1, k > 1)):  # $QUARC_WORLDS: worlds shared in flight
-            yield from in_threads(Worker(cfg, selected, desk), todo, k, stop)
+        worker = Worker(cfg, selected, desk, worlds=worlds)
+        try:
+            yield from in_threads(worker, todo, k, stop)
+        finally:
+            worker.close()
         return
-    yield from in_processes(Worker(cfg), todo, cfg.workers, k, stop, init=start_process,
-                            init_args=(cfg.workers, cfg, k > 1))
+    yield from in_processes(Worker(cfg, worlds=worlds), todo, workers, k, stop, init=start_process,
+                            init_args=(workers, cfg, k > 1))
+
+
+def by_scene(cfg: EvalConfig, todo, selected):
+    """``todo`` with the episodes of one scene together (:func:`quarc.eval.pool.by_scene`), so that
+    those in flight at once share the pool's worlds; the scene of a key is its selected task's."""
+    tasks = {t.id: t for t in selected}
+    scenes: dict = {}
+
+    def scene(key):
+        if key.task not in scenes:
+            t = tasks.get(key.task)
+            scenes[key.task] = world_pool.scene_key(cfg.sim, t, {"physics": cfg.physics}) if t is not None else key.task
+        return scenes[key.task]
+
+    return world_pool.by_scene(todo, scene) if tasks else todo

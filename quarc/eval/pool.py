@@ -1,9 +1,10 @@
-"""A pool of worlds per process: the episodes in flight share a few simulators.
+"""A pool of worlds per worker: the episodes in flight share a few simulators.
 
-An episode that waits on a model needs no simulator. With a pool active (:func:`activate`), the
-runner gives each episode a :class:`PooledWorld` instead of a world of its own: every call on it
-(reset, check, execute, render) runs on one of the pool's threads, in a world built there for the
-episode's task and settings. Between two calls the episode keeps only its saved state
+An episode that waits on a model needs no simulator. A worker with a pool
+(:class:`quarc.eval.worker.Worker`, ``$QUARC_WORLDS``) gives each episode a :class:`PooledWorld`
+instead of a world of its own (:func:`make_world`): every call on it (reset, check, execute,
+render) runs on one of the pool's threads, in a world built there for the episode's scene
+(:func:`scene_key`: the task's bowls, not its instruction) and settings. Between two calls the episode keeps only its saved state
 (``World.save_state()``, a few hundred kB for MuJoCo) while the world serves others; before its
 next call a world of the same scene is restored from it (``restore_state``), or the world it left
 is still as it left it and goes on. A world is saved when another episode takes it, so an episode
@@ -22,7 +23,6 @@ fault plan is given back to the world at every call (its draws stay the episode'
 from __future__ import annotations
 
 import collections
-import contextlib
 import ctypes
 import dataclasses
 import gc
@@ -44,9 +44,6 @@ from quarc.world.worlds import create_for_run as create_world
 #: last switch to another episode took longer: the episode's next call (check, then execute,
 #: then render) usually comes within microseconds.
 HOLD_S = 0.02
-
-_CURRENT: WorldPool | None = None
-_CURRENT_LOCK = threading.Lock()
 
 
 def _trim() -> None:
@@ -104,11 +101,10 @@ class WorldPool:
 
     # -- the episodes' side ------------------------------------------------------------------------
     def world(self, kind: str, task, settings: Mapping[str, Any]) -> PooledWorld:
-        """An episode's world ``kind`` for ``task`` with the run's ``settings``, served by the pool."""
+        """An episode's world ``kind`` for ``task`` with the run's ``settings``, served by the pool:
+        by a world built for any task of the same scene (:func:`scene_key`)."""
         cls = WORLDS.load(kind)
-        content = json.dumps(dataclasses.asdict(task), sort_keys=True, default=str)
-        key = (kind, hashlib.sha256(content.encode()).hexdigest(), json.dumps(dict(settings), sort_keys=True, default=str))
-        return PooledWorld(self, cls, key, lambda: create_world(kind, task, settings), task)
+        return PooledWorld(self, cls, scene_key(kind, task, settings), lambda: create_world(kind, task, settings), task)
 
     def run(self, episode: PooledWorld, fn: Callable):
         """``fn(world)`` on a pool thread, in a world in ``episode``'s state; its result (or its error)."""
@@ -335,17 +331,32 @@ class PooledWorld:
         self._pool.release(self)
 
 
-# -- the process's pool ------------------------------------------------------------------------------
-#: The environment variable that sets the worlds of a process's pool (0: none, a world per episode).
+# -- a worker's pool ---------------------------------------------------------------------------------
+#: The environment variable that sets the worlds of a worker process's pool (0: none, a world per episode).
 SIZE_ENV = "QUARC_WORLDS"
 
 
+def _plain(o):
+    return dataclasses.asdict(o) if dataclasses.is_dataclass(o) else str(o)
+
+
+def scene_key(kind: str, task, settings: Mapping[str, Any]) -> tuple:
+    """What a pooled world is built for: the world ``kind``, its class's scene of ``task``
+    (``World.scene_of``: for MuJoCo and the symbolic world the bowls, so that paraphrases, other
+    seeds and fault draws of a task share worlds) and the run ``settings``."""
+    scene_of = getattr(WORLDS.load(kind), "scene_of", None)
+    scene = scene_of(task) if scene_of is not None else task
+    content = json.dumps(scene, sort_keys=True, default=_plain)
+    return kind, hashlib.sha256(content.encode()).hexdigest(), json.dumps(dict(settings), sort_keys=True, default=str)
+
+
 def pool_size(cores: int) -> int:
-    """The worlds of a process's pool: ``$QUARC_WORLDS`` when set (``auto``: ``cores``, one per
-    core the process may use), else 0: no pool, a world per episode. Off by default: every task
-    of a suite has a scene of its own, so a pool shared by episodes of different tasks builds a
-    world again at nearly every step (about 3x the CPU per episode for 1/5 of the memory,
-    docs/PERFORMANCE.md); it pays only where memory, not CPU, bounds a sweep."""
+    """The worlds of a worker process's pool: ``$QUARC_WORLDS`` when set (``auto``: ``cores``, one
+    per core the process may use), else 0: no pool, a world per episode. Off by default: every
+    task of a suite has a scene of its own, so a pool shared by episodes of different scenes builds
+    a world again at nearly every step (docs/PERFORMANCE.md); it pays where memory, not CPU, bounds
+    a sweep, and where many episodes share a scene (paraphrases, seeds, planners: the run then
+    schedules them together, :func:`by_scene`)."""
     v = os.environ.get(SIZE_ENV)
     if v is None or v == "":
         return 0
@@ -360,45 +371,29 @@ def pool_size(cores: int) -> int:
     return n
 
 
-def process_size(workers: int, threaded: bool) -> int:
-    """The worlds of the pool of one of a run's ``workers`` processes: none unless its episodes
-    run several at once in threads (``threaded``), else :func:`pool_size` of its share of the
-    cores."""
-    return pool_size(cpu_count() // max(1, workers)) if threaded else 0
+def process_size(workers: int, threaded: bool, cores: int | None = None) -> int:
+    """The worlds of the pool of one of a run's ``workers`` processes: :func:`pool_size` of its
+    share of the cores (``cores``: what it has, when known) when its episodes run several at once
+    in threads (``threaded``), else none (``$QUARC_WORLDS`` is checked either way: a bad value is
+    refused, not ignored)."""
+    n = pool_size(cores if cores is not None else cpu_count() // max(1, workers))
+    return n if threaded else 0
 
 
-def activate(size: int) -> WorldPool | None:
-    """Start this process's pool of ``size`` worlds (the runner, while episodes run in threads);
-    none for ``size`` 0."""
-    global _CURRENT
-    with _CURRENT_LOCK:
-        if _CURRENT is None and size > 0:
-            _CURRENT = WorldPool(size)
-        return _CURRENT
+def by_scene(keys, scene_of_key: Callable) -> list:
+    """``keys`` reordered so that those of one scene (``scene_of_key(key)``) follow one another,
+    scenes in the order of their first key, keys of a scene in their order: the episodes in flight
+    together then share the pool's worlds (a restore, not a build). Which episodes run is the
+    same; only when each starts changes."""
+    groups: dict = {}
+    for k in keys:
+        groups.setdefault(scene_of_key(k), []).append(k)
+    return [k for g in groups.values() for k in g]
 
 
-@contextlib.contextmanager
-def serving(size: int):
-    """This process's pool of ``size`` worlds for the block."""
-    activate(size)
-    try:
-        yield
-    finally:
-        deactivate()
-
-
-def deactivate() -> None:
-    global _CURRENT
-    with _CURRENT_LOCK:
-        pool, _CURRENT = _CURRENT, None
-    if pool is not None:
-        pool.close()
-
-
-def world_for(kind: str, task, settings: Mapping[str, Any], *, video: bool):
-    """The world of an episode: from this process's pool when one is active, the world class
+def make_world(pool: WorldPool | None, kind: str, task, settings: Mapping[str, Any], *, video: bool):
+    """The world of an episode: from ``pool`` (a worker's) when there is one, the world class
     saves its state and no video is recorded; else a world of its own."""
-    pool = _CURRENT
     if pool is None or video or not pooled(WORLDS.load(kind)):
         return create_world(kind, task, settings)
     return pool.world(kind, task, settings)

@@ -172,14 +172,15 @@ def _actor_start(cfg, threaded: bool) -> None:
         warm(cfg)
 
 
-def execute_ray(cfg, todo, stop=lambda: False) -> Iterator:
+def execute_ray(cfg, todo, stop=lambda: False, worlds: int = 0) -> Iterator:
     """The run's ``--backend ray``: every episode of ``todo`` on ``cfg.workers`` Ray workers
     with ``concurrency(cfg)`` in flight each (:func:`in_ray_actors`); each worker is the run's
-    :class:`~quarc.eval.worker.Worker` (it pickles as its configuration alone)."""
+    :class:`~quarc.eval.worker.Worker` with a pool of ``worlds`` worlds (it pickles as its
+    configuration and that size)."""
     from quarc.eval.runconfig import concurrency  # (the executor calls this module: imported when it runs)
     from quarc.eval.worker import Worker  # (likewise)
 
     k = concurrency(cfg)
-    yield from in_ray_actors(Worker(cfg), todo, max(1, cfg.workers), k, stop,
+    yield from in_ray_actors(Worker(cfg, worlds=worlds), todo, max(1, cfg.workers), k, stop,
                              init=_actor_start, init_args=(cfg, k > 1), address=cfg.ray_address,
                              env={"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")})

@@ -2,9 +2,11 @@
 
 A :class:`Worker` holds the run's configuration and makes, once for all the episodes it runs (in
 its threads: :mod:`quarc.eval.inflight`), the model, the tasks of each seed and their variants;
-calling it runs one episode (:func:`quarc.eval.episode_run.run_one`). It pickles as its
-configuration alone: a process it is sent to makes its own. :func:`start_process` starts a worker
-process of the local pool; :func:`warm` imports what threads would otherwise import at once.
+calling it runs one episode (:func:`quarc.eval.episode_run.run_one`). With several episodes in
+flight it may hold a pool of worlds they share (``worlds``, :mod:`quarc.eval.pool`). It pickles as
+its configuration and pool size alone: a process it is sent to makes its own model, tasks and
+pool. :func:`start_process` starts a worker process of the local pool; :func:`warm` imports what
+threads would otherwise import at once.
 """
 
 from __future__ import annotations
@@ -39,11 +41,15 @@ def planner_settings(cfg: EvalConfig) -> dict:
 class Worker:
     """The episodes of one worker of the run ``cfg``. ``selected``: the run's selected tasks when
     the worker is the parent itself (their variants are taken from them instead of made again).
-    ``desk``: where a person plays the planners that need one (the serving app's; in-process only)."""
+    ``desk``: where a person plays the planners that need one (the serving app's; in-process only).
+    ``worlds``: the size of the pool of worlds its episodes share (:mod:`quarc.eval.pool`, made
+    when the first episode asks for a world; 0: a world per episode); :meth:`close` ends it."""
 
-    def __init__(self, cfg: EvalConfig, selected=(), desk=None):
+    def __init__(self, cfg: EvalConfig, selected=(), desk=None, worlds: int = 0):
         self.cfg = cfg
         self.desk = desk
+        self.worlds = worlds
+        self._pool: world_pool.WorldPool | None = None
         self._made: dict = {}
         self._lock = threading.Lock()  # the episodes of the worker's threads share its model and tasks
         if cfg.paraphrases or cfg.jitter:
@@ -52,10 +58,10 @@ class Worker:
                     self._made.setdefault(("variants", s, t.variant_of), {})[t.id] = t
 
     def __getstate__(self) -> dict:
-        return {"cfg": self.cfg}
+        return {"cfg": self.cfg, "worlds": self.worlds}
 
     def __setstate__(self, state: dict) -> None:
-        self.__init__(state["cfg"])
+        self.__init__(state["cfg"], worlds=state["worlds"])
 
     def __call__(self, key) -> dict:
         """The row of the episode ``key`` (``(planner, task, seed)``), its trace written."""
@@ -67,6 +73,23 @@ class Worker:
             if key not in self._made:
                 self._made[key] = make()
             return self._made[key]
+
+    def world(self, task):
+        """The world of an episode of ``task``: one of the worker's pool (when it has one and the
+        world class can be pooled), else one of its own; closed by the episode."""
+        cfg = self.cfg
+        with self._lock:
+            if self._pool is None and self.worlds > 0:
+                self._pool = world_pool.WorldPool(self.worlds)
+            pool = self._pool
+        return world_pool.make_world(pool, cfg.sim, task, {"physics": cfg.physics}, video=cfg.video)
+
+    def close(self) -> None:
+        """End the worker's pool of worlds, if it made one (each pooled world is closed)."""
+        with self._lock:
+            pool, self._pool = self._pool, None
+        if pool is not None:
+            pool.close()
 
     def model(self):
         """The run's model (its rate limits shared out between the run's worker processes)."""
@@ -130,4 +153,3 @@ def start_process(workers: int, cfg: EvalConfig, threaded: bool) -> None:
     share_cpus(workers)
     if threaded:
         warm(cfg)
-        world_pool.activate(world_pool.process_size(workers, threaded))  # the worlds its episodes share

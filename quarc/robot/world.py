@@ -109,6 +109,10 @@ class MujocoWorld(World):
         """The faults its episodes execute with the run ``settings``: as the physics mode says."""
         return physics_mode(settings.get("physics", DEFAULT_MODE)).faults
 
+    @classmethod
+    def scene_of(cls, task: Task):
+        return task.bowls  # the scene is built from the bowls alone (quarc.sim.scene.build_scene)
+
     # -- the World interface ----------------------------------------------------------------------
     def reset(self) -> WorldState:
         self.sim.m.geom_contype[:] = self._contype

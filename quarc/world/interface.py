@@ -38,8 +38,8 @@ class World(Protocol):
     run_settings: tuple[str, ...]
     #: optional (a class without it is taken as False): ``save_state()`` returns what the world
     #: needs to go on exactly from its present state, and ``restore_state(saved)`` puts a world
-    #: made for the same task and settings in it, so that a pool of worlds serves many episodes
-    #: (:mod:`quarc.eval.pool`); such a world's :meth:`check` leaves it as it is
+    #: made for the same scene (:meth:`scene_of`) and settings in it, so that a pool of worlds
+    #: serves many episodes (:mod:`quarc.eval.pool`); such a world's :meth:`check` leaves it as it is
     saves_state: bool
 
     def reset(self) -> WorldState:
@@ -68,6 +68,15 @@ class World(Protocol):
         ``takes_faults``, none otherwise. A world that executes only some, or only in some of its
         modes, says so here; ``--faults`` then refuses the others before the run."""
         return tuple(FAULTS) if cls.takes_faults else ()
+
+    @classmethod
+    def scene_of(cls, task: Task):
+        """What of ``task`` a world of this class is built from: two tasks with equal scenes (and
+        the same run settings) get worlds that differ in nothing, so that a pool's world of one
+        serves an episode of the other after :meth:`restore_state`. By default the whole task; a
+        world built from the task's bowls alone (its paraphrases, other seeds and fault draws share
+        it) says so."""
+        return task
 
 
 #: The capabilities every world class declares (class attributes of :class:`World`).

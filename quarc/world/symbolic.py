@@ -41,6 +41,10 @@ class SymbolicWorld(World):
         self._state, outcome = apply(self._state, skill, self.layout, faults=self.faults)
         return outcome
 
+    @classmethod
+    def scene_of(cls, task: Task):
+        return task.bowls  # its initial state is the bowls' (quarc.world.state.initial_state)
+
     def save_state(self) -> WorldState:
         return self._state  # a frozen snapshot
 
