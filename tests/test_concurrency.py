@@ -7,6 +7,7 @@ the same is slow.
 
 import asyncio
 import json
+import os
 import threading
 import time
 
@@ -292,6 +293,22 @@ def test_bench_sweep_against_the_loopback_server(tmp_path):
     assert r["episodes"] == 5 and r["successes"] == 5 and r["in_flight"] == 5 and r["latency_s"] == 0.02
     assert r["model_calls"] == sum(x["model_calls"] for x in read_results(tmp_path / "run" / "results.jsonl"))
     assert 0 < r["episodes_per_minute"] and 0 < r["ratio"] <= 1.1
+
+
+def test_bench_sweep_with_seeds_and_a_pool_of_worlds(tmp_path, monkeypatch):
+    """--seeds N runs every task N times; --worlds sets the run's pool, and the environment is
+    given back after."""
+    from quarc.apps.bench_sweep import bench_sweep  # starts the server process
+
+    monkeypatch.delenv("QUARC_WORLDS", raising=False)
+    r = bench_sweep(latency_s=0.02, concurrency=4, sim="symbolic", image_size=None, limit=1, seeds=2, worlds="1",
+                    out=str(tmp_path / "run"))
+    rows = list(read_results(tmp_path / "run" / "results.jsonl"))
+    assert r["episodes"] == 10 and sorted({x["seed"] for x in rows}) == [0, 1] and r["successes"] == 10
+    assert r["seeds"] == 2 and r["worlds"] == "1" and "QUARC_WORLDS" not in os.environ
+    monkeypatch.setenv("QUARC_WORLDS", "lots")
+    with pytest.raises(QuarcError, match="QUARC_WORLDS"):
+        bench_sweep(latency_s=0.02, concurrency=2, sim="symbolic", image_size=None, limit=1, out=str(tmp_path / "r2"))
 
 
 def test_bench_sweep_runs_each_level_and_stops_one_over_the_memory_limit(tmp_path):

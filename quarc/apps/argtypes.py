@@ -28,6 +28,13 @@ def positive_int(text: str) -> int:
     return _int(text, 1, "a whole number >= 1")
 
 
+def worlds_setting(text: str) -> str:
+    """``auto`` or a whole number >= 0: the pool of worlds per worker process (``$QUARC_WORLDS``)."""
+    if str(text).strip() == "auto":
+        return "auto"
+    return str(_int(text, 0, "auto or a whole number >= 0 (0: a world per episode)"))
+
+
 def positive_int_list(text: str) -> list[int]:
     """``32,64,128``: distinct whole numbers >= 1, in the order given."""
     parts = [t.strip() for t in str(text).split(",")]

@@ -47,6 +47,7 @@ import time
 from pathlib import Path
 
 from quarc.errors import QuarcError
+from quarc.eval.pool import SIZE_ENV, pool_size
 from quarc.eval.results import read_results
 from quarc.eval.runner import EvalConfig, run_eval
 from quarc.apps.bench_model import machine
@@ -180,8 +181,30 @@ def time_split(out: Path, rows: list[dict]) -> dict:
 
 def bench_sweep(latency_s: float = 2.0, concurrency: int = 32, workers: int = 1, planner: str = "cot-sc-sa",
                 tasks: str = "quarc", limit: int | None = None, sim: str = "mujoco", physics: str = "fast",
-                image_size=(960, 540), out: str | None = None, log=print) -> dict:
+                image_size=(960, 540), out: str | None = None, seeds: int = 1, worlds: str | None = None,
+                log=print) -> dict:
+    """One sweep (see the module). ``seeds``: each task that many times (seeds 0..N-1: episodes
+    of one scene, as a sweep with several seeds, planners or phrasings has); ``worlds``: the
+    pool of worlds per worker process for the run (``$QUARC_WORLDS``: ``auto``, a number, 0 for
+    none; None: as the environment says)."""
     load0 = os.getloadavg()
+    env_worlds = os.environ.get(SIZE_ENV)
+    if worlds is not None:
+        os.environ[SIZE_ENV] = str(worlds)
+    try:
+        return _bench_sweep(latency_s, concurrency, workers, planner, tasks, limit, sim, physics, image_size, out,
+                            seeds, load0)
+    finally:
+        if env_worlds is None:
+            os.environ.pop(SIZE_ENV, None)
+        else:
+            os.environ[SIZE_ENV] = env_worlds
+
+
+def _bench_sweep(latency_s, concurrency, workers, planner, tasks, limit, sim, physics, image_size, out, seeds,
+                 load0) -> dict:
+    worlds = os.environ.get(SIZE_ENV) or "0"
+    pool_size(1)  # a bad $QUARC_WORLDS is refused before the server starts
     server, url = start_server(latency_s, tasks)
     tmp = None
     try:
@@ -191,6 +214,7 @@ def bench_sweep(latency_s: float = 2.0, concurrency: int = 32, workers: int = 1,
         cfg = EvalConfig(tasks=tasks, planners=[planner], model=MODEL_NAME, base_url=url,
                          model_options={"vision": True, "max_retries": 0}, limit=limit, workers=workers,
                          concurrency=concurrency, sim=sim, physics=physics, image_size=image_size, cache="off",
+                         seeds=list(range(max(1, int(seeds)))),
                          out=out, progress=False, stop_after_unreachable=0)
         cpu0 = _cpu_s()
         with _MemoryWatch() as mem:
@@ -235,7 +259,7 @@ def bench_sweep(latency_s: float = 2.0, concurrency: int = 32, workers: int = 1,
         "cpu_bound_episodes_per_minute": round(cpu_bound, 2) if cpu_bound else None,
         "ratio_to_lower_bound": round(rate / min(bound, cpu_bound), 3) if bound and cpu_bound else None,
         "bound_by": ("model" if bound <= cpu_bound else "cpu") if bound and cpu_bound else None,
-        "load_average_before": [round(x, 2) for x in load0], **split,
+        "load_average_before": [round(x, 2) for x in load0], "seeds": max(1, int(seeds)), "worlds": worlds, **split,
     }
 
 

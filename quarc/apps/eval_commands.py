@@ -9,7 +9,8 @@ from typing import Literal, get_args, get_origin
 from pathlib import Path
 
 from quarc.apps.argtypes import (add_robustness_arguments, image_size, non_negative_int, output_dir, output_file,
-                                 positive_float, positive_int, positive_int_list, temperature, variant_count)
+                                 positive_float, positive_int, positive_int_list, temperature, variant_count,
+                                 worlds_setting)
 from quarc.apps.bench_files import bench_files
 from quarc.apps.bench_loop import bench_loop
 from quarc.apps.demo import run_demo
@@ -64,6 +65,11 @@ def add_parsers(sub, bench_sub) -> None:
     w.add_argument("--sim", default="mujoco", choices=WORLDS.names())
     w.add_argument("--physics", default="fast", choices=["fast", "full"])
     w.add_argument("--image-size", default=(960, 540), type=image_size, help="observation image WxH, or none")
+    w.add_argument("--seeds", type=positive_int, default=1,
+                   help="run each task N times (seeds 0..N-1: episodes sharing a scene, as with several planners; default 1)")
+    w.add_argument("--worlds", type=worlds_setting, metavar="auto|N",
+                   help="pool of worlds per worker process for the run ($QUARC_WORLDS; 0: a world per episode; "
+                        "default: as the environment says)")
     w.set_defaults(func=cmd_bench_sweep)
     bf = bench_sub.add_parser("files", help="the cost of a run folder's lock and of whole-or-nothing file writes")
     bf.add_argument("--json", default="-", type=output_file, help="output path or - (default)")
@@ -319,7 +325,7 @@ def cmd_bench_sweep(args) -> int:
         raise QuarcError(f"--physics {args.physics} is a MuJoCo setting; the {args.sim} world takes no physics setting")
     res = bench_sweep_levels(args.concurrency, max_rss_mb=args.max_rss_gb * 1024, latency_s=args.latency,
                              workers=args.workers, planner=args.planner, tasks=args.tasks, limit=args.limit, sim=args.sim,
-                             physics=args.physics, image_size=args.image_size,
+                             physics=args.physics, image_size=args.image_size, seeds=args.seeds, worlds=args.worlds,
                              log=lambda m: print(m, file=sys.stderr, flush=True))
     _print_json(res, args.json)
     return 0
