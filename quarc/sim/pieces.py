@@ -21,6 +21,7 @@ Which builder a scene uses, and the simulator's options, its physics mode says
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 
@@ -203,6 +204,32 @@ def add_holder_and_spoon(spec, cfg: SceneConfig, stored_pos, stored_quat) -> Non
 
 
 # --- bowls and food ----------------------------------------------------------------------
+@functools.lru_cache(maxsize=8)
+def _wall_segments(bg) -> tuple:
+    """The flared wall of a bowl of geometry ``bg`` as ``bg.segments`` boxes: (half sizes,
+    position, orientation) of each in the bowl's frame (the same for every bowl of a scene and
+    every scene of the geometry: computed once)."""
+    z0, z1 = bg.wall_lift, bg.height + bg.wall_lift
+    r0 = bg.floor_radius - bg.flare * (bg.base - bg.wall_lift)
+    r1 = bg.rim_radius - bg.wall
+    alpha = math.atan2(r1 - r0, z1 - z0)
+    half_len = math.hypot(r1 - r0, z1 - z0) / 2
+    half_tan = math.pi * bg.rim_radius / bg.segments * 1.04
+    ca, sa = math.cos(alpha), math.sin(alpha)
+    out = []
+    for i in range(bg.segments):
+        th = 2 * math.pi * i / bg.segments
+        er = np.array([math.cos(th), math.sin(th), 0.0])
+        ez = np.array([0.0, 0.0, 1.0])
+        t = np.cross(ez, er)
+        n = ca * er - sa * ez  # outward normal of the wall
+        d = sa * er + ca * ez  # up the wall
+        mid = er * (r0 + r1) / 2 + ez * (z0 + z1) / 2 + n * bg.wall / 2
+        R = np.column_stack([-t, n, d])
+        out.append(((half_tan, bg.wall / 2, half_len), tuple(mid.tolist()), tuple(_mat2quat(R))))
+    return tuple(out)
+
+
 def add_bowl(spec, cfg: SceneConfig, name: str, x: float, y: float, color: str, tofu: bool = False) -> None:
     """A flared bowl of ``cfg.bowl`` geometry, coloured ``color`` (a matplotlib/CSS name),
     standing at (x, y) on the table; a tofu bowl holds a disc of tofu pudding."""
@@ -213,25 +240,9 @@ def add_bowl(spec, cfg: SceneConfig, name: str, x: float, y: float, color: str, 
     base = body.add_geom(name=f"bowl_{name}_base", type=G.mjGEOM_CYLINDER, size=[bg.floor_radius + bg.wall, bg.base / 2, 0],
                          pos=[0, 0, bg.base / 2], rgba=col, mass=bg.mass * 0.6, friction=[0.8, 0.005, 0.0001])
     _collide(base, BOWL)
-    z0, z1 = bg.wall_lift, bg.height + bg.wall_lift
-    r0 = bg.floor_radius - bg.flare * (bg.base - bg.wall_lift)
-    r1 = bg.rim_radius - bg.wall
-    alpha = math.atan2(r1 - r0, z1 - z0)
-    half_len = math.hypot(r1 - r0, z1 - z0) / 2
-    half_tan = math.pi * bg.rim_radius / bg.segments * 1.04
-    ca, sa = math.cos(alpha), math.sin(alpha)
-    for i in range(bg.segments):
-        th = 2 * math.pi * i / bg.segments
-        er = np.array([math.cos(th), math.sin(th), 0.0])
-        ez = np.array([0.0, 0.0, 1.0])
-        t = np.cross(ez, er)
-        n = ca * er - sa * ez  # outward normal of the wall
-        d = sa * er + ca * ez  # up the wall
-        mid = er * (r0 + r1) / 2 + ez * (z0 + z1) / 2 + n * bg.wall / 2
-        R = np.column_stack([-t, n, d])
-        g = body.add_geom(name=f"bowl_{name}_wall{i}", type=G.mjGEOM_BOX, size=[half_tan, bg.wall / 2, half_len],
-                          pos=mid.tolist(), quat=_mat2quat(R), rgba=col, mass=bg.mass * 0.4 / bg.segments,
-                          friction=[0.6, 0.005, 0.0001])
+    for i, (size, pos, quat) in enumerate(_wall_segments(bg)):
+        g = body.add_geom(name=f"bowl_{name}_wall{i}", type=G.mjGEOM_BOX, size=list(size), pos=list(pos),
+                          quat=list(quat), rgba=col, mass=bg.mass * 0.4 / bg.segments, friction=[0.6, 0.005, 0.0001])
         _collide(g, WALL)
     if tofu:
         h = bg.tofu_height
