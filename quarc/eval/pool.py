@@ -25,7 +25,6 @@ from __future__ import annotations
 import collections
 import ctypes
 import dataclasses
-import gc
 import hashlib
 import json
 import os
@@ -236,8 +235,7 @@ class WorldPool:
                 if world is not None:
                     slot.world = None
                     world.close()
-                    del world
-                    gc.collect()  # the closed world's simulation (model and data) is in reference cycles
+                    del world  # freed here: a world's parts hold no reference cycle (tests/test_world_freed.py)
                     _trim()
                 slot.key = slot.initial = None
                 world = slot.world = ep.make()

@@ -20,20 +20,13 @@ class Events:
     def __init__(self, sim: Sim, view: StateView, tofu: TofuPiece):
         self.sim, self.view, self.tofu = sim, view, tofu
         self.h, self.cfg = sim.scene.handles, sim.cfg
-        self._handlers = {
-            Event.ATTACH_SPOON: self._attach_spoon, Event.STOW_SPOON: self._stow_spoon,
-            Event.ATTACH_BOWL: self._attach_bowl, Event.RELEASE_BOWL: self._release_bowl,
-            Event.ATTACH_DOOR: self._attach_door, Event.RELEASE_DOOR: self._release_door,
-            Event.CAPTURE: self._capture, Event.POUR: self._pour, Event.DUMP: self._pour,
-            Event.CONTACT_RIM: self._contact_rim, Event.PRESS: self._press,
-        }
         self.reset()
 
     def reset(self) -> None:
         self.lift_t0: float | None = None  # when the call button was pressed
 
     def __call__(self, event: Event) -> None:
-        self._handlers[Event(event)]()
+        getattr(self, _HANDLERS[Event(event)])()
 
     # -- the spoon, bowls and the door in the hand ------------------------------------------------------
     def _attach_spoon(self) -> None:
@@ -111,3 +104,14 @@ class Events:
         sim.d.ctrl[self.h.lift_act] = self.cfg.lift_travel * f * f * (3 - 2 * f)
         if f < 1.0:
             sim.wake(self.h.lift_body)
+
+
+#: The method that handles each event (by name: bound methods kept on the instance would make a
+#: reference cycle, and a closed world would wait for the garbage collector to be freed).
+_HANDLERS = {
+    Event.ATTACH_SPOON: "_attach_spoon", Event.STOW_SPOON: "_stow_spoon",
+    Event.ATTACH_BOWL: "_attach_bowl", Event.RELEASE_BOWL: "_release_bowl",
+    Event.ATTACH_DOOR: "_attach_door", Event.RELEASE_DOOR: "_release_door",
+    Event.CAPTURE: "_capture", Event.POUR: "_pour", Event.DUMP: "_pour",
+    Event.CONTACT_RIM: "_contact_rim", Event.PRESS: "_press",
+}

@@ -19,6 +19,7 @@ spill, a fault's fall back). The simulator's modules call these instead of testi
 from __future__ import annotations
 
 import math
+import weakref
 from abc import ABC, abstractmethod
 from typing import Callable
 
@@ -52,6 +53,23 @@ class Balls(ABC):
     per_step: Callable[[], None] | None
     #: called after every control tick (None: nothing to do)
     after_tick: Callable[[], None] | None
+
+    @property
+    def sim(self):
+        """The simulation whose balls these are. It holds them, and they hold it weakly, so that a
+        world closed is freed at once, without the garbage collector (a pool of worlds builds
+        and drops worlds while episodes run, quarc.eval.pool)."""
+        return self._sim()
+
+    def __getstate__(self) -> dict:  # a copy (a saved world's, quarc.robot.world) holds its copy of the simulation
+        state = dict(self.__dict__)
+        state["_sim"] = self._sim()
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        state = dict(state)
+        state["_sim"] = weakref.ref(state["_sim"])
+        self.__dict__.update(state)
 
     @abstractmethod
     def setup(self) -> None:
@@ -156,12 +174,15 @@ class DrawnBalls(Balls):
     per_step = None
 
     def __init__(self, sim):
-        self.sim = sim
+        self._sim = weakref.ref(sim)  # (the simulation holds its balls: no reference cycle, see Balls.sim)
         n = sim.n_balls
         self.anchor = np.full(n, WORLD_ANCHOR, dtype=np.int32)
         self.local = np.zeros((n, 3))
         self._groups = None
-        self.after_tick = self.update if n else None
+
+    @property
+    def after_tick(self):
+        return self.update if len(self.anchor) else None
 
     def _pos(self) -> np.ndarray:
         """The array of the drawn balls' positions (indexed by ``h.ball_mocap``)."""
@@ -376,9 +397,13 @@ class BodyBalls(Balls):
     after_tick = None
 
     def __init__(self, sim):
-        self.sim = sim
+        self._sim = weakref.ref(sim)  # (the simulation holds its balls: no reference cycle, see Balls.sim)
         self.blocks = self._block_views()
-        self.per_step = self.cap_speed if sim.n_balls else None
+        self._any = bool(sim.n_balls)
+
+    @property
+    def per_step(self):
+        return self.cap_speed if self._any else None
 
     def rebind(self) -> None:
         self.blocks = self._block_views()
