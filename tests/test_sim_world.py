@@ -251,7 +251,9 @@ def test_a_closed_renderers_context_serves_the_next_world_with_the_same_pixels(m
     assert not np.array_equal(w3.sim.m.mesh_bvhadr, wb.sim.m.mesh_bvhadr)
     assert render.render_signature(w3.sim.m) == render.pooled()[0][0]
     assert np.array_equal(w3.render(320, 180), fresh_three)
-    assert w3.renderer.context is kept
+    assert w3.renderer.last_context is kept
+    # an open world gives its context back after each frame
+    assert not w3.renderer.holds_context and render.pooled()[0][1] is kept
     # a scene with other meshes, planes or extent does not draw with it
     m = w3.sim.m
     for field, change in (("mesh_vert", 1.01), ("geom_size", 1.01)):
@@ -340,7 +342,7 @@ def test_every_observation_of_episodes_on_kept_contexts_decodes_to_a_new_context
             w = MujocoWorld(t, "fast")
             pngs = []
             run_episode(t, create("oracle"), w, image_size=(480, 270), image_sink=lambda s, png: pngs.append(png))
-            contexts.append(w.renderer.context)
+            contexts.append(w.renderer.last_context)
             w.close()
             frames.append([np.asarray(Image.open(io.BytesIO(p)).convert("RGB")) for p in pngs])
         return frames, contexts

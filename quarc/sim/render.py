@@ -47,10 +47,12 @@ def _gl_context_class():
     raise RenderError("no headless OpenGL backend could be loaded (" + "; ".join(errors) + "). " + note)
 
 
-#: GL contexts of closed renderers kept for the next renderer of a model that draws the same
-#: (at most this many, the oldest freed first): making one uploads every mesh and allocates the
-#: offscreen buffers, 50-150 ms per episode on a CPU renderer, while scenes of different tasks
-#: differ only in poses, which the context does not hold.
+#: Idle GL contexts kept for the next frame of a model that draws the same (at most this many,
+#: the least recently used freed first): a renderer takes one for each frame it draws and gives it
+#: back right after, so that the process holds about as many contexts as it draws frames at once
+#: (one: every frame is drawn under ``MJ_LOCK``) plus these, however many worlds it holds. Making
+#: one uploads every mesh and allocates the offscreen buffers, 50-150 ms on a CPU renderer, while
+#: scenes of different tasks differ only in poses, which the context does not hold.
 POOL_SIZE = 4
 _POOL: list[tuple[bytes, object, object]] = []  # (signature, GL context, MjrContext); under MJ_LOCK
 
@@ -64,9 +66,9 @@ _NOT_DRAWN = ("mesh_bvhadr", "mesh_bvhnum", "mesh_octadr", "mesh_octnum")
 def render_signature(model) -> bytes | None:
     """A digest of everything of ``model`` that a MuJoCo GL context holds or was sized by: its
     meshes (but not their collision trees) and materials, its planes (their grids are display
-    lists of the context), the visual settings and the statistics (extent) that fog and clipping
-    derive from. None for models with textures, height fields, skins or flexes, whose contexts
-    are never shared."""
+    lists of the context), the visual settings (the offscreen buffer's size among them) and the
+    statistics (extent) that fog and clipping derive from. None for models with textures, height
+    fields, skins or flexes, whose contexts are never shared."""
     if model.ntex or model.nhfield or model.nskin or model.nflex:
         return None
     h = hashlib.blake2b(digest_size=20)
@@ -89,7 +91,7 @@ def render_signature(model) -> bytes | None:
 
 def _released(ctx) -> bool:
     """Make no context current in this thread, so that another thread may take ``ctx`` (a GL
-    context is current in one thread at a time). Only EGL contexts are released, and pooled."""
+    context is current in one thread at a time). Only EGL contexts are released, and shared."""
     mod = sys.modules.get(type(ctx).__module__)
     egl, display = getattr(mod, "EGL", None), getattr(mod, "EGL_DISPLAY", None)
     if egl is None or display is None or not hasattr(egl, "eglMakeCurrent"):
@@ -107,22 +109,28 @@ def _free(ctx, con) -> None:
 
 
 def pooled() -> list[tuple[bytes, object]]:
-    """(signature, MjrContext) of each context the pool keeps, the most recently closed first."""
+    """(signature, MjrContext) of each idle context kept, the most recently given back first."""
     with MJ_LOCK:
         return [(sig, con) for sig, _, con in _POOL]
 
 
 @atexit.register  # registered after mujoco's GL backends, so it runs before they shut down
 def free_pool() -> None:
-    """Free every context the pool keeps (at exit, and for a caller that wants the GL memory back)."""
+    """Free every idle context kept (at exit, and for a caller that wants the GL memory back)."""
     with MJ_LOCK:
         while _POOL:
             _free(*_POOL.pop()[1:])
 
 
 class Renderer:
-    """Renders one model's fixed camera at any size up to the model's offscreen buffer, with one
-    GL context (MuJoCo's offscreen framebuffer is sized by ``<visual><global offwidth/offheight>``).
+    """Renders one model's fixed camera at any size up to the model's offscreen buffer
+    (MuJoCo's offscreen framebuffer is sized by ``<visual><global offwidth/offheight>``).
+
+    The renderer keeps what is its model's (the abstract scene, options, camera: small) and takes
+    a GL context only for each frame it draws: an idle one of the same :func:`render_signature`
+    from the process's set, else a new one, given back (released from this thread) when the
+    frame is read. A context that cannot be released (OSMesa), or that draws a model without a
+    signature (textures...), stays the renderer's until :meth:`close`, as every context did before.
 
     ``drawn``: an optional second (model, data) whose geoms are added to every frame
     (``mjv_addGeoms`` after ``mjv_updateScene``): the balls of ``fast`` mode, which are drawn
@@ -131,27 +139,26 @@ class Renderer:
     def __init__(self, model, camera: int, drawn=None):
         self.model, self.camera = model, camera
         self.drawn = drawn if drawn is not None and drawn[0] is not None else None
-        self._ctx = None
+        self._ctx = None  # the GL context while this renderer has one (during a frame, or kept)
         self._con = None
+        self._last = None  # the MjrContext of the last frame
+        self._own = False  # keep the context between frames (it cannot be released or shared)
+        self._scene = None
         self._signature: bytes | None = None
 
     @property
-    def context(self):
-        """The MjrContext this renderer draws with (None before its first frame and once closed)."""
-        return self._con
+    def last_context(self):
+        """The MjrContext this renderer drew its last frame with (None before its first)."""
+        return self._last
+
+    @property
+    def holds_context(self) -> bool:
+        """Whether the renderer has a GL context now, between frames (see the class's notes)."""
+        with MJ_LOCK:
+            return self._ctx is not None
 
     def _setup(self) -> None:
-        g = self.model.vis.global_
         self._signature = render_signature(self.model)
-        for i, (sig, ctx, con) in enumerate(_POOL):
-            if sig == self._signature:
-                del _POOL[i]
-                self._ctx, self._con = ctx, con
-                self._ctx.make_current()
-                break
-        else:
-            self._new_context(g)
-        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._con)
         ngeom = self.model.ngeom + (self.drawn[0].ngeom if self.drawn else 0)
         self._scene = mujoco.MjvScene(self.model, maxgeom=max(1000, 2 * ngeom))
         self._opt = mujoco.MjvOption()
@@ -160,6 +167,36 @@ class Renderer:
         self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
         self._cam.fixedcamid = self.camera
 
+    def _take(self) -> None:
+        """Make a GL context for this model current in this thread (under MJ_LOCK)."""
+        if self._scene is None:
+            self._setup()
+        if self._ctx is not None:
+            self._ctx.make_current()
+            return
+        for i, (sig, ctx, con) in enumerate(_POOL):
+            if self._signature is not None and sig == self._signature:
+                del _POOL[i]
+                self._ctx, self._con = ctx, con
+                self._ctx.make_current()
+                break
+        else:
+            self._new_context(self.model.vis.global_)
+        self._last = self._con
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._con)
+
+    def _give(self) -> None:
+        """After a frame: give the context back to the idle set, released from this thread."""
+        if self._ctx is None or self._own:
+            return
+        if self._signature is None or not _released(self._ctx):
+            self._own = True  # today's behaviour for it: the renderer's until closed
+            return
+        _POOL.insert(0, (self._signature, self._ctx, self._con))
+        self._ctx = self._con = None
+        while len(_POOL) > POOL_SIZE:
+            _free(*_POOL.pop()[1:])
+
     def _new_context(self, g) -> None:
         cls, name = _gl_context_class()
         try:
@@ -167,13 +204,19 @@ class Renderer:
             self._ctx.make_current()
             self._con = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_100.value)
         except Exception as e:  # the GL context could not be made
+            self._ctx = self._con = None
             note = backend_note() or ""
             raise RenderError(f"cannot render headless with {name} ({type(e).__name__}: {e}). {note}".strip()) from e
 
     def render(self, data, width: int, height: int) -> np.ndarray:
         """An (height, width, 3) uint8 RGB image."""
+        width, height = self._fits(width, height)
         with MJ_LOCK:  # one GL context current at a time in the process (episodes may run in threads)
-            return self._render(data, width, height)
+            self._take()
+            try:
+                return self._render(data, width, height)
+            finally:
+                self._give()
 
     def segment(self, data, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
         """What each pixel of the ``width`` x ``height`` image shows: ``(seg, owner)``, ``seg`` an
@@ -181,17 +224,17 @@ class Renderer:
         array of (model, geom id) per drawn geom, model 0 the scene's model and 1 the drawn model
         of ``fast`` mode's balls (MuJoCo's segmentation rendering: each geom in a flat colour that
         encodes its index in the frame's scene)."""
+        width, height = self._fits(width, height)
         with MJ_LOCK:
-            flags = self._scene.flags if self._ctx is not None else None
-            if flags is None:
-                self._setup()
-                flags = self._scene.flags
+            self._take()
+            flags = self._scene.flags
             seg_flag, id_flag = mujoco.mjtRndFlag.mjRND_SEGMENT, mujoco.mjtRndFlag.mjRND_IDCOLOR
             flags[seg_flag] = flags[id_flag] = 1
             try:
                 rgb = self._render(data, width, height)
             finally:
                 flags[seg_flag] = flags[id_flag] = 0
+                self._give()
             n = self._scene.ngeom
             owner = np.full((n, 2), -1, dtype=np.int64)
             for i in range(n):
@@ -203,15 +246,16 @@ class Renderer:
         ids[(ids < 0) | (ids >= n)] = -1
         return ids, owner
 
-    def _render(self, data, width: int, height: int) -> np.ndarray:
+    def _fits(self, width, height) -> tuple[int, int]:
         width, height = int(width), int(height)
         g = self.model.vis.global_
         if width > g.offwidth or height > g.offheight or width < 1 or height < 1:
             raise RenderError(f"{width}x{height} does not fit the scene's offscreen buffer ({g.offwidth}x{g.offheight}); "
                               "build the world with width/height at least that large")
-        if self._ctx is None:
-            self._setup()
-        self._ctx.make_current()
+        return width, height
+
+    def _render(self, data, width: int, height: int) -> np.ndarray:
+        """The frame, with this renderer's context current (under MJ_LOCK)."""
         cat = mujoco.mjtCatBit.mjCAT_ALL.value
         mujoco.mjv_updateScene(self.model, data, self._opt, self._pert, self._cam, cat, self._scene)
         self._n_main = self._scene.ngeom  # geoms after this index come from the drawn model
@@ -230,15 +274,11 @@ class Renderer:
             self._close()
 
     def _close(self) -> None:
-        if self._ctx is None:
-            return
-        if self._signature is not None and _released(self._ctx):
-            _POOL.insert(0, (self._signature, self._ctx, self._con))
-            while len(_POOL) > POOL_SIZE:
-                _free(*_POOL.pop()[1:])
-        else:
+        if self._own and self._ctx is not None:
             _free(self._ctx, self._con)
-        self._ctx = self._con = None
+            self._ctx = self._con = None
+        self._own = False
+        self._give()
 
 
 class VideoWriter:
