@@ -4,6 +4,19 @@ Rendering uses MuJoCo's offscreen OpenGL renderer on the backend chosen by
 :mod:`quarc.sim._mj` (EGL, else OSMesa). The scene is lit by a headlight and one directional
 light without shadows and rendered without multisampling: on a CPU (Mesa llvmpipe) shadows and
 antialiasing cost 3-5x per frame (``docs/PERFORMANCE.md``).
+
+A GL context with its ``MjrContext`` (every mesh uploaded, offscreen buffers of the model's
+``offwidth`` x ``offheight``) costs ~53 MB of resident memory at 1920x1080, a renderer's own
+state (abstract scene, options, camera) ~1.6 MB. So a :class:`Renderer` holds a context only
+while it draws: each frame (and each segmentation) takes an idle context of its model's
+:func:`render_signature` from the process's set, or makes one, and gives it back once the pixels
+are read, released from the thread (an EGL context is current in one thread at a time), so that
+a waiting world holds none and any thread may draw next (40 us per frame). All of it runs under
+``MJ_LOCK``: a process has one context in use at a time and at most :data:`POOL_SIZE` idle ones
+(one per signature drawn; every scene of the built-in suites has the same), however many worlds
+it holds. A context that cannot be released (OSMesa), or that draws a model without a signature
+(textures, height fields, skins, flexes), stays its renderer's until :meth:`Renderer.close`.
+Frames and segmentations are those of a context of the world's own (``tests/test_render_lease.py``).
 """
 
 from __future__ import annotations
