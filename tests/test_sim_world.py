@@ -262,6 +262,7 @@ def test_a_closed_renderers_context_serves_the_next_world_with_the_same_pixels(m
         getattr(m, field)[:] *= change
         assert render.render_signature(m) != before, field
         getattr(m, field)[:] = original
+        assert render.render_signature(m) == before, field  # (the meshes' digest kept, found by comparing)
     w3.close()
     # the pool is bounded
     monkeypatch.setattr(render, "POOL_SIZE", 1)

@@ -26,6 +26,7 @@ import hashlib
 import math
 import os
 import sys
+import threading
 
 import numpy as np
 
@@ -76,6 +77,35 @@ _POOL: list[tuple[bytes, object, object]] = []  # (signature, GL context, MjrCon
 _NOT_DRAWN = ("mesh_bvhadr", "mesh_bvhnum", "mesh_octadr", "mesh_octnum")
 
 
+#: Mesh and material arrays seen lately, with their digest: the scenes of a suite share their meshes
+#: (the arm's), and comparing the arrays (memcmp) is ~30x cheaper than hashing them again.
+_MESHES: list[tuple[tuple, bytes]] = []
+_MESHES_KEPT = 4
+_MESHES_LOCK = threading.Lock()
+
+
+def _mesh_digest(model) -> bytes:
+    """The digest of ``model``'s mesh and material arrays (not their collision trees): from a
+    kept exact copy of arrays equal to them, else hashed (and kept)."""
+    names = [n for n in sorted(dir(model)) if n.startswith(("mesh_", "mat_")) and n not in _NOT_DRAWN]
+    arrays = tuple(np.ascontiguousarray(getattr(model, n)) for n in names)
+    with _MESHES_LOCK:
+        for i, (kept, digest) in enumerate(_MESHES):
+            if len(kept) == len(arrays) and all(a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b)
+                                                for a, b in zip(kept, arrays)):
+                _MESHES.insert(0, _MESHES.pop(i))
+                return digest
+    h = hashlib.blake2b(digest_size=20)
+    for name, a in zip(names, arrays):
+        h.update(name.encode())
+        h.update(a.tobytes())
+    digest = h.digest()
+    with _MESHES_LOCK:
+        _MESHES.insert(0, (tuple(a.copy() for a in arrays), digest))
+        del _MESHES[_MESHES_KEPT:]
+    return digest
+
+
 def render_signature(model) -> bytes | None:
     """A digest of everything of ``model`` that a MuJoCo GL context holds or was sized by: its
     meshes (but not their collision trees) and materials, its planes (their grids are display
@@ -85,10 +115,7 @@ def render_signature(model) -> bytes | None:
     if model.ntex or model.nhfield or model.nskin or model.nflex:
         return None
     h = hashlib.blake2b(digest_size=20)
-    for name in sorted(dir(model)):
-        if name.startswith(("mesh_", "mat_")) and name not in _NOT_DRAWN:
-            h.update(name.encode())
-            h.update(np.ascontiguousarray(getattr(model, name)).tobytes())
+    h.update(_mesh_digest(model))
     for group in (model.vis.global_, model.vis.quality, model.vis.headlight, model.vis.map, model.vis.scale,
                   model.vis.rgba):
         for name in sorted(n for n in dir(group) if not n.startswith("_")):
