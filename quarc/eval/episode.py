@@ -253,7 +253,11 @@ def run_episode(
             loop.fail(f"planner {planner.name!r} failed at step {obs.step}: {type(e).__name__}: {e}",
                       traceback.format_exc(limit=5), error_kind(e))
             break
-        rec = loop.record(d.skill, d.trace, time.perf_counter() - ts, d.stats)
+        plan_s = time.perf_counter() - ts
+        # the observation (with its PNG bytes: the run folder has them) is let go before the skill
+        # runs: an episode waiting on its world or on the next call holds no past image
+        del obs
+        rec = loop.record(d.skill, d.trace, plan_s, d.stats)
         if on_step:
             on_step(rec)
     return loop.finish(planner.name)
