@@ -324,6 +324,9 @@ def test_bench_sweep_runs_each_level_and_stops_one_over_the_memory_limit(tmp_pat
         assert x["cpu_bound_episodes_per_minute"] == pytest.approx(
             x["cores"] * 60 / x["cpu_s_per_episode"], rel=0.01)
         assert x["call_latency_s_mean"] >= 0.02 and x["harness_s_per_episode"] is not None and x["cores_used"] > 0
+    low, high = r["levels"]
+    assert "mb_per_added_episode" not in low  # (the first level has none before it)
+    assert high["mb_per_added_episode"] == pytest.approx((high["peak_rss_mb"] - low["peak_rss_mb"]) / 3, abs=0.01)
     r = bench_sweep_levels([2, 5], max_rss_mb=1.0, **kw)  # no process fits in 1 MB: stopped, the next not run
     first, second = r["levels"]
     assert "resident memory passed 1 MB" in first["stopped"] and "episodes_per_minute" not in first

@@ -12,7 +12,9 @@ written:
   out on ``in_flight`` slots in the run's order, as the scheduler does; ``N / that makespan``
   (the tail of a finite run, with fewer episodes than slots left, is in both);
 - ``ratio`` of the two; ``mb_per_episode``: the process's peak resident memory over what it
-  held before the run, per episode in flight (every worker process counted);
+  held before the run, per episode in flight (every worker process counted; it shares out the
+  process's fixed cost too: with several levels, ``mb_per_added_episode`` is the growth of the
+  peak from the level before per episode added, what one more episode in flight costs);
 - ``cpu_s_per_episode``: CPU seconds of the run's processes and the server per episode, and
   ``cpu_bound_episodes_per_minute``: what the machine's cores allow at that cost (the harness's
   own bound; on a machine shared with other jobs the measured rate falls below both), and
@@ -355,6 +357,11 @@ def bench_sweep_levels(levels: list[int], max_rss_mb: float = MAX_RSS_MB, log=la
                 log(f"{k} in flight: {stopped}")
                 continue
         res = _run_level({**kw, "concurrency": k}, max_rss_mb)
+        prev = next((r for r in reversed(out) if r.get("peak_rss_mb") is not None and "stopped" not in r), None)
+        if prev is not None and "stopped" not in res and res["in_flight"] > prev["in_flight"]:
+            # what one more episode in flight costs: mb_per_episode also shares out the process's fixed cost
+            res["mb_per_added_episode"] = round((res["peak_rss_mb"] - prev["peak_rss_mb"])
+                                                / (res["in_flight"] - prev["in_flight"]), 2)
         if "stopped" in res:
             stopped = f"the level at {k} was stopped: {res['stopped']}"
             log(f"{k} in flight: {res['stopped']}")
@@ -369,4 +376,6 @@ def level_line(r: dict) -> str:
     return (f"{r['in_flight']} in flight: {r['episodes_per_minute']} episodes/min, model-bound "
             f"{r['model_bound_episodes_per_minute']} ({r['ratio']:.0%}), CPU-bound {r['cpu_bound_episodes_per_minute']} "
             f"({r['cpu_s_per_episode']} CPU-s per episode on {r['cores']} cores, {r['cores_used']} used): {r['ratio_to_lower_bound']:.0%} of "
-            f"the lower; {r['mb_per_episode']} MB per episode, peak RSS {r['peak_rss_mb'] / 1024:.1f} GB")
+            f"the lower; {r['mb_per_episode']} MB per episode"
+            + (f" ({r['mb_per_added_episode']} MB per episode added since the level before)" if "mb_per_added_episode" in r else "")
+            + f", peak RSS {r['peak_rss_mb'] / 1024:.1f} GB")
