@@ -253,3 +253,33 @@ def test_an_eval_with_a_pool_gives_the_rows_of_one_without(reference_server, tmp
     pooled = rows("pooled", "1")
     assert len(served) == 15  # every episode's world was the pool's
     assert own == pooled and len(own) == 15 and any(r["injected"] for r in own)
+
+
+def test_ray_workers_with_a_pool_give_the_rows_of_a_local_run(reference_server, tmp_path, monkeypatch):
+    """--backend ray with episodes in flight per Ray worker and $QUARC_WORLDS=1: each worker
+    (an actor process) makes its own pool from the pickled worker; the rows are a local run's."""
+    pytest.importorskip("ray")
+    from quarc.apps.reference_server import MODEL_NAME
+    from quarc.eval.results import read_results
+    from quarc.eval.runconfig import EvalConfig
+    from quarc.eval.runner import run_eval
+
+    def rows(out, **kw):
+        cfg = EvalConfig(tasks="quarc", planners=["cot-sc-sa"], model=MODEL_NAME, base_url=reference_server.url,
+                         model_options={"max_retries": 0}, cache="off", sim="symbolic", image_size=None, limit=1,
+                         seeds=[0, 1], concurrency=3, out=str(tmp_path / out), progress=False, **kw)
+        run_eval(cfg, log=lambda m: None)
+        got = [untimed(r) for r in read_results(tmp_path / out / "results.jsonl")]
+        return sorted(got, key=lambda r: json.dumps(r, sort_keys=True))
+
+    import pickle
+
+    from quarc.eval.worker import Worker
+
+    sent = pickle.loads(pickle.dumps(Worker(EvalConfig(tasks="quarc", sim="symbolic"), worlds=3)))
+    assert sent.worlds == 3 and sent._pool is None  # a worker process makes its own pool of that size
+    monkeypatch.delenv("QUARC_WORLDS", raising=False)
+    local = rows("local")
+    monkeypatch.setenv("QUARC_WORLDS", "1")
+    ray_rows = rows("ray", backend="ray", workers=2)
+    assert len(local) == 10 and ray_rows == local
