@@ -27,3 +27,19 @@ def builtin():
     from quarc.suites import load_tasks
 
     return load_tasks("quarc")
+
+
+@pytest.fixture(scope="module")
+def reference_server(builtin):
+    """The package's reference server on 127.0.0.1 (every prompt answered with the task's
+    reference plan after 10 ms), serving in a thread for the module's tests."""
+    import threading
+
+    from quarc.apps.reference_server import ReferenceServer  # (only where a test asks for the server)
+
+    srv = ReferenceServer("127.0.0.1", 0, builtin.tasks, latency_s=0.01)
+    t = threading.Thread(target=srv.serve_forever, kwargs={"poll_interval": 0.05}, daemon=True)
+    t.start()
+    yield srv
+    srv.shutdown()
+    srv.server_close()

@@ -27,16 +27,6 @@ from quarc.models.ratelimit import RateLimiter
 #: Fields that say how long something took, not what happened.
 
 
-@pytest.fixture(scope="module")
-def reference_server(builtin):
-    srv = ReferenceServer("127.0.0.1", 0, builtin.tasks, latency_s=0.01)
-    t = threading.Thread(target=srv.serve_forever, kwargs={"poll_interval": 0.05}, daemon=True)
-    t.start()
-    yield srv
-    srv.shutdown()
-    srv.server_close()
-
-
 def _cfg(url, out, **kw) -> EvalConfig:
     base = dict(tasks="quarc", planners=["cot-sc-sa"], model=MODEL_NAME, base_url=url, limit=1, sim="symbolic",
                 image_size=None, cache="off", out=str(out), progress=False, model_options={"max_retries": 0})

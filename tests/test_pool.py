@@ -210,20 +210,6 @@ def test_a_run_with_a_pool_schedules_a_scenes_episodes_together(builtin):
     assert [k for k in order if k.task.startswith("general")] == [k for k in keys if k.task.startswith("general")]
 
 
-@pytest.fixture(scope="module")
-def reference_server(builtin):
-    import threading
-
-    from quarc.apps.reference_server import ReferenceServer
-
-    srv = ReferenceServer("127.0.0.1", 0, builtin.tasks, latency_s=0.01)
-    t = threading.Thread(target=srv.serve_forever, kwargs={"poll_interval": 0.05}, daemon=True)
-    t.start()
-    yield srv
-    srv.shutdown()
-    srv.server_close()
-
-
 def test_an_eval_with_a_pool_gives_the_rows_of_one_without(reference_server, tmp_path, monkeypatch):
     """quarc eval with episodes in flight against a model server and $QUARC_WORLDS=1, three seeds
     and faults: the rows of the run without a pool."""
