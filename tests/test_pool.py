@@ -269,3 +269,48 @@ def test_ray_workers_with_a_pool_give_the_rows_of_a_local_run(reference_server, 
     monkeypatch.setenv("QUARC_WORLDS", "1")
     ray_rows = rows("ray", backend="ray", workers=2)
     assert len(local) == 10 and ray_rows == local
+
+
+def test_unset_quarc_worlds_pools_only_where_worlds_of_their_own_would_not_fit(monkeypatch):
+    """Without $QUARC_WORLDS a run gets a pool (one world per core) only when its episodes in
+    flight, a world of the class's world_mb each, would take over half the machine's memory;
+    $QUARC_WORLDS decides when set, 0 included; a world class that says nothing is never pooled
+    by this rule."""
+    from quarc.robot.world import MujocoWorld
+
+    monkeypatch.delenv("QUARC_WORLDS", raising=False)
+    monkeypatch.setattr(world_pool, "physical_mb", lambda: 16 * 1024)  # a 16 GB laptop
+    mb = MujocoWorld.world_mb
+    assert world_pool.process_size(1, True, cores=2, in_flight=32, world_mb=mb) == 0  # 4 GB of 16: worlds of their own
+    assert world_pool.process_size(1, True, cores=2, in_flight=64, world_mb=mb) == 2  # 8.3 GB: over half
+    assert world_pool.process_size(1, False, cores=2, in_flight=64, world_mb=mb) == 0  # (one in flight: no pool)
+    assert world_pool.process_size(1, True, cores=2, in_flight=10_000, world_mb=0.0) == 0  # symbolic: says nothing
+    monkeypatch.setattr(world_pool, "physical_mb", lambda: None)
+    assert world_pool.process_size(1, True, cores=2, in_flight=10_000, world_mb=mb) == 0
+    monkeypatch.setattr(world_pool, "physical_mb", lambda: 16 * 1024)
+    monkeypatch.setenv("QUARC_WORLDS", "0")
+    assert world_pool.process_size(1, True, cores=2, in_flight=10_000, world_mb=mb) == 0  # asked for none
+    assert world_pool.physical_mb is not None
+
+
+def test_a_large_run_gets_a_pool_by_itself(reference_server, tmp_path, monkeypatch):
+    """quarc eval with $QUARC_WORLDS unset on a machine whose memory the worlds would overfill:
+    the episodes' worlds are a pool's."""
+    from quarc.apps.reference_server import MODEL_NAME
+    from quarc.eval.runconfig import EvalConfig
+    from quarc.eval.runner import run_eval
+
+    monkeypatch.delenv("QUARC_WORLDS", raising=False)
+    monkeypatch.setattr(world_pool, "physical_mb", lambda: 64.0)  # 4 worlds of 130 MB would not fit in 32 MB
+    served = []
+    world = WorldPool.world
+    monkeypatch.setattr(WorldPool, "world", lambda self, *a: served.append(a[1].id) or world(self, *a))
+    cfg = EvalConfig(tasks="quarc", planners=["cot-sc-sa"], model=MODEL_NAME, base_url=reference_server.url,
+                     model_options={"max_retries": 0}, cache="off", sim="mujoco", image_size=(64, 36),
+                     task_ids=["amount_ambiguity/1"], seeds=[0, 1], concurrency=4, out=str(tmp_path / "run"),
+                     progress=False)
+    run_eval(cfg, log=lambda m: None)
+    from quarc.eval.results import read_results
+
+    rows = list(read_results(tmp_path / "run" / "results.jsonl"))
+    assert len(served) == 2 and len(rows) == 2 and all(r["success"] for r in rows)

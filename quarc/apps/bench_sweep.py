@@ -205,7 +205,7 @@ def bench_sweep(latency_s: float = 2.0, concurrency: int = 32, workers: int = 1,
 
 def _bench_sweep(latency_s, concurrency, workers, planner, tasks, limit, sim, physics, image_size, out, seeds,
                  load0) -> dict:
-    worlds = os.environ.get(SIZE_ENV) or "0"
+    worlds = os.environ.get(SIZE_ENV) or "default"  # (unset: a pool only where worlds of their own would not fit)
     pool_size(1)  # a bad $QUARC_WORLDS is refused before the server starts
     server, url = start_server(latency_s, tasks)
     tmp = None

@@ -16,6 +16,7 @@ from quarc.eval.inflight import in_processes, in_threads
 from quarc.eval.ray_backend import execute_ray
 from quarc.eval.runconfig import EvalConfig, concurrency
 from quarc.eval.worker import Worker, start_process, warm
+from quarc.world.worlds import WORLDS
 
 
 def execute(cfg: EvalConfig, todo, stop=lambda: False, selected=(), desk=None):
@@ -28,8 +29,10 @@ def execute(cfg: EvalConfig, todo, stop=lambda: False, selected=(), desk=None):
         raise QuarcError(f"unknown backend {cfg.backend!r} (local or ray)")
     k = concurrency(cfg)
     workers = max(1, cfg.workers)
-    # $QUARC_WORLDS: the worlds each worker's episodes in flight share (a Ray worker has one core)
-    worlds = world_pool.process_size(workers, k > 1, cores=1 if cfg.backend == "ray" else None)
+    # $QUARC_WORLDS (or, unset, the memory worlds of their own would take): the worlds each worker's
+    # episodes in flight share (a Ray worker has one core)
+    worlds = world_pool.process_size(workers, k > 1, cores=1 if cfg.backend == "ray" else None, in_flight=workers * k,
+                                     world_mb=getattr(WORLDS.load(cfg.sim), "world_mb", 0.0))
     if worlds:
         todo = by_scene(cfg, todo, selected)
     if cfg.backend == "ray":  # several episodes in flight per Ray worker

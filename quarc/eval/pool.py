@@ -1,10 +1,11 @@
 """A pool of worlds per worker: the episodes in flight share a few simulators.
 
 An episode that waits on a model needs no simulator. A worker with a pool
-(:class:`quarc.eval.worker.Worker`, ``$QUARC_WORLDS``) gives each episode a :class:`PooledWorld`
-instead of a world of its own (:func:`make_world`): every call on it (reset, check, execute,
-render) runs on one of the pool's threads, in a world built there for the episode's scene
-(:func:`scene_key`: the task's bowls, not its instruction) and settings. Between two calls the episode keeps only its saved state
+(:class:`quarc.eval.worker.Worker`; its size: ``$QUARC_WORLDS``, or :func:`pool_size`'s rule)
+gives each episode a :class:`PooledWorld` instead of a world of its own (:func:`make_world`):
+every call on it (reset, check, execute, render) runs on one of the pool's threads, in a world
+built there for the episode's scene (:func:`scene_key`: the task's bowls, not its instruction)
+and settings. Between two calls the episode keeps only its saved state
 (``World.save_state()``, a few hundred kB for MuJoCo) while the world serves others; before its
 next call a world of the same scene is restored from it (``restore_state``), or the world it left
 is still as it left it and goes on. A world is saved when another episode takes it, so an episode
@@ -348,16 +349,31 @@ def scene_key(kind: str, task, settings: Mapping[str, Any]) -> tuple:
     return kind, hashlib.sha256(content.encode()).hexdigest(), json.dumps(dict(settings), sort_keys=True, default=str)
 
 
-def pool_size(cores: int) -> int:
+#: Without ``$QUARC_WORLDS``, a run whose episodes in flight would take more than this share of
+#: the machine's memory with a world each gets a pool (one world per core).
+AUTO_SHARE = 0.5
+
+
+def physical_mb() -> float | None:
+    """The machine's memory in MB (None where the system does not say)."""
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2 ** 20
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def pool_size(cores: int, in_flight: int = 0, world_mb: float = 0.0) -> int:
     """The worlds of a worker process's pool: ``$QUARC_WORLDS`` when set (``auto``: ``cores``, one
-    per core the process may use), else 0: no pool, a world per episode. Off by default: every
-    task of a suite has a scene of its own, so a pool shared by episodes of different scenes builds
-    a world again at nearly every step (docs/PERFORMANCE.md); it pays where memory, not CPU, bounds
-    a sweep, and where many episodes share a scene (paraphrases, seeds, planners: the run then
-    schedules them together, :func:`by_scene`)."""
+    per core the process may use; 0: none). Unset: none (a world per episode), unless the run's
+    ``in_flight`` episodes with a world of ``world_mb`` each (the world class's ``world_mb``)
+    would take more than :data:`AUTO_SHARE` of the machine's memory; then one per core. A pool
+    costs CPU: every task of a suite has a scene of its own, so episodes of different scenes
+    sharing a few worlds build one at most switches (1.4x the CPU per episode for a sixth of the
+    memory at 32 in flight, docs/PERFORMANCE.md)."""
     v = os.environ.get(SIZE_ENV)
     if v is None or v == "":
-        return 0
+        mem = physical_mb()
+        return max(1, cores) if world_mb and mem and in_flight * world_mb > AUTO_SHARE * mem else 0
     if v == "auto":
         return max(1, cores)
     try:
@@ -369,12 +385,14 @@ def pool_size(cores: int) -> int:
     return n
 
 
-def process_size(workers: int, threaded: bool, cores: int | None = None) -> int:
+def process_size(workers: int, threaded: bool, cores: int | None = None, in_flight: int = 0,
+                 world_mb: float = 0.0) -> int:
     """The worlds of the pool of one of a run's ``workers`` processes: :func:`pool_size` of its
     share of the cores (``cores``: what it has, when known) when its episodes run several at once
     in threads (``threaded``), else none (``$QUARC_WORLDS`` is checked either way: a bad value is
-    refused, not ignored)."""
-    n = pool_size(cores if cores is not None else cpu_count() // max(1, workers))
+    refused, not ignored). ``in_flight``, ``world_mb``: the run's episodes in flight in all and
+    what a world of its own costs each (:func:`pool_size`)."""
+    n = pool_size(cores if cores is not None else cpu_count() // max(1, workers), in_flight, world_mb)
     return n if threaded else 0
 
 

@@ -67,6 +67,10 @@ class MujocoWorld(World):
     records_video = True  # record_video() / stop_video(): --video
     run_settings = ("physics",)  # what it takes of a run's settings (quarc.world.worlds.create_for_run)
     saves_state = True  # save_state() / restore_state(): a pool of worlds serves many episodes (quarc.eval.pool)
+    #: what a world of its own costs an episode in flight, MB (measured by ``quarc bench sweep`` at
+    #: 32 in flight, 960x540, fast: 119-131): with $QUARC_WORLDS unset, a run whose worlds would take
+    #: more than half the machine's memory shares a pool of them (quarc.eval.pool.pool_size)
+    world_mb = 130.0
 
     def __init__(self, task: Task, physics: str = DEFAULT_MODE, width: int | None = None, height: int | None = None,
                  cfg: SceneConfig | None = None, video: str | None = None, video_fps: int = 25,

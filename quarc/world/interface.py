@@ -41,6 +41,10 @@ class World(Protocol):
     #: made for the same scene (:meth:`scene_of`) and settings in it, so that a pool of worlds
     #: serves many episodes (:mod:`quarc.eval.pool`); such a world's :meth:`check` leaves it as it is
     saves_state: bool
+    #: optional: MB of memory a world of its own costs an episode in flight; with
+    #: ``$QUARC_WORLDS`` unset, a run whose worlds would take over half the machine's memory shares
+    #: a pool of them (:func:`quarc.eval.pool.pool_size`). 0: never pooled by that rule
+    world_mb: float = 0.0
 
     def reset(self) -> WorldState:
         """Put the scene in the task's initial configuration and return its state."""
