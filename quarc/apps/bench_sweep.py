@@ -181,6 +181,23 @@ def time_split(out: Path, rows: list[dict]) -> dict:
             "harness_s_per_episode": mean(rest), "skill_s_per_episode": mean(exe), "render_s_per_episode": mean(ren)}
 
 
+@contextlib.contextmanager
+def _environ(name: str, value: str | None):
+    """``$name`` set to ``value`` for the block (None or empty: left unset), then as it was."""
+    old = os.environ.get(name)
+    if value:
+        os.environ[name] = value
+    else:
+        os.environ.pop(name, None)
+    try:
+        yield
+    finally:
+        if old is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = old
+
+
 def bench_sweep(latency_s: float = 2.0, concurrency: int = 32, workers: int = 1, planner: str = "cot-sc-sa",
                 tasks: str = "quarc", limit: int | None = None, sim: str = "mujoco", physics: str = "fast",
                 image_size=(960, 540), out: str | None = None, seeds: int = 1, worlds: str | None = None,
@@ -190,23 +207,9 @@ def bench_sweep(latency_s: float = 2.0, concurrency: int = 32, workers: int = 1,
     pool of worlds per worker process for the run (``$QUARC_WORLDS``: ``auto``, a number, 0 for
     none; None: as the environment says)."""
     load0 = os.getloadavg()
-    env_worlds = os.environ.get(SIZE_ENV)
-    if worlds is not None:
-        os.environ[SIZE_ENV] = str(worlds)
-    try:
-        return _bench_sweep(latency_s, concurrency, workers, planner, tasks, limit, sim, physics, image_size, out,
-                            seeds, load0)
-    finally:
-        if env_worlds is None:
-            os.environ.pop(SIZE_ENV, None)
-        else:
-            os.environ[SIZE_ENV] = env_worlds
-
-
-def _bench_sweep(latency_s, concurrency, workers, planner, tasks, limit, sim, physics, image_size, out, seeds,
-                 load0) -> dict:
-    worlds = os.environ.get(SIZE_ENV) or "default"  # (unset: a pool only where worlds of their own would not fit)
-    pool_size(1)  # a bad $QUARC_WORLDS is refused before the server starts
+    setting = os.environ.get(SIZE_ENV) if worlds is None else str(worlds)
+    with _environ(SIZE_ENV, setting):
+        pool_size(1)  # a bad $QUARC_WORLDS is refused before the server starts
     server, url = start_server(latency_s, tasks)
     tmp = None
     try:
@@ -219,7 +222,7 @@ def _bench_sweep(latency_s, concurrency, workers, planner, tasks, limit, sim, ph
                          seeds=list(range(max(1, int(seeds)))),
                          out=out, progress=False, stop_after_unreachable=0)
         cpu0 = _cpu_s()
-        with _MemoryWatch() as mem:
+        with _MemoryWatch() as mem, _environ(SIZE_ENV, setting):
             t0 = time.time()
             summary = run_eval(cfg, log=lambda m: None)
             # to the last row written (the report made after it is not the sweep's)
@@ -261,7 +264,8 @@ def _bench_sweep(latency_s, concurrency, workers, planner, tasks, limit, sim, ph
         "cpu_bound_episodes_per_minute": round(cpu_bound, 2) if cpu_bound else None,
         "ratio_to_lower_bound": round(rate / min(bound, cpu_bound), 3) if bound and cpu_bound else None,
         "bound_by": ("model" if bound <= cpu_bound else "cpu") if bound and cpu_bound else None,
-        "load_average_before": [round(x, 2) for x in load0], "seeds": max(1, int(seeds)), "worlds": worlds, **split,
+        "load_average_before": [round(x, 2) for x in load0], "seeds": max(1, int(seeds)),
+        "worlds": setting or "default", **split,  # (unset: a pool only where worlds of their own would not fit)
     }
 
 
