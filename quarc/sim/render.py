@@ -22,6 +22,7 @@ Frames and segmentations are those of a context of the world's own (``tests/test
 from __future__ import annotations
 
 import atexit
+import contextlib
 import hashlib
 import math
 import os
@@ -225,6 +226,17 @@ class Renderer:
         self._last = self._con
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._con)
 
+    @contextlib.contextmanager
+    def _frame(self):
+        """A GL context of this model current for the block, under MJ_LOCK (one GL context current
+        at a time in the process: episodes may run in threads), given back after it."""
+        with MJ_LOCK:
+            self._take()
+            try:
+                yield
+            finally:
+                self._give()
+
     def _give(self) -> None:
         """After a frame: give the context back to the idle set, released from this thread."""
         if self._ctx is None or self._own:
@@ -251,12 +263,8 @@ class Renderer:
     def render(self, data, width: int, height: int) -> np.ndarray:
         """An (height, width, 3) uint8 RGB image."""
         width, height = self._fits(width, height)
-        with MJ_LOCK:  # one GL context current at a time in the process (episodes may run in threads)
-            self._take()
-            try:
-                return self._render(data, width, height)
-            finally:
-                self._give()
+        with self._frame():
+            return self._render(data, width, height)
 
     def segment(self, data, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
         """What each pixel of the ``width`` x ``height`` image shows: ``(seg, owner)``, ``seg`` an
@@ -265,8 +273,7 @@ class Renderer:
         of ``fast`` mode's balls (MuJoCo's segmentation rendering: each geom in a flat colour that
         encodes its index in the frame's scene)."""
         width, height = self._fits(width, height)
-        with MJ_LOCK:
-            self._take()
+        with self._frame():
             flags = self._scene.flags
             seg_flag, id_flag = mujoco.mjtRndFlag.mjRND_SEGMENT, mujoco.mjtRndFlag.mjRND_IDCOLOR
             flags[seg_flag] = flags[id_flag] = 1
@@ -274,7 +281,6 @@ class Renderer:
                 rgb = self._render(data, width, height)
             finally:
                 flags[seg_flag] = flags[id_flag] = 0
-                self._give()
             n = self._scene.ngeom
             owner = np.full((n, 2), -1, dtype=np.int64)
             for i in range(n):
