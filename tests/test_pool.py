@@ -210,33 +210,43 @@ def test_a_run_with_a_pool_schedules_a_scenes_episodes_together(builtin):
     assert [k for k in order if k.task.startswith("general")] == [k for k in keys if k.task.startswith("general")]
 
 
-def test_an_eval_with_a_pool_gives_the_rows_of_one_without(reference_server, tmp_path, monkeypatch):
-    """quarc eval with episodes in flight against a model server and $QUARC_WORLDS=1, three seeds
-    and faults: the rows of the run without a pool."""
+def _eval_rows(server, out, **kw) -> list[dict]:
+    """The rows (untimed, in a fixed order) of a ``cot-sc-sa`` eval against the reference
+    ``server``: one task per category, symbolic, no images, unless ``kw`` says otherwise."""
     from quarc.apps.reference_server import MODEL_NAME
     from quarc.eval.results import read_results
     from quarc.eval.runconfig import EvalConfig
     from quarc.eval.runner import run_eval
 
-    def rows(out, worlds):
-        if worlds is None:
-            monkeypatch.delenv("QUARC_WORLDS", raising=False)
-        else:
-            monkeypatch.setenv("QUARC_WORLDS", worlds)
-        cfg = EvalConfig(tasks="quarc", planners=["cot-sc-sa"], model=MODEL_NAME, base_url=reference_server.url,
-                         model_options={"max_retries": 0}, cache="off", sim="symbolic", image_size=None, limit=1,
-                         seeds=[0, 1, 2], concurrency=6, faults={"scoop-empty": 0.5}, out=str(tmp_path / out),
-                         progress=False)
-        run_eval(cfg, log=lambda m: None)
-        got = [untimed(r) for r in read_results(tmp_path / out / "results.jsonl")]
-        return sorted(got, key=lambda r: json.dumps(r, sort_keys=True))
+    base = dict(tasks="quarc", planners=["cot-sc-sa"], model=MODEL_NAME, base_url=server.url,
+                model_options={"max_retries": 0}, cache="off", sim="symbolic", image_size=None, limit=1,
+                out=str(out), progress=False)
+    run_eval(EvalConfig(**{**base, **kw}), log=lambda m: None)
+    got = [untimed(r) for r in read_results(out / "results.jsonl")]
+    return sorted(got, key=lambda r: json.dumps(r, sort_keys=True))
 
+
+def _served(monkeypatch) -> list:
+    """The task ids of the episodes whose world a pool serves, as they ask (WorldPool.world watched)."""
     served = []
     world = WorldPool.world
     monkeypatch.setattr(WorldPool, "world", lambda self, *a: served.append(a[1].id) or world(self, *a))
-    own = rows("own", None)
+    return served
+
+
+def test_an_eval_with_a_pool_gives_the_rows_of_one_without(reference_server, tmp_path, monkeypatch):
+    """quarc eval with episodes in flight against a model server and $QUARC_WORLDS=1, three seeds
+    and faults: the rows of the run without a pool."""
+    def rows(out):
+        return _eval_rows(reference_server, tmp_path / out, seeds=[0, 1, 2], concurrency=6,
+                          faults={"scoop-empty": 0.5})
+
+    served = _served(monkeypatch)
+    monkeypatch.delenv("QUARC_WORLDS", raising=False)
+    own = rows("own")
     assert not served
-    pooled = rows("pooled", "1")
+    monkeypatch.setenv("QUARC_WORLDS", "1")
+    pooled = rows("pooled")
     assert len(served) == 15  # every episode's world was the pool's
     assert own == pooled and len(own) == 15 and any(r["injected"] for r in own)
 
@@ -245,29 +255,17 @@ def test_ray_workers_with_a_pool_give_the_rows_of_a_local_run(reference_server, 
     """--backend ray with episodes in flight per Ray worker and $QUARC_WORLDS=1: each worker
     (an actor process) makes its own pool from the pickled worker; the rows are a local run's."""
     pytest.importorskip("ray")
-    from quarc.apps.reference_server import MODEL_NAME
-    from quarc.eval.results import read_results
-    from quarc.eval.runconfig import EvalConfig
-    from quarc.eval.runner import run_eval
-
-    def rows(out, **kw):
-        cfg = EvalConfig(tasks="quarc", planners=["cot-sc-sa"], model=MODEL_NAME, base_url=reference_server.url,
-                         model_options={"max_retries": 0}, cache="off", sim="symbolic", image_size=None, limit=1,
-                         seeds=[0, 1], concurrency=3, out=str(tmp_path / out), progress=False, **kw)
-        run_eval(cfg, log=lambda m: None)
-        got = [untimed(r) for r in read_results(tmp_path / out / "results.jsonl")]
-        return sorted(got, key=lambda r: json.dumps(r, sort_keys=True))
-
     import pickle
 
+    from quarc.eval.runconfig import EvalConfig
     from quarc.eval.worker import Worker
 
     sent = pickle.loads(pickle.dumps(Worker(EvalConfig(tasks="quarc", sim="symbolic"), worlds=3)))
     assert sent.worlds == 3 and sent._pool is None  # a worker process makes its own pool of that size
     monkeypatch.delenv("QUARC_WORLDS", raising=False)
-    local = rows("local")
+    local = _eval_rows(reference_server, tmp_path / "local", seeds=[0, 1], concurrency=3)
     monkeypatch.setenv("QUARC_WORLDS", "1")
-    ray_rows = rows("ray", backend="ray", workers=2)
+    ray_rows = _eval_rows(reference_server, tmp_path / "ray", seeds=[0, 1], concurrency=3, backend="ray", workers=2)
     assert len(local) == 10 and ray_rows == local
 
 
@@ -278,6 +276,7 @@ def test_unset_quarc_worlds_pools_only_where_worlds_of_their_own_would_not_fit(m
     by this rule."""
     from quarc.robot.world import MujocoWorld
 
+    assert world_pool.physical_mb() > 0  # (this machine says)
     monkeypatch.delenv("QUARC_WORLDS", raising=False)
     monkeypatch.setattr(world_pool, "physical_mb", lambda: 16 * 1024)  # a 16 GB laptop
     mb = MujocoWorld.world_mb
@@ -290,27 +289,14 @@ def test_unset_quarc_worlds_pools_only_where_worlds_of_their_own_would_not_fit(m
     monkeypatch.setattr(world_pool, "physical_mb", lambda: 16 * 1024)
     monkeypatch.setenv("QUARC_WORLDS", "0")
     assert world_pool.process_size(1, True, cores=2, in_flight=10_000, world_mb=mb) == 0  # asked for none
-    assert world_pool.physical_mb is not None
 
 
 def test_a_large_run_gets_a_pool_by_itself(reference_server, tmp_path, monkeypatch):
     """quarc eval with $QUARC_WORLDS unset on a machine whose memory the worlds would overfill:
     the episodes' worlds are a pool's."""
-    from quarc.apps.reference_server import MODEL_NAME
-    from quarc.eval.runconfig import EvalConfig
-    from quarc.eval.runner import run_eval
-
     monkeypatch.delenv("QUARC_WORLDS", raising=False)
     monkeypatch.setattr(world_pool, "physical_mb", lambda: 64.0)  # 4 worlds of 130 MB would not fit in 32 MB
-    served = []
-    world = WorldPool.world
-    monkeypatch.setattr(WorldPool, "world", lambda self, *a: served.append(a[1].id) or world(self, *a))
-    cfg = EvalConfig(tasks="quarc", planners=["cot-sc-sa"], model=MODEL_NAME, base_url=reference_server.url,
-                     model_options={"max_retries": 0}, cache="off", sim="mujoco", image_size=(64, 36),
-                     task_ids=["amount_ambiguity/1"], seeds=[0, 1], concurrency=4, out=str(tmp_path / "run"),
-                     progress=False)
-    run_eval(cfg, log=lambda m: None)
-    from quarc.eval.results import read_results
-
-    rows = list(read_results(tmp_path / "run" / "results.jsonl"))
+    served = _served(monkeypatch)
+    rows = _eval_rows(reference_server, tmp_path / "run", sim="mujoco", image_size=(64, 36), limit=None,
+                      task_ids=["amount_ambiguity/1"], seeds=[0, 1], concurrency=4)
     assert len(served) == 2 and len(rows) == 2 and all(r["success"] for r in rows)
