@@ -154,6 +154,18 @@ def test_the_pools_size_comes_from_the_cores_or_quarc_worlds(monkeypatch):
         world_pool.pool_size(2)
 
 
+def test_a_run_with_a_bad_quarc_worlds_is_refused_before_its_folder_is_made(tmp_path, monkeypatch):
+    from quarc.errors import QuarcError
+    from quarc.eval.runconfig import EvalConfig
+    from quarc.eval.runner import run_eval
+
+    monkeypatch.setenv("QUARC_WORLDS", "many")
+    with pytest.raises(QuarcError, match="QUARC_WORLDS"):
+        run_eval(EvalConfig(tasks="quarc", planners=["oracle"], sim="symbolic", limit=1, out=str(tmp_path / "run"),
+                            progress=False), log=lambda m: None)
+    assert not (tmp_path / "run").exists()
+
+
 def test_process_size_refuses_a_bad_quarc_worlds_even_with_one_episode_in_flight(monkeypatch):
     from quarc.errors import QuarcError
 

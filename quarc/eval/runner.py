@@ -27,6 +27,7 @@ from importlib import metadata
 from pathlib import Path
 
 from quarc.errors import Interrupted, QuarcError, Terminated
+from quarc.eval import pool as world_pool
 from quarc.eval.breaker import CircuitBreaker
 from quarc.eval.execute import execute
 from quarc.eval.live import run_marker
@@ -96,6 +97,7 @@ def run_eval(cfg: EvalConfig, log=print, desk=None) -> dict:
     made by the serving command; the episodes then run in this process).
     """
     check_config(cfg)
+    world_pool.pool_size(1)  # a bad $QUARC_WORLDS is refused here, before the run folder is made
     ts, tasks = select_tasks(cfg)
     with folder_lock(cfg, "eval --resume" if cfg.resume else "eval"):
         return _run_eval(cfg, ts, tasks, log, desk)
