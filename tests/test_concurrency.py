@@ -291,14 +291,21 @@ def test_bench_sweep_with_seeds_and_a_pool_of_worlds(tmp_path, monkeypatch):
     from quarc.apps.bench_sweep import bench_sweep  # starts the server process
 
     monkeypatch.delenv("QUARC_WORLDS", raising=False)
+    monkeypatch.delenv("QUARC_SLOTS", raising=False)
     r = bench_sweep(latency_s=0.02, concurrency=4, sim="symbolic", image_size=None, limit=1, seeds=2, worlds="1",
-                    out=str(tmp_path / "run"))
+                    slots="1", out=str(tmp_path / "run"))
     rows = list(read_results(tmp_path / "run" / "results.jsonl"))
     assert r["episodes"] == 10 and sorted({x["seed"] for x in rows}) == [0, 1] and r["successes"] == 10
     assert r["seeds"] == 2 and r["worlds"] == "1" and "QUARC_WORLDS" not in os.environ
+    assert r["slots"] == "1" and "QUARC_SLOTS" not in os.environ
     monkeypatch.setenv("QUARC_WORLDS", "lots")
     with pytest.raises(QuarcError, match="QUARC_WORLDS"):
         bench_sweep(latency_s=0.02, concurrency=2, sim="symbolic", image_size=None, limit=1, out=str(tmp_path / "r2"))
+    monkeypatch.delenv("QUARC_WORLDS")
+    with pytest.raises(QuarcError, match="QUARC_SLOTS"):  # refused before the server starts
+        bench_sweep(latency_s=0.02, concurrency=2, sim="symbolic", image_size=None, limit=1, slots="-3",
+                    out=str(tmp_path / "r3"))
+    assert not (tmp_path / "r3").exists()
 
 
 def test_bench_sweep_runs_each_level_and_stops_one_over_the_memory_limit(tmp_path):

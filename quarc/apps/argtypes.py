@@ -35,6 +35,13 @@ def worlds_setting(text: str) -> str:
     return str(_int(text, 0, "auto or a whole number >= 0 (0: a world per episode)"))
 
 
+def slots_setting(text: str) -> str:
+    """``auto`` or a whole number >= 0: the episodes of a worker process computing at once (``$QUARC_SLOTS``)."""
+    if str(text).strip() == "auto":
+        return "auto"
+    return str(_int(text, 0, "auto or a whole number >= 0 (0: no limit)"))
+
+
 def positive_int_list(text: str) -> list[int]:
     """``32,64,128``: distinct whole numbers >= 1, in the order given."""
     parts = [t.strip() for t in str(text).split(",")]

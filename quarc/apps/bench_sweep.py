@@ -50,6 +50,8 @@ from pathlib import Path
 
 from quarc.errors import QuarcError
 from quarc.eval.pool import SIZE_ENV, pool_size
+from quarc.gate import SLOTS_ENV
+from quarc.gate import slots as gate_slots
 from quarc.eval.results import read_results
 from quarc.eval.runner import EvalConfig, run_eval
 from quarc.apps.bench_model import machine
@@ -201,15 +203,18 @@ def _environ(name: str, value: str | None):
 def bench_sweep(latency_s: float = 2.0, concurrency: int = 32, workers: int = 1, planner: str = "cot-sc-sa",
                 tasks: str = "quarc", limit: int | None = None, sim: str = "mujoco", physics: str = "fast",
                 image_size=(960, 540), out: str | None = None, seeds: int = 1, worlds: str | None = None,
-                log=print) -> dict:
+                slots: str | None = None, log=print) -> dict:
     """One sweep (see the module). ``seeds``: each task that many times (seeds 0..N-1: episodes
     of one scene, as a sweep with several seeds, planners or phrasings has); ``worlds``: the
     pool of worlds per worker process for the run (``$QUARC_WORLDS``: ``auto``, a number, 0 for
-    none; None: as the environment says)."""
+    none; None: as the environment says); ``slots``: the episodes of a worker process that compute
+    at once (``$QUARC_SLOTS``: ``auto``, a number, 0 for no limit; None: as the environment says)."""
     load0 = os.getloadavg()
     setting = os.environ.get(SIZE_ENV) if worlds is None else str(worlds)
-    with _environ(SIZE_ENV, setting):
-        pool_size(1)  # a bad $QUARC_WORLDS is refused before the server starts
+    slot_setting = os.environ.get(SLOTS_ENV) if slots is None else str(slots)
+    with _environ(SIZE_ENV, setting), _environ(SLOTS_ENV, slot_setting):
+        pool_size(1)  # a bad $QUARC_WORLDS or $QUARC_SLOTS is refused before the server starts
+        gate_slots(1)
     server, url = start_server(latency_s, tasks)
     tmp = None
     try:
@@ -222,7 +227,7 @@ def bench_sweep(latency_s: float = 2.0, concurrency: int = 32, workers: int = 1,
                          seeds=list(range(max(1, int(seeds)))),
                          out=out, progress=False, stop_after_unreachable=0)
         cpu0 = _cpu_s()
-        with _MemoryWatch() as mem, _environ(SIZE_ENV, setting):
+        with _MemoryWatch() as mem, _environ(SIZE_ENV, setting), _environ(SLOTS_ENV, slot_setting):
             t0 = time.time()
             summary = run_eval(cfg, log=lambda m: None)
             # to the last row written (the report made after it is not the sweep's)
@@ -265,7 +270,7 @@ def bench_sweep(latency_s: float = 2.0, concurrency: int = 32, workers: int = 1,
         "ratio_to_lower_bound": round(rate / min(bound, cpu_bound), 3) if bound and cpu_bound else None,
         "bound_by": ("model" if bound <= cpu_bound else "cpu") if bound and cpu_bound else None,
         "load_average_before": [round(x, 2) for x in load0], "seeds": max(1, int(seeds)),
-        "worlds": setting or "default", **split,  # (unset: a pool only where worlds of their own would not fit)
+        "worlds": setting or "default", "slots": slot_setting or "auto", **split,  # (unset: a pool only where worlds of their own would not fit)
     }
 
 

@@ -9,8 +9,8 @@ from typing import Literal, get_args, get_origin
 from pathlib import Path
 
 from quarc.apps.argtypes import (add_robustness_arguments, image_size, non_negative_int, output_dir, output_file,
-                                 positive_float, positive_int, positive_int_list, temperature, variant_count,
-                                 worlds_setting)
+                                 positive_float, positive_int, positive_int_list, slots_setting, temperature,
+                                 variant_count, worlds_setting)
 from quarc.apps.bench_files import bench_files
 from quarc.apps.bench_loop import bench_loop
 from quarc.apps.demo import run_demo
@@ -70,6 +70,9 @@ def add_parsers(sub, bench_sub) -> None:
     w.add_argument("--worlds", type=worlds_setting, metavar="auto|N",
                    help="pool of worlds per worker process for the run ($QUARC_WORLDS; 0: a world per episode; "
                         "default: as the environment says)")
+    w.add_argument("--slots", type=slots_setting, metavar="auto|N",
+                   help="episodes of a worker process computing at once ($QUARC_SLOTS; auto: one per core; "
+                        "0: no limit; default: as the environment says)")
     w.set_defaults(func=cmd_bench_sweep)
     bf = bench_sub.add_parser("files", help="the cost of a run folder's lock and of whole-or-nothing file writes")
     bf.add_argument("--json", default="-", type=output_file, help="output path or - (default)")
@@ -325,7 +328,7 @@ def cmd_bench_sweep(args) -> int:
         raise QuarcError(f"--physics {args.physics} is a MuJoCo setting; the {args.sim} world takes no physics setting")
     res = bench_sweep_levels(args.concurrency, max_rss_mb=args.max_rss_gb * 1024, latency_s=args.latency,
                              workers=args.workers, planner=args.planner, tasks=args.tasks, limit=args.limit, sim=args.sim,
-                             physics=args.physics, image_size=args.image_size, seeds=args.seeds, worlds=args.worlds,
+                             physics=args.physics, image_size=args.image_size, seeds=args.seeds, worlds=args.worlds, slots=args.slots,
                              log=lambda m: print(m, file=sys.stderr, flush=True))
     _print_json(res, args.json)
     return 0

@@ -10,12 +10,14 @@ run that is interrupted (Ctrl-C, SIGTERM) are ended.
 
 from __future__ import annotations
 
+from quarc import gate
 from quarc.errors import QuarcError
 from quarc.eval import pool as world_pool
 from quarc.eval.inflight import in_processes, in_threads
 from quarc.eval.ray_backend import execute_ray
 from quarc.eval.runconfig import EvalConfig, concurrency
 from quarc.eval.worker import Worker, start_process, warm
+from quarc.models.local import cpu_count
 from quarc.world.worlds import WORLDS
 
 
@@ -33,22 +35,24 @@ def execute(cfg: EvalConfig, todo, stop=lambda: False, selected=(), desk=None):
     # episodes in flight share (a Ray worker has one core)
     worlds = world_pool.process_size(workers, k > 1, cores=1 if cfg.backend == "ray" else None, in_flight=workers * k,
                                      world_mb=getattr(WORLDS.load(cfg.sim), "world_mb", 0.0))
+    # $QUARC_SLOTS (auto: a core each): the episodes of a worker that compute at once
+    slots = gate.slots(1 if cfg.backend == "ray" else max(1, cpu_count() // workers))
     if worlds:
         todo = by_scene(cfg, todo, selected)
     if cfg.backend == "ray":  # several episodes in flight per Ray worker
-        yield from execute_ray(cfg, todo, stop, worlds)
+        yield from execute_ray(cfg, todo, stop, worlds, slots)
         return
     if workers == 1:
         if k > 1:
             warm(cfg)
         worker = Worker(cfg, selected, desk, worlds=worlds)
         try:
-            yield from in_threads(worker, todo, k, stop)
+            yield from in_threads(worker, todo, k, stop, slots)
         finally:
             worker.close()
         return
     yield from in_processes(Worker(cfg, worlds=worlds), todo, workers, k, stop, init=start_process,
-                            init_args=(workers, cfg, k > 1))
+                            init_args=(workers, cfg, k > 1), slots=slots)
 
 
 def by_scene(cfg: EvalConfig, todo, selected):

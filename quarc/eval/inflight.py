@@ -2,7 +2,9 @@
 
 An episode that waits on a model server holds no core (the asynchronous client waits on the
 model loop, :mod:`quarc.models.aio`), so one process can run ``concurrency`` episodes at once in
-threads while MuJoCo steps and renders the others (MuJoCo releases the GIL in its C calls).
+threads while MuJoCo steps and renders the others (MuJoCo releases the GIL in its C calls). At
+most one episode per core computes at once (:mod:`quarc.gate`, ``$QUARC_SLOTS``): tens of threads
+contending for the GIL cost a third of the process's CPU at 32 in flight (docs/PERFORMANCE.md).
 With ``workers`` processes each runs ``concurrency`` threads: ``workers x concurrency`` episodes in
 flight in all. Rows come back as episodes finish (the order of ``results.jsonl`` is the order of
 completion, as with ``--workers``); no new episode starts once ``stop()`` is true.
@@ -16,6 +18,7 @@ import threading
 from collections.abc import Callable, Iterable, Iterator
 
 from quarc.errors import QuarcError
+from quarc.gate import Gate
 
 _POLL_S = 0.5
 
@@ -45,19 +48,35 @@ def _feed(todo: Iterable, capacity: int, stop, feed, done, idle=lambda: None) ->
         yield row
 
 
-def in_threads(run: Callable, todo: Iterable, k: int, stop=lambda: False) -> Iterator:
+def _worker(run: Callable, feed, done, k: int, slots: int) -> Callable:
+    """The body of each of ``k`` threads: ``run`` the keys of ``feed`` and put their rows on
+    ``done``; with several threads and ``slots``, each episode computes holding a slot of one
+    :class:`quarc.gate.Gate` of the threads (0: none)."""
+    gate = Gate(slots) if k > 1 and slots > 0 else None
+
+    def worker() -> None:
+        while (key := feed.get()) is not None:
+            if gate is None:
+                done.put(run(key))
+                continue
+            with gate.held():
+                row = run(key)
+            done.put(row)
+
+    return worker
+
+
+def in_threads(run: Callable, todo: Iterable, k: int, stop=lambda: False, slots: int = 0) -> Iterator:
     """``run(key)`` for every key of ``todo``, at most ``k`` at once in daemon threads; yields the
     results as they finish. ``run`` must not raise (a runner's ``run_one`` records errors as rows).
+    ``slots``: at most that many of them compute at once (:mod:`quarc.gate`; 0: no limit).
 
     On an interrupt the episodes in flight are abandoned (daemon threads end with the process; their
     rows are never yielded, so ``--resume`` reruns them)."""
     feed: queue.Queue = queue.Queue()
     done: queue.Queue = queue.Queue()
 
-    def worker() -> None:
-        while (key := feed.get()) is not None:
-            done.put(run(key))
-
+    worker = _worker(run, feed, done, k, slots)
     threads = [threading.Thread(target=worker, name=f"quarc-episode-{i}", daemon=True) for i in range(k)]
     for t in threads:
         t.start()
@@ -68,14 +87,10 @@ def in_threads(run: Callable, todo: Iterable, k: int, stop=lambda: False) -> Ite
             feed.put(None)
 
 
-def _process_main(run: Callable, k: int, feed, done, init, init_args) -> None:
+def _process_main(run: Callable, k: int, feed, done, init, init_args, slots: int = 0) -> None:
     """A worker process: ``k`` threads that each take the next key and put back its row."""
     init(*init_args)
-
-    def worker() -> None:
-        while (key := feed.get()) is not None:
-            done.put(run(key))
-
+    worker = _worker(run, feed, done, k, slots)
     threads = [threading.Thread(target=worker, daemon=True) for _ in range(k)]
     for t in threads:
         t.start()
@@ -84,13 +99,14 @@ def _process_main(run: Callable, k: int, feed, done, init, init_args) -> None:
 
 
 def in_processes(run: Callable, todo: Iterable, workers: int, k: int, stop=lambda: False, init=None,
-                 init_args=()) -> Iterator:
+                 init_args=(), slots: int = 0) -> Iterator:
     """:func:`in_threads` in ``workers`` spawned processes of ``k`` threads each (``run`` and
-    ``init`` are picklable module functions; ``init(*init_args)`` starts each process). A process
+    ``init`` are picklable module functions; ``init(*init_args)`` starts each process; ``slots``
+    per process). A process
     that dies ends the run with a :class:`QuarcError`; the rows that came back are the caller's."""
     ctx = mp.get_context("spawn")
     feed, done = ctx.Queue(), ctx.Queue()
-    procs = [ctx.Process(target=_process_main, args=(run, k, feed, done, init or _noop, init_args), daemon=True)
+    procs = [ctx.Process(target=_process_main, args=(run, k, feed, done, init or _noop, init_args, slots), daemon=True)
              for _ in range(workers)]
     for p in procs:
         p.start()

@@ -117,7 +117,7 @@ class WorldPool:
                 self._pending.append(job)
             else:
                 self._give(slot, job)
-        job.done.wait()
+        job.done.wait()  # (keeping the thread's slot of a gate, if it has one: the pool's thread computes for it)
         if job.error is not None:
             raise job.error
         return job.result

@@ -22,6 +22,7 @@ from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 
 from quarc.errors import QuarcError
+from quarc.gate import Gate
 
 #: Seconds the driver waits for a new Ray worker when every one it had was lost.
 NO_WORKER_TIMEOUT_S = 120.0
@@ -33,16 +34,20 @@ class _EpisodeWorker:
     """A Ray actor's body: ``init(*init_args)`` once, then ``run(key)`` from up to
     ``max_concurrency`` threads at once."""
 
-    def __init__(self, run: Callable, init: Callable | None, init_args: tuple):
+    def __init__(self, run: Callable, init: Callable | None, init_args: tuple, slots: int = 0):
         if init is not None:
             init(*init_args)
         self._run = run
+        self._gate = Gate(slots) if slots > 0 else None  # its threads share its core (quarc.gate)
 
     def ready(self) -> bool:
         return True
 
     def run(self, key):
-        return self._run(key)
+        if self._gate is None:
+            return self._run(key)
+        with self._gate.held():
+            return self._run(key)
 
 
 def _ray():
@@ -55,10 +60,10 @@ def _ray():
 
 def in_ray_actors(run: Callable, todo: Iterable, workers: int, per_worker: int, stop=lambda: False,
                   init: Callable | None = None, init_args: tuple = (), address: str | None = None,
-                  env: dict | None = None, log=lambda m: None) -> Iterator:
+                  env: dict | None = None, log=lambda m: None, slots: int = 0) -> Iterator:
     """``run(key)`` for every key of ``todo`` on ``workers`` Ray actors of ``per_worker`` threads
-    each; yields the results as they finish (``run`` must not raise: a runner's ``run_one``
-    records errors as rows). No new key starts once ``stop()`` is true. Starts a local Ray
+    each, at most ``slots`` of them computing at once (:mod:`quarc.gate`; 0: no limit); yields the
+    results as they finish (``run`` must not raise: a runner's ``run_one`` records errors as rows). No new key starts once ``stop()`` is true. Starts a local Ray
     instance unless one is running or ``address`` names a cluster."""
     ray = _ray()
     from ray.exceptions import ActorDiedError, ActorUnavailableError, RayActorError  # with ray itself, only for --backend ray
@@ -84,7 +89,7 @@ def in_ray_actors(run: Callable, todo: Iterable, workers: int, per_worker: int, 
 
     def start(n: int) -> None:
         for _ in range(n):
-            a = cls.remote(run, init, init_args)
+            a = cls.remote(run, init, init_args, slots if per_worker > 1 else 0)
             starting[a.ready.remote()] = a
 
     def lose(actor, why: str) -> None:
@@ -172,15 +177,15 @@ def _actor_start(cfg, threaded: bool) -> None:
         warm(cfg)
 
 
-def execute_ray(cfg, todo, stop=lambda: False, worlds: int = 0) -> Iterator:
+def execute_ray(cfg, todo, stop=lambda: False, worlds: int = 0, slots: int = 0) -> Iterator:
     """The run's ``--backend ray``: every episode of ``todo`` on ``cfg.workers`` Ray workers
-    with ``concurrency(cfg)`` in flight each (:func:`in_ray_actors`); each worker is the run's
-    :class:`~quarc.eval.worker.Worker` with a pool of ``worlds`` worlds (it pickles as its
-    configuration and that size)."""
+    with ``concurrency(cfg)`` in flight each (:func:`in_ray_actors`), ``slots`` of them computing
+    at once; each worker is the run's :class:`~quarc.eval.worker.Worker` with a pool of ``worlds``
+    worlds (it pickles as its configuration and that size)."""
     from quarc.eval.runconfig import concurrency  # (the executor calls this module: imported when it runs)
     from quarc.eval.worker import Worker  # (likewise)
 
     k = concurrency(cfg)
     yield from in_ray_actors(Worker(cfg, worlds=worlds), todo, max(1, cfg.workers), k, stop,
                              init=_actor_start, init_args=(cfg, k > 1), address=cfg.ray_address,
-                             env={"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")})
+                             env={"MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}, slots=slots)

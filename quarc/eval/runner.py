@@ -26,6 +26,7 @@ import threading
 from importlib import metadata
 from pathlib import Path
 
+from quarc import gate
 from quarc.errors import Interrupted, QuarcError, Terminated
 from quarc.eval import pool as world_pool
 from quarc.eval.breaker import CircuitBreaker
@@ -97,7 +98,8 @@ def run_eval(cfg: EvalConfig, log=print, desk=None) -> dict:
     made by the serving command; the episodes then run in this process).
     """
     check_config(cfg)
-    world_pool.pool_size(1)  # a bad $QUARC_WORLDS is refused here, before the run folder is made
+    world_pool.pool_size(1)  # a bad $QUARC_WORLDS or $QUARC_SLOTS is refused here, before the run folder is made
+    gate.slots(1)
     ts, tasks = select_tasks(cfg)
     with folder_lock(cfg, "eval --resume" if cfg.resume else "eval"):
         return _run_eval(cfg, ts, tasks, log, desk)

@@ -15,6 +15,8 @@ import os
 import threading
 from collections.abc import Coroutine
 
+from quarc.gate import waiting
+
 _LOCK = threading.Lock()
 _STATE: dict = {}
 
@@ -40,7 +42,8 @@ def run(coro: Coroutine):
         raise RuntimeError("quarc.models.aio.run called from the model loop's own thread")
     fut = asyncio.run_coroutine_threadsafe(coro, lp)
     try:
-        return fut.result()
+        with waiting():  # the thread's core, if it has one of a gate, is another's meanwhile
+            return fut.result()
     except BaseException:  # Ctrl-C while waiting: the request is cancelled, not left running
         fut.cancel()
         raise

@@ -307,21 +307,21 @@ class OpenAICompatModel:
         kw = {"sleep": self._sleep or asyncio.sleep, "on_retry": on_retry, "on_retryable": self._on_retryable}
         if self._rng is not None:
             kw["rng"] = self._rng
-        return await retry_call_async(lambda: self._attempt(body, tokens), self.policy, **kw)
+        t0 = time.perf_counter()  # timed here, not around the wait of the episode's thread for a core after it
+        resp, retries = await retry_call_async(lambda: self._attempt(body, tokens), self.policy, **kw)
+        return resp, retries, time.perf_counter() - t0
 
     def complete(self, messages: list[Message], params: GenerationParams = GenerationParams()) -> Completion:
         body, notes = self.request(messages, params)
         self.calls += 1
-        t0 = time.perf_counter()
         tokens = (sum(len(m.text) for m in messages) // 4 + int(params.max_tokens)
                   + _IMAGE_TOKENS_ESTIMATE * sum(len(m.images) for m in messages) * (notes["images_dropped"] == 0))
         try:
-            resp, retries = aio.run(self._call(body, tokens))
+            resp, retries, latency = aio.run(self._call(body, tokens))
         except Retryable as e:
             n = getattr(e, "retries", self.policy.max_retries)
             err = ModelUnavailable if e.kind in ("timeout", "connection") else ModelResponseError
             raise err(f"model {self.name!r}: {redact(str(e))} (gave up after {n} retr{'y' if n == 1 else 'ies'})") from None
-        latency = time.perf_counter() - t0
         text, finish, usage = self._read(resp)
         p_tok = int(getattr(usage, "prompt_tokens", 0) or 0)
         c_tok = int(getattr(usage, "completion_tokens", 0) or 0)

@@ -22,6 +22,7 @@ import time
 from dataclasses import asdict, dataclass, field
 
 from quarc.errors import QuarcError
+from quarc.gate import waiting
 from quarc.planners.base import Decision, Observation, Planner
 from quarc.planners.stats import StepStats
 from quarc.planners.llm import CoTSCSAPlanner
@@ -106,7 +107,7 @@ class Desk:
 
     def ask(self, **fields) -> str:
         """Post a turn and block until the person chooses; returns the skill."""
-        with self._cv:
+        with waiting(), self._cv:  # a person holds no core of the process
             if not self.attached:
                 raise DeskClosed("the planner 'human' needs a person at the web app: "
                                  "run it with --serve (quarc play, or quarc eval --planner human --serve)")
