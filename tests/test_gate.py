@@ -100,17 +100,6 @@ def test_a_bad_quarc_slots_is_refused(monkeypatch, value):
         gate.slots(2)
 
 
-def test_a_run_with_a_bad_quarc_slots_is_refused_before_its_folder_is_made(tmp_path, monkeypatch):
-    from quarc.eval.runconfig import EvalConfig
-    from quarc.eval.runner import run_eval
-
-    monkeypatch.setenv("QUARC_SLOTS", "many")
-    with pytest.raises(QuarcError, match="QUARC_SLOTS"):
-        run_eval(EvalConfig(tasks="quarc", planners=["oracle"], sim="symbolic", limit=1, out=str(tmp_path / "run"),
-                            progress=False), log=lambda m: None)
-    assert not (tmp_path / "run").exists()
-
-
 @pytest.mark.parametrize("slots", [0, 1, 2])
 def test_in_threads_computes_at_most_slots_episodes_at_once_and_yields_every_row_once(slots):
     from quarc.eval.inflight import in_threads

@@ -154,13 +154,14 @@ def test_the_pools_size_comes_from_the_cores_or_quarc_worlds(monkeypatch):
         world_pool.pool_size(2)
 
 
-def test_a_run_with_a_bad_quarc_worlds_is_refused_before_its_folder_is_made(tmp_path, monkeypatch):
+@pytest.mark.parametrize("variable", ["QUARC_WORLDS", "QUARC_SLOTS"])  # (the pool; the gate, quarc.gate)
+def test_a_run_with_a_bad_pool_or_gate_setting_is_refused_before_its_folder_is_made(tmp_path, monkeypatch, variable):
     from quarc.errors import QuarcError
     from quarc.eval.runconfig import EvalConfig
     from quarc.eval.runner import run_eval
 
-    monkeypatch.setenv("QUARC_WORLDS", "many")
-    with pytest.raises(QuarcError, match="QUARC_WORLDS"):
+    monkeypatch.setenv(variable, "many")
+    with pytest.raises(QuarcError, match=variable):
         run_eval(EvalConfig(tasks="quarc", planners=["oracle"], sim="symbolic", limit=1, out=str(tmp_path / "run"),
                             progress=False), log=lambda m: None)
     assert not (tmp_path / "run").exists()
