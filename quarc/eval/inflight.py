@@ -4,7 +4,7 @@ An episode that waits on a model server holds no core (the asynchronous client w
 model loop, :mod:`quarc.models.aio`), so one process can run ``concurrency`` episodes at once in
 threads while MuJoCo steps and renders the others (MuJoCo releases the GIL in its C calls). At
 most one episode per core computes at once (:mod:`quarc.gate`, ``$QUARC_SLOTS``): tens of threads
-contending for the GIL cost a third of the process's CPU at 32 in flight (docs/PERFORMANCE.md).
+contending for the GIL made each episode cost a third more CPU at 32 in flight (docs/PERFORMANCE.md).
 With ``workers`` processes each runs ``concurrency`` threads: ``workers x concurrency`` episodes in
 flight in all. Rows come back as episodes finish (the order of ``results.jsonl`` is the order of
 completion, as with ``--workers``); no new episode starts once ``stop()`` is true.
