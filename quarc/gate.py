@@ -25,20 +25,27 @@ SLOTS_ENV = "QUARC_SLOTS"
 _LOCAL = threading.local()
 
 
+def count_setting(name: str, value: str, auto: int, what: str) -> int:
+    """``value`` of ``$name``, a setting that is ``auto`` (then ``auto``) or a whole number >= 0;
+    anything else is refused (:class:`QuarcError`, ``what`` the values it takes)."""
+    if value == "auto":
+        return auto
+    try:
+        n = int(value)
+    except ValueError:
+        n = -1
+    if n < 0:
+        raise QuarcError(f"${name}={value!r}: {what}")
+    return n
+
+
 def slots(cores: int) -> int:
     """The slots of the gate of a worker process that may use ``cores`` cores: ``$QUARC_SLOTS``
     (unset or ``auto``: ``cores``; 0: no gate). A bad value is refused (:class:`QuarcError`)."""
     v = os.environ.get(SLOTS_ENV, "").strip()
-    if v in ("", "auto"):
-        return max(1, int(cores))
-    try:
-        n = int(v)
-    except ValueError:
-        n = -1
-    if n < 0:
-        raise QuarcError(f"${SLOTS_ENV}={v!r}: the episodes of a process that compute at once are a whole "
-                         "number or auto (one per core; 0: no limit)")
-    return n
+    return count_setting(SLOTS_ENV, v or "auto", max(1, int(cores)),
+                         "the episodes of a process that compute at once are a whole number or auto "
+                         "(one per core; 0: no limit)")
 
 
 class Gate:
@@ -51,23 +58,26 @@ class Gate:
     def __init__(self, slots: int):
         if int(slots) < 1:
             raise ValueError(f"a gate needs at least one slot, not {slots}")
-        self.slots = int(slots)
-        self._sem = threading.Semaphore(self.slots)
-        self._acquire, self._release = self._sem.acquire, self._sem.release
+        self._sem = threading.Semaphore(int(slots))
 
     @contextlib.contextmanager
     def held(self):
         """The calling thread computes with a slot for the block (it waits for one first)."""
         if getattr(_LOCAL, "gate", None) is not None:
             raise RuntimeError("this thread already runs under a gate")
-        self._acquire()
+        self._sem.acquire()
         _LOCAL.gate, _LOCAL.held = self, True
         try:
             yield
         finally:
             if _LOCAL.held:
-                self._release()
+                self._sem.release()
             _LOCAL.gate, _LOCAL.held = None, False
+
+
+def computing(gate: Gate | None):
+    """``gate.held()``, or nothing for no gate (``None``)."""
+    return gate.held() if gate is not None else contextlib.nullcontext()
 
 
 @contextlib.contextmanager
@@ -78,10 +88,10 @@ def waiting():
     if gate is None or not _LOCAL.held:
         yield
         return
-    gate._release()
+    gate._sem.release()
     _LOCAL.held = False
     try:
         yield
     finally:
-        gate._acquire()
+        gate._sem.acquire()
         _LOCAL.held = True

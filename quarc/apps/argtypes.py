@@ -30,16 +30,19 @@ def positive_int(text: str) -> int:
 
 def worlds_setting(text: str) -> str:
     """``auto`` or a whole number >= 0: the pool of worlds per worker process (``$QUARC_WORLDS``)."""
-    if str(text).strip() == "auto":
-        return "auto"
-    return str(_int(text, 0, "auto or a whole number >= 0 (0: a world per episode)"))
+    return _auto_or_count(text, "a world per episode")
 
 
 def slots_setting(text: str) -> str:
     """``auto`` or a whole number >= 0: the episodes of a worker process computing at once (``$QUARC_SLOTS``)."""
+    return _auto_or_count(text, "no limit")
+
+
+def _auto_or_count(text: str, zero: str) -> str:
+    """``auto``, or a whole number >= 0 as text (``zero``: what 0 means)."""
     if str(text).strip() == "auto":
         return "auto"
-    return str(_int(text, 0, "auto or a whole number >= 0 (0: no limit)"))
+    return str(_int(text, 0, f"auto or a whole number >= 0 (0: {zero})"))
 
 
 def positive_int_list(text: str) -> list[int]:

@@ -184,20 +184,23 @@ def time_split(out: Path, rows: list[dict]) -> dict:
 
 
 @contextlib.contextmanager
-def _environ(name: str, value: str | None):
-    """``$name`` set to ``value`` for the block (None or empty: left unset), then as it was."""
-    old = os.environ.get(name)
-    if value:
-        os.environ[name] = value
-    else:
-        os.environ.pop(name, None)
+def _environ(values: dict[str, str | None]):
+    """Each ``$name`` of ``values`` set to its value for the block (None or empty: left unset),
+    then as it was."""
+    old = {name: os.environ.get(name) for name in values}
+    for name, value in values.items():
+        if value:
+            os.environ[name] = value
+        else:
+            os.environ.pop(name, None)
     try:
         yield
     finally:
-        if old is None:
-            os.environ.pop(name, None)
-        else:
-            os.environ[name] = old
+        for name, value in old.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
 
 
 def bench_sweep(latency_s: float = 2.0, concurrency: int = 32, workers: int = 1, planner: str = "cot-sc-sa",
@@ -212,7 +215,8 @@ def bench_sweep(latency_s: float = 2.0, concurrency: int = 32, workers: int = 1,
     load0 = os.getloadavg()
     setting = os.environ.get(SIZE_ENV) if worlds is None else str(worlds)
     slot_setting = os.environ.get(SLOTS_ENV) if slots is None else str(slots)
-    with _environ(SIZE_ENV, setting), _environ(SLOTS_ENV, slot_setting):
+    env = {SIZE_ENV: setting, SLOTS_ENV: slot_setting}
+    with _environ(env):
         pool_size(1)  # a bad $QUARC_WORLDS or $QUARC_SLOTS is refused before the server starts
         gate_slots(1)
     server, url = start_server(latency_s, tasks)
@@ -227,7 +231,7 @@ def bench_sweep(latency_s: float = 2.0, concurrency: int = 32, workers: int = 1,
                          seeds=list(range(max(1, int(seeds)))),
                          out=out, progress=False, stop_after_unreachable=0)
         cpu0 = _cpu_s()
-        with _MemoryWatch() as mem, _environ(SIZE_ENV, setting), _environ(SLOTS_ENV, slot_setting):
+        with _MemoryWatch() as mem, _environ(env):
             t0 = time.time()
             summary = run_eval(cfg, log=lambda m: None)
             # to the last row written (the report made after it is not the sweep's)

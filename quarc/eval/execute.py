@@ -33,10 +33,11 @@ def execute(cfg: EvalConfig, todo, stop=lambda: False, selected=(), desk=None):
     workers = max(1, cfg.workers)
     # $QUARC_WORLDS (or, unset, the memory worlds of their own would take): the worlds each worker's
     # episodes in flight share (a Ray worker has one core)
-    worlds = world_pool.process_size(workers, k > 1, cores=1 if cfg.backend == "ray" else None, in_flight=workers * k,
+    cores = 1 if cfg.backend == "ray" else max(1, cpu_count() // workers)  # what each worker may use
+    worlds = world_pool.process_size(workers, k > 1, cores=cores, in_flight=workers * k,
                                      world_mb=getattr(WORLDS.load(cfg.sim), "world_mb", 0.0))
     # $QUARC_SLOTS (auto: a core each): the episodes of a worker that compute at once
-    slots = gate.slots(1 if cfg.backend == "ray" else max(1, cpu_count() // workers))
+    slots = gate.slots(cores)
     if worlds:
         todo = by_scene(cfg, todo, selected)
     if cfg.backend == "ray":  # several episodes in flight per Ray worker

@@ -18,7 +18,7 @@ import threading
 from collections.abc import Callable, Iterable, Iterator
 
 from quarc.errors import QuarcError
-from quarc.gate import Gate
+from quarc.gate import Gate, computing
 
 _POLL_S = 0.5
 
@@ -56,10 +56,7 @@ def _worker(run: Callable, feed, done, k: int, slots: int) -> Callable:
 
     def worker() -> None:
         while (key := feed.get()) is not None:
-            if gate is None:
-                done.put(run(key))
-                continue
-            with gate.held():
+            with computing(gate):
                 row = run(key)
             done.put(row)
 
@@ -102,8 +99,8 @@ def in_processes(run: Callable, todo: Iterable, workers: int, k: int, stop=lambd
                  init_args=(), slots: int = 0) -> Iterator:
     """:func:`in_threads` in ``workers`` spawned processes of ``k`` threads each (``run`` and
     ``init`` are picklable module functions; ``init(*init_args)`` starts each process; ``slots``
-    per process). A process
-    that dies ends the run with a :class:`QuarcError`; the rows that came back are the caller's."""
+    per process). A process that dies ends the run with a :class:`QuarcError`; the rows that came
+    back are the caller's."""
     ctx = mp.get_context("spawn")
     feed, done = ctx.Queue(), ctx.Queue()
     procs = [ctx.Process(target=_process_main, args=(run, k, feed, done, init or _noop, init_args, slots), daemon=True)

@@ -35,7 +35,7 @@ import time
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from quarc.errors import QuarcError
+from quarc.gate import count_setting
 from quarc.models.local import cpu_count
 from quarc.world.worlds import WORLDS
 from quarc.world.worlds import create_for_run as create_world
@@ -374,15 +374,7 @@ def pool_size(cores: int, in_flight: int = 0, world_mb: float = 0.0) -> int:
     if v is None or v == "":
         mem = physical_mb()
         return max(1, cores) if world_mb and mem and in_flight * world_mb > AUTO_SHARE * mem else 0
-    if v == "auto":
-        return max(1, cores)
-    try:
-        n = int(v)
-    except ValueError:
-        n = -1
-    if n < 0:
-        raise QuarcError(f"${SIZE_ENV}={v!r}: the worlds of a process's pool are a whole number or auto (0: no pool)")
-    return n
+    return count_setting(SIZE_ENV, v, max(1, cores), "the worlds of a process's pool are a whole number or auto (0: no pool)")
 
 
 def process_size(workers: int, threaded: bool, cores: int | None = None, in_flight: int = 0,

@@ -22,7 +22,7 @@ from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 
 from quarc.errors import QuarcError
-from quarc.gate import Gate
+from quarc.gate import Gate, computing
 
 #: Seconds the driver waits for a new Ray worker when every one it had was lost.
 NO_WORKER_TIMEOUT_S = 120.0
@@ -44,9 +44,7 @@ class _EpisodeWorker:
         return True
 
     def run(self, key):
-        if self._gate is None:
-            return self._run(key)
-        with self._gate.held():
+        with computing(self._gate):
             return self._run(key)
 
 
@@ -63,8 +61,9 @@ def in_ray_actors(run: Callable, todo: Iterable, workers: int, per_worker: int, 
                   env: dict | None = None, log=lambda m: None, slots: int = 0) -> Iterator:
     """``run(key)`` for every key of ``todo`` on ``workers`` Ray actors of ``per_worker`` threads
     each, at most ``slots`` of them computing at once (:mod:`quarc.gate`; 0: no limit); yields the
-    results as they finish (``run`` must not raise: a runner's ``run_one`` records errors as rows). No new key starts once ``stop()`` is true. Starts a local Ray
-    instance unless one is running or ``address`` names a cluster."""
+    results as they finish (``run`` must not raise: a runner's ``run_one`` records errors as rows).
+    No new key starts once ``stop()`` is true. Starts a local Ray instance unless one is running or
+    ``address`` names a cluster."""
     ray = _ray()
     from ray.exceptions import ActorDiedError, ActorUnavailableError, RayActorError  # with ray itself, only for --backend ray
 
