@@ -113,3 +113,45 @@ def test_contacts_of_every_step_are_kept_while_watched(full_world):
     assert len(per_step) == sim.substeps and per_step[0] != per_step[-1]
     assert got == sorted(set().union(*per_step))
     sim.reset()
+
+
+def _state(sim):
+    d = sim.d
+    return b"".join(np.ascontiguousarray(a).tobytes() for a in (d.qpos, d.qvel, d.act, d.qacc_warmstart, d.ctrl))
+
+
+def test_a_tick_of_plain_steps_is_one_call_of_them_bit_for_bit():
+    """A tick with no ramp, no per-step work and no watch runs its physics steps in one MuJoCo
+    call: the state after it is that of stepping them one by one."""
+    import mujoco
+
+    from quarc.robot.world import MujocoWorld
+
+    worlds = [MujocoWorld(task([bowl("red", 0.42, -0.10, "mung beans", 200)], ["DONE"]), "fast", 64, 36) for _ in range(2)]
+    try:
+        a, b = (w.sim for w in worlds)
+        assert a.balls.per_step is None and not a.watch
+        for sim in (a, b):
+            sim.d.ctrl[sim.h.arm_act] += 0.05  # something to move towards
+        for _ in range(5):
+            a.step()
+            for _ in range(b.substeps):
+                mujoco.mj_step(b.m, b.d)
+            b.sim_time += b.substeps * b.m.opt.timestep
+            b.balls.after_tick()
+        assert _state(a) == _state(b) and a.sim_time == b.sim_time
+    finally:
+        for w in worlds:
+            w.close()
+
+
+def test_as_slice_keeps_the_elements():
+    from quarc.sim.handles import as_slice
+
+    x = np.arange(20.0)
+    for idx in ([3, 4, 5, 6], [0], [2, 4, 5], [5, 6, 8], []):
+        arr = np.array(idx, dtype=int)
+        s = as_slice(arr)
+        assert isinstance(s, slice) == (len(idx) > 0 and idx == list(range(idx[0], idx[0] + len(idx))))
+        assert np.array_equal(x[s], x[arr])
+    assert as_slice(slice(1, 4)) == slice(1, 4)

@@ -23,6 +23,7 @@ import numpy as np
 
 from quarc.sim._mj import mujoco as _mujoco
 from quarc.sim.frames import angle_between, slerp
+from quarc.sim.handles import as_slice
 from quarc.skills.common import ANGULAR_SPEED, LINEAR_SPEED, SAFE_HEIGHT
 from quarc.skills.path import Event, Pose, SkillPath, hand_pose
 
@@ -54,6 +55,9 @@ class Executor:
         self.lo = m.actuator_ctrlrange[h.arm_act, 0]
         self.hi = m.actuator_ctrlrange[h.arm_act, 1]
         self.tray_offset = (cfg.spoon.tray_x, 0.0, -cfg.spoon.tray_z)
+        # the arm's actuators and joints, and the fingers' actuators, as slices where consecutive
+        # (every control tick reads and writes them)
+        self._act, self._dof, self._fingers = as_slice(h.arm_act), as_slice(h.arm_dadr), as_slice(h.finger_act)
         self.reset()
 
     def reset(self) -> None:
@@ -139,7 +143,7 @@ class Executor:
         return run
 
     def _segment(self, a: Pose, b: Pose, duration: float, run: Run, tick) -> bool:
-        sim, h = self.sim, self.sim.h
+        sim = self.sim
         end = self.ik.solve(self.q_des, b.pos, b.quat, iters=60)
         if end.ok:  # no joint faster than MAX_JOINT_SPEED on average: food stays on the spoon
             duration = max(duration, float(np.abs(end.q - self.q_des).max()) * self.slow / MAX_JOINT_SPEED)
@@ -161,12 +165,12 @@ class Executor:
             qdd = (qd - self.qd_des) / dt
             self.q_des, self.qd_des = r.q, qd
             target = np.minimum(np.maximum(r.q, self.lo), self.hi)
-            d.qfrc_applied[h.arm_dadr] = self.ik.inverse_dynamics(r.q, qd, qdd)
-            d.ctrl[h.finger_act] = self.gripper
-            if ramp:
-                sim.step(ramp=(h.arm_act, d.ctrl[h.arm_act], target))
+            d.qfrc_applied[self._dof] = self.ik.inverse_dynamics(r.q, qd, qdd)
+            d.ctrl[self._fingers] = self.gripper
+            if ramp:  # (the ramp starts from a copy of the controls: the tick writes them)
+                sim.step(ramp=(self._act, d.ctrl[self._act].copy(), target))
             else:
-                d.ctrl[h.arm_act] = target
+                d.ctrl[self._act] = target
                 sim.step()
             if tick is not None and tick() == "abort":
                 self.pose = Pose(p, q)  # where the hand was sent last

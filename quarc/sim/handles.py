@@ -15,6 +15,16 @@ from quarc.sim.pieces import ROBOT_PREFIX
 
 mujoco = _mujoco()
 
+
+def as_slice(idx):
+    """``idx`` (ascending integers) as a slice when they are consecutive, else as they are: the
+    same elements, and a slice is cheaper to read and assign than an index array."""
+    if isinstance(idx, slice) or len(idx) == 0:
+        return idx
+    a, b = int(idx[0]), int(idx[-1])
+    return slice(a, b + 1) if b - a + 1 == len(idx) and bool(np.all(np.diff(idx) == 1)) else idx
+
+
 ARM_JOINTS = tuple(f"{ROBOT_PREFIX}robot:panda0_joint{i}" for i in range(1, 8))
 ARM_ACTUATORS = tuple(f"{ROBOT_PREFIX}panda0_joint{i}" for i in range(1, 8))
 FINGER_JOINTS = (f"{ROBOT_PREFIX}robot:panda0_finger_joint1", f"{ROBOT_PREFIX}robot:panda0_finger_joint2")

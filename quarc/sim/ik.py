@@ -18,6 +18,7 @@ import numpy as np
 from quarc.sim._mj import mujoco as _mujoco
 from quarc.sim.config import DEFAULT_CONFIG, SceneConfig
 from quarc.sim.frames import angle_between, slerp
+from quarc.sim.handles import as_slice
 from quarc.sim.modes import FAST
 from quarc.sim.pieces import ROBOT_PREFIX, add_robot, new_spec
 
@@ -38,6 +39,30 @@ _DAMP_NEAR = _DAMP_FAR * 0.04
 _EYE7 = np.eye(7)
 
 
+def _solver(name: str):
+    """The gufunc :func:`numpy.linalg.solve` calls for a vector (``solve1``) or a matrix (``solve``)
+    right-hand side, called directly: the same LAPACK solve, without the argument checks and the
+    floating-point state numpy sets around it for every call (a third of the cost of a 6 x 6
+    solve). A result that is not finite (or whose squares overflow) is solved again by :func:`numpy.linalg.solve`, which
+    raises on a singular matrix as before (the damped matrices here never are)."""
+    try:
+        from numpy.linalg import _umath_linalg  # numpy's own gufuncs (numpy >= 1.8)
+
+        gufunc = getattr(_umath_linalg, name)
+    except (ImportError, AttributeError):  # pragma: no cover - another numpy layout
+        return np.linalg.solve
+
+    def solve(a, b):
+        x = gufunc(a, b, signature="dd->d")
+        flat = x.reshape(-1)  # a NaN or an infinity anywhere makes the sum of squares one too
+        return x if math.isfinite(flat.dot(flat)) else np.linalg.solve(a, b)
+
+    return solve
+
+
+_solve_vec, _solve_mat = _solver("solve1"), _solver("solve")
+
+
 @dataclass
 class IKResult:
     q: np.ndarray
@@ -47,21 +72,27 @@ class IKResult:
     iterations: int
 
 
-def _rotvec(R: np.ndarray) -> tuple[np.ndarray, float]:
-    """Rotation vector (axis * angle) of the rotation matrix ``R``."""
-    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
-    c = max(-1.0, min(1.0, (r00 + r11 + r22 - 1.0) / 2.0))
-    ang = math.acos(c)
+def _rotation_angle(rows) -> float:
+    """The angle of the rotation matrix whose rows are ``rows`` (nested lists), 0 below 1e-9."""
+    (r00, _, _), (_, r11, _), (_, _, r22) = rows
+    ang = math.acos(max(-1.0, min(1.0, (r00 + r11 + r22 - 1.0) / 2.0)))
+    return ang if ang >= 1e-9 else 0.0
+
+
+def _rotvec(R: np.ndarray, rows, ang: float) -> np.ndarray:
+    """Rotation vector (axis * angle) of the rotation matrix ``R`` (its rows ``rows``, its angle
+    ``ang`` by :func:`_rotation_angle`)."""
+    (_, r01, r02), (r10, _, r12), (r20, r21, _) = rows
     w = np.array([0.5 * (r21 - r12), 0.5 * (r02 - r20), 0.5 * (r10 - r01)])
-    if ang < 1e-9:
-        return w, 0.0
+    if ang == 0.0:
+        return w
     s = math.sqrt(w.dot(w))
     if s < 1e-9:  # half a turn: axis from the diagonal
         k = int(np.argmax(np.diag(R)))
         axis = np.sqrt(np.maximum(0.0, (np.diag(R) + 1.0) / 2.0))
         axis[k] = math.copysign(axis[k], 1.0)
-        return axis * ang, ang
-    return w / s * ang, ang
+        return axis * ang
+    return w / s * ang
 
 
 def quat_to_mat(q) -> np.ndarray:
@@ -90,8 +121,11 @@ class ArmIK:
         self.lo = rng[:, 0] + LIMIT_MARGIN
         self.hi = rng[:, 1] - LIMIT_MARGIN
         self.site = m.site(_prefixed((SITE,))[0]).id
-        self._jp = np.zeros((3, m.nv))
-        self._jr = np.zeros((3, m.nv))
+        self._jac = np.zeros((6, m.nv))  # the site's Jacobian: position rows, then rotation rows
+        self._jp, self._jr = self._jac[:3], self._jac[3:]
+        # the arm's joints are the model's first: plain slices instead of index arrays (the same values)
+        self._qsel = as_slice(self.qadr)
+        self._dsel = as_slice(self.dadr)
         self.solves = 0
         self._at = None  # the configuration the private data's kinematics are at
         self._at_pose = None
@@ -107,29 +141,32 @@ class ArmIK:
         """:meth:`fk` without the copies (the arrays are replaced, never changed, by the next
         call at another configuration)."""
         q = np.asarray(q, dtype=float)
-        if self._at != q.tobytes():
+        key = q.tobytes()
+        if self._at != key:
             d = self.data
-            d.qpos[self.qadr] = q
+            d.qpos[self._qsel] = q
             mujoco.mj_kinematics(self.model, d)
             mujoco.mj_comPos(self.model, d)
-            self._remember(q)
+            self._remember(key)
         return self._at_pose
 
-    def _remember(self, q) -> None:
+    def _remember(self, key: bytes) -> None:
+        """The private data's kinematics are at the configuration whose bytes are ``key``."""
         d = self.data
-        self._at = np.asarray(q, dtype=float).tobytes()
+        self._at = key
         self._at_pose = (d.site_xpos[self.site].copy(), d.site_xmat[self.site].reshape(3, 3).copy())
 
     def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
         """Joint torques (N m) that move the bare arm along (q, qd, qdd), its joint damping
         included (gravity is compensated on the arm's bodies)."""
         m, d = self.model, self.data
-        d.qpos[self.qadr] = q
-        d.qvel[self.dadr] = qd  # the fingers' velocities and accelerations stay zero
-        d.qacc[self.dadr] = qdd
+        q = np.asarray(q, dtype=float)
+        d.qpos[self._qsel] = q
+        d.qvel[self._dsel] = qd  # the fingers' velocities and accelerations stay zero
+        d.qacc[self._dsel] = qdd
         mujoco.mj_inverse(m, d)  # runs the kinematics at q
-        self._remember(q)
-        return d.qfrc_inverse[self.dadr].copy()
+        self._remember(q.tobytes())
+        return d.qfrc_inverse[self.dadr]
 
     def rest(self, x: float, y: float) -> np.ndarray:
         q = REST.copy()
@@ -147,26 +184,29 @@ class ArmIK:
         for it in range(iters + 1):
             p, R = self._fk(q)
             ep = pt - p
-            er, ang = _rotvec(Rt @ R.T)
+            M = Rt @ R.T  # the rotation still to make
+            rows = M.tolist()
+            ang = _rotation_angle(rows)
             ep_n = math.sqrt(ep.dot(ep))
             if ep_n < POS_TOL and ang < ANG_TOL and it >= min_iters:
                 return IKResult(q, True, ep_n, ang, it)
             if it == iters:
                 break
+            er = _rotvec(M, rows, ang)  # (only where a step is taken)
             mujoco.mj_jacSite(self.model, self.data, self._jp, self._jr, self.site)
-            J = np.vstack([self._jp[:, self.dadr], self._jr[:, self.dadr]])
+            J = self._jac[:, self.dadr]
             e = np.concatenate([ep, er])
             n = math.sqrt(e.dot(e))
             if n > 0.1:
                 e *= 0.1 / n
             far = ep_n > 0.01 or ang > 0.05
             JJt = J @ J.T + (_DAMP_FAR if far else _DAMP_NEAR)
-            dq = J.T @ np.linalg.solve(JJt, e)
+            dq = J.T @ _solve_vec(JJt, e)
             if far:  # pull towards the rest posture only while far from the target: the damped
                 # projector is not an exact null space and would leave a small task error
                 if rest is None:
                     rest = self.rest(pt[0], pt[1])
-                null = _EYE7 - J.T @ np.linalg.solve(JJt, J)
+                null = _EYE7 - J.T @ _solve_mat(JJt, J)
                 dq += null @ (0.05 * (rest - q))
             q = np.minimum(np.maximum(q + dq, lo), hi)
         return IKResult(q, False, ep_n, ang, iters)

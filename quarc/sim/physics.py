@@ -16,19 +16,12 @@ import numpy as np
 from quarc.sim._mj import mujoco as _mujoco
 from quarc.sim.scene import Scene
 from quarc.sim.frames import SPOON_IN_HAND
+from quarc.sim.handles import as_slice
 
 mujoco = _mujoco()
 
 WORLD_ANCHOR = -1
 SPOON_ANCHOR = -2
-
-
-def _as_slice(idx):
-    """``idx`` (ascending integers) as a slice when they are consecutive (cheaper to assign)."""
-    if isinstance(idx, slice) or len(idx) == 0:
-        return idx
-    a, b = int(idx[0]), int(idx[-1])
-    return slice(a, b + 1) if b - a + 1 == len(idx) else idx
 
 
 def unique_pairs(pairs: np.ndarray, n: int) -> np.ndarray:
@@ -222,20 +215,24 @@ class Sim:
         ctrl = d.ctrl
         if ramp is not None:
             act, a, b = ramp
-            act = _as_slice(act)
+            act = as_slice(act)
             a = np.asarray(a, dtype=float)
             fr = self._ramp.get(n)
             if fr is None:
                 fr = self._ramp[n] = (np.arange(1, n + 1) / n)[:, None]
             targets = a + fr * (np.asarray(b, dtype=float) - a)  # np.outer's products, without its overhead
-        for j in range(n):
-            if ramp is not None:
-                ctrl[act] = targets[j]
-            mujoco.mj_step(m, d)
-            if per_step is not None:
-                per_step()
-            if watch and d.ncon:
-                seen.append(np.array(d.contact.geom[:d.ncon], dtype=np.int32))
+        step = mujoco.mj_step
+        if ramp is None and per_step is None and not watch:
+            step(m, d, n)  # the same n physics steps, in one call
+        else:
+            for j in range(n):
+                if ramp is not None:
+                    ctrl[act] = targets[j]
+                step(m, d)
+                if per_step is not None:
+                    per_step()
+                if watch and d.ncon:
+                    seen.append(np.array(d.contact.geom[:d.ncon], dtype=np.int32))
         self.sim_time += n * m.opt.timestep
         after = self.balls.after_tick
         if after is not None:
