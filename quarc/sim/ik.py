@@ -43,8 +43,9 @@ def _solver(name: str):
     """The gufunc :func:`numpy.linalg.solve` calls for a vector (``solve1``) or a matrix (``solve``)
     right-hand side, called directly: the same LAPACK solve, without the argument checks and the
     floating-point state numpy sets around it for every call (a third of the cost of a 6 x 6
-    solve). A result that is not finite (or whose squares overflow) is solved again by :func:`numpy.linalg.solve`, which
-    raises on a singular matrix as before (the damped matrices here never are)."""
+    solve). A result that is not finite (or whose squares overflow) is solved again by
+    :func:`numpy.linalg.solve`, which raises on a singular matrix as before (the damped matrices
+    here never are)."""
     try:
         from numpy.linalg import _umath_linalg  # numpy's own gufuncs (numpy >= 1.8)
 
@@ -166,7 +167,7 @@ class ArmIK:
         d.qacc[self._dsel] = qdd
         mujoco.mj_inverse(m, d)  # runs the kinematics at q
         self._remember(q.tobytes())
-        return d.qfrc_inverse[self.dadr]
+        return d.qfrc_inverse[self.dadr]  # (an index array: a copy)
 
     def rest(self, x: float, y: float) -> np.ndarray:
         q = REST.copy()
