@@ -1,6 +1,6 @@
 """The cores of a process shared by its episodes in threads (quarc.gate): at most ``slots`` of a
-gate's threads compute at once, a thread that waits on a model, a person or a pooled world lets
-its slot go meanwhile, and a run's rows are those of a run without the gate."""
+gate's threads compute at once, a thread that waits on a model or a person lets its slot go
+meanwhile, and a run's rows are those of a run without the gate."""
 
 from __future__ import annotations
 

@@ -49,11 +49,10 @@ import time
 from pathlib import Path
 
 from quarc.errors import QuarcError
-from quarc.eval.pool import SIZE_ENV, pool_size
+from quarc.eval.pool import SIZE_ENV
 from quarc.gate import SLOTS_ENV
-from quarc.gate import slots as gate_slots
 from quarc.eval.results import read_results
-from quarc.eval.runner import EvalConfig, run_eval
+from quarc.eval.runner import EvalConfig, check_environment, run_eval
 from quarc.apps.bench_model import machine
 from quarc.apps.reference_server import MODEL_NAME
 from quarc.world.worlds import takes_setting
@@ -217,8 +216,7 @@ def bench_sweep(latency_s: float = 2.0, concurrency: int = 32, workers: int = 1,
     slot_setting = os.environ.get(SLOTS_ENV) if slots is None else str(slots)
     env = {SIZE_ENV: setting, SLOTS_ENV: slot_setting}
     with _environ(env):
-        pool_size(1)  # a bad $QUARC_WORLDS or $QUARC_SLOTS is refused before the server starts
-        gate_slots(1)
+        check_environment()  # before the server starts
     server, url = start_server(latency_s, tasks)
     tmp = None
     try:

@@ -17,7 +17,6 @@ from quarc.eval.inflight import in_processes, in_threads
 from quarc.eval.ray_backend import execute_ray
 from quarc.eval.runconfig import EvalConfig, concurrency
 from quarc.eval.worker import Worker, start_process, warm
-from quarc.models.local import cpu_count
 from quarc.world.worlds import WORLDS
 
 
@@ -33,7 +32,7 @@ def execute(cfg: EvalConfig, todo, stop=lambda: False, selected=(), desk=None):
     workers = max(1, cfg.workers)
     # $QUARC_WORLDS (or, unset, the memory worlds of their own would take): the worlds each worker's
     # episodes in flight share (a Ray worker has one core)
-    cores = 1 if cfg.backend == "ray" else max(1, cpu_count() // workers)  # what each worker may use
+    cores = 1 if cfg.backend == "ray" else world_pool.worker_cores(workers)  # what each worker may use
     worlds = world_pool.process_size(workers, k > 1, cores=cores, in_flight=workers * k,
                                      world_mb=getattr(WORLDS.load(cfg.sim), "world_mb", 0.0))
     # $QUARC_SLOTS (auto: a core each): the episodes of a worker that compute at once

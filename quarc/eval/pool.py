@@ -377,6 +377,11 @@ def pool_size(cores: int, in_flight: int = 0, world_mb: float = 0.0) -> int:
     return count_setting(SIZE_ENV, v, max(1, cores), "the worlds of a process's pool are a whole number or auto (0: no pool)")
 
 
+def worker_cores(workers: int) -> int:
+    """The cores each of a run's ``workers`` local processes may use (at least one)."""
+    return max(1, cpu_count() // max(1, workers))
+
+
 def process_size(workers: int, threaded: bool, cores: int | None = None, in_flight: int = 0,
                  world_mb: float = 0.0) -> int:
     """The worlds of the pool of one of a run's ``workers`` processes: :func:`pool_size` of its
@@ -384,7 +389,7 @@ def process_size(workers: int, threaded: bool, cores: int | None = None, in_flig
     in threads (``threaded``), else none (``$QUARC_WORLDS`` is checked either way: a bad value is
     refused, not ignored). ``in_flight``, ``world_mb``: the run's episodes in flight in all and
     what a world of its own costs each (:func:`pool_size`)."""
-    n = pool_size(cores if cores is not None else cpu_count() // max(1, workers), in_flight, world_mb)
+    n = pool_size(cores if cores is not None else worker_cores(workers), in_flight, world_mb)
     return n if threaded else 0
 
 

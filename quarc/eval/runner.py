@@ -98,8 +98,7 @@ def run_eval(cfg: EvalConfig, log=print, desk=None) -> dict:
     made by the serving command; the episodes then run in this process).
     """
     check_config(cfg)
-    world_pool.pool_size(1)  # a bad $QUARC_WORLDS or $QUARC_SLOTS is refused here, before the run folder is made
-    gate.slots(1)
+    check_environment()  # before the run folder is made
     ts, tasks = select_tasks(cfg)
     with folder_lock(cfg, "eval --resume" if cfg.resume else "eval"):
         return _run_eval(cfg, ts, tasks, log, desk)
@@ -167,6 +166,13 @@ def _run_eval(cfg: EvalConfig, ts, tasks, log, desk=None) -> dict:
     if summary["stopped"]:
         log(summary["stopped"])
     return summary
+
+
+def check_environment() -> None:
+    """Refuse a bad ``$QUARC_WORLDS`` (the pool of worlds) or ``$QUARC_SLOTS`` (the gate) in one
+    line (:class:`QuarcError`), before a run makes anything."""
+    world_pool.pool_size(1)
+    gate.slots(1)
 
 
 @contextlib.contextmanager

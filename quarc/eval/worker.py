@@ -20,7 +20,7 @@ from quarc.errors import QuarcError
 from quarc.eval import pool as world_pool
 from quarc.eval.episode_run import run_one
 from quarc.eval.runconfig import EvalConfig
-from quarc.models.local import THREADS_ENV, cpu_count
+from quarc.models.local import THREADS_ENV
 from quarc.models.registry import BACKENDS, backend_name, create_cached, default_constrain
 from quarc.planners.registry import create_for_run as create_planner
 from quarc.planners.registry import factory, needs_model, needs_person
@@ -131,7 +131,7 @@ def share_cpus(workers: int) -> None:
     """An embedded model in a worker process gets its share of the CPUs (``$QUARC_THREADS``, unless
     set), so that the workers' llama.cpp threads do not outnumber the cores."""
     if not os.environ.get(THREADS_ENV):
-        os.environ[THREADS_ENV] = str(max(1, cpu_count() // max(1, workers)))
+        os.environ[THREADS_ENV] = str(world_pool.worker_cores(workers))
 
 
 def warm(cfg: EvalConfig) -> None:
