@@ -4,6 +4,9 @@ of its own: the same rows, steps, outcomes, faults struck, states and image byte
 
 import hashlib
 import json
+import os
+import signal
+import time
 
 import pytest
 
@@ -61,11 +64,11 @@ def _run(episodes, world, image_size):
     return out
 
 
-def _compare(builtin, kind, physics, ids_seeds, faults, image_size, size):
+def _compare(builtin, kind, physics, ids_seeds, faults, image_size, size, processes=False):
     eps = _episodes(builtin, ids_seeds, faults)
     settings = {"physics": physics}
     alone = _run(eps, lambda t: create_for_run(kind, t, settings), image_size)
-    pool = WorldPool(size)
+    pool = WorldPool(size, processes=processes)
     try:
         pooled = _run(_episodes(builtin, ids_seeds, faults), lambda t: pool.world(kind, t, settings), image_size)
         stats = dict(pool.stats)
@@ -91,20 +94,28 @@ def test_symbolic_episodes_through_a_pool_of_one_world(builtin, faults):
     assert all(r["episode"]["success"] for _, r, _ in alone) or faults
 
 
+@pytest.mark.parametrize("faults", [{}, FAULTS], ids=["no-faults", "faults"])
+def test_symbolic_episodes_through_a_pool_of_one_simulator_process(builtin, faults):
+    _compare(builtin, "symbolic", "fast", _IDS, faults, None, 1, processes=True)
+
+
+@pytest.mark.parametrize("processes", [False, True], ids=["threads", "processes"])
 @pytest.mark.parametrize("faults,size", [({}, 2), (FAULTS, 1)], ids=["no-faults", "faults"])
-def test_mujoco_fast_episodes_through_a_pool_give_the_same_trajectories(builtin, faults, size):
+def test_mujoco_fast_episodes_through_a_pool_give_the_same_trajectories(builtin, faults, size, processes):
     """Two worlds: one per scene, restored between its two episodes. One world: built again for
-    the other scene at every turn, then restored."""
-    alone, stats = _compare(builtin, "mujoco", "fast", _SHORT, faults, (96, 54), size)
+    the other scene at every turn, then restored. In the pool's threads, or each world in a
+    simulator process (its states, fault plans, images and results pickled both ways)."""
+    alone, stats = _compare(builtin, "mujoco", "fast", _SHORT, faults, (96, 54), size, processes)
     assert stats["built"] == 2 if size == 2 else stats["built"] > 3
     if faults:
         assert any(r["injected"] for _, r, _ in alone)  # faults struck
 
 
 @pytest.mark.slow  # full physics: ~1 s per skill, three episodes twice
+@pytest.mark.parametrize("processes", [False, True], ids=["threads", "processes"])
 @pytest.mark.parametrize("faults", [{}, FAULTS], ids=["no-faults", "faults"])
-def test_mujoco_full_episodes_through_a_pool_give_the_same_trajectories(builtin, faults):
-    _compare(builtin, "mujoco", "full", _IDS, faults, (96, 54), 2)
+def test_mujoco_full_episodes_through_a_pool_give_the_same_trajectories(builtin, faults, processes):
+    _compare(builtin, "mujoco", "full", _IDS, faults, (96, 54), 2, processes)
 
 
 def test_a_world_without_save_and_restore_is_not_pooled(builtin):
@@ -138,6 +149,132 @@ def test_an_error_in_a_pooled_world_is_the_episodes(builtin):
         pool.close()
 
 
+def test_an_error_in_a_simulator_process_is_the_episodes_with_where_it_came_from(builtin):
+    pool = WorldPool(1, processes=True)
+    try:
+        w = pool.world("symbolic", builtin.tasks[0], {})
+        with pytest.raises(AttributeError) as e:
+            pool.run(w, "no_such_call")
+        assert any("in the simulator process" in n and "no_such_call" in n for n in e.value.__notes__)
+        w.close()
+        other = pool.world("symbolic", builtin.tasks[1], {})  # the same process, its world built again
+        assert other.reset() == create_for_run("symbolic", builtin.tasks[1], {}).state
+        with pytest.raises(Exception, match="pickle"):  # a function cannot travel to the process
+            pool.run(other, lambda world: world.layout)
+    finally:
+        pool.close()
+
+
+def _kill_simulators(pool) -> list[int]:
+    pids = [s.host.pid for s in pool._slots if s.host.pid is not None]
+    for pid in pids:
+        os.kill(pid, signal.SIGKILL)
+    for s in pool._slots:
+        if s.host.pid is not None:
+            s.host._proc.wait(10)
+    return pids
+
+
+def test_a_killed_simulator_process_ends_the_episodes_whose_state_it_held_and_no_other(builtin):
+    """The episode whose world was in a killed simulator process gets an error (its state is
+    gone), whether it asks next or another episode takes the world first; an episode whose state
+    was saved goes on as in a world of its own, and new episodes get a new process."""
+    tasks = {t.id: t for t in builtin.tasks}
+    a_task, b_task = tasks["general_easy/2"], tasks["spatial_relationship/1"]
+    pool = WorldPool(1, processes=True)
+    try:
+        a = pool.world("symbolic", a_task, {})
+        a.reset()
+        assert _kill_simulators(pool)
+        with pytest.raises(world_pool.SimulatorEnded, match="exit code -9"):
+            a.execute(a_task.answer[0])
+        a.close()
+
+        b = pool.world("symbolic", b_task, {})  # a new process
+        b.reset()
+        b_alone = create_for_run("symbolic", b_task, {})
+        b_alone.reset()
+        b.execute(b_task.answer[0]), b_alone.execute(b_task.answer[0])
+        c = pool.world("symbolic", a_task, {})  # takes the world: b's state saved first
+        c.reset()
+        _kill_simulators(pool)
+        d = pool.world("symbolic", a_task, {})  # its world would have held c's state: c's is lost
+        assert d.reset() == create_for_run("symbolic", a_task, {}).state
+        with pytest.raises(world_pool.SimulatorEnded, match="cannot go on"):
+            c.check(a_task.answer[0])
+        assert b.execute(b_task.answer[1]) == b_alone.execute(b_task.answer[1])  # restored from its saved state
+        assert b.state == b_alone.state
+    finally:
+        pool.close()
+    assert all(s.host.pid is None for s in pool._slots)  # every simulator process ended
+
+
+def test_a_script_without_a_main_guard_gets_simulator_processes_that_do_not_run_it(tmp_path):
+    """A simulator process is a fresh interpreter (python -m quarc.eval.simulator), not a spawn
+    of the caller: a user's script with no ``if __name__ == "__main__"`` is not run again in it."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "sweep.py"
+    script.write_text(
+        "from quarc.eval.pool import WorldPool\n"
+        "from quarc.suites import load_tasks\n"
+        "print('script ran', flush=True)\n"
+        "pool = WorldPool(2, processes=True)\n"
+        "tasks = load_tasks('quarc').tasks[:3]\n"
+        "worlds = [pool.world('symbolic', t, {}) for t in tasks]\n"
+        "print(sum(1 for w in worlds if w.reset() is not None), 'reset', flush=True)\n"
+        "pool.close()\n")
+    root = os.path.dirname(os.path.dirname(os.path.abspath(world_pool.__file__)))
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120, cwd=tmp_path,
+                         env={**os.environ, "PYTHONPATH": os.path.dirname(root)})
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.splitlines() == ["script ran", "3 reset"]
+
+
+def test_the_simulator_module_is_not_a_command():
+    from quarc.eval import simulator
+
+    assert simulator.main([]) == 2 and simulator.main(["x"]) == 2
+
+
+@pytest.mark.parametrize("processes", [True, False], ids=["processes", "threads"])
+def test_a_thread_waiting_on_a_simulator_process_lets_its_gate_slot_go(builtin, processes):
+    """With a gate of one slot: a thread whose world computes in a simulator process lets the
+    slot go meanwhile (another thread takes it while the call is under way); one whose world
+    computes on the pool's thread keeps it (that thread computes for it)."""
+    import threading
+
+    from quarc import gate
+
+    pool, g = WorldPool(1, processes=processes), gate.Gate(1)
+    inside, finished = threading.Event(), threading.Event()
+
+    def slow(world):  # (threads only: a function does not travel to a process)
+        time.sleep(1.0)
+        return world.layout
+
+    def episode():
+        with g.held():
+            inside.set()
+            pool.world("symbolic", builtin.tasks[0], {}) if processes else pool.run(w, slow)
+            finished.set()
+
+    try:
+        w = None if processes else pool.world("symbolic", builtin.tasks[0], {})
+        t = threading.Thread(target=episode)
+        t.start()
+        assert inside.wait(10)
+        got = g._sem.acquire(timeout=10 if processes else 0.3)
+        if got:  # (the thread cannot have finished: it needs the slot back first)
+            assert not finished.is_set()
+            g._sem.release()
+        t.join(20)
+        assert got == processes and finished.is_set()
+    finally:
+        pool.close()
+
+
 def test_the_pools_size_comes_from_the_cores_or_quarc_worlds(monkeypatch):
     from quarc.errors import QuarcError
 
@@ -145,6 +282,7 @@ def test_the_pools_size_comes_from_the_cores_or_quarc_worlds(monkeypatch):
     assert world_pool.pool_size(2) == 0  # off unless asked for: a world per episode
     monkeypatch.setenv("QUARC_WORLDS", "auto")
     assert world_pool.pool_size(2) == 2 and world_pool.pool_size(0) == 1
+    assert world_pool.pool_size(2, processes=True) == 3  # simulator processes: one more than the cores
     monkeypatch.setenv("QUARC_WORLDS", "3")
     assert world_pool.pool_size(2) == 3
     monkeypatch.setenv("QUARC_WORLDS", "0")
@@ -154,7 +292,7 @@ def test_the_pools_size_comes_from_the_cores_or_quarc_worlds(monkeypatch):
         world_pool.pool_size(2)
 
 
-@pytest.mark.parametrize("variable", ["QUARC_WORLDS", "QUARC_SLOTS"])  # (the pool; the gate, quarc.gate)
+@pytest.mark.parametrize("variable", ["QUARC_WORLDS", "QUARC_POOL", "QUARC_SLOTS"])  # (the pool; the gate, quarc.gate)
 def test_a_run_with_a_bad_pool_or_gate_setting_is_refused_before_its_folder_is_made(tmp_path, monkeypatch, variable):
     from quarc.errors import QuarcError
     from quarc.eval.runconfig import EvalConfig
@@ -262,6 +400,8 @@ def test_an_eval_with_a_pool_gives_the_rows_of_one_without(reference_server, tmp
     pooled = rows("pooled")
     assert len(served) == 15  # every episode's world was the pool's
     assert own == pooled and len(own) == 15 and any(r["injected"] for r in own)
+    monkeypatch.setenv("QUARC_POOL", "processes")  # (the symbolic world prefers threads)
+    assert rows("processes") == own and len(served) == 30
 
 
 def test_ray_workers_with_a_pool_give_the_rows_of_a_local_run(reference_server, tmp_path, monkeypatch):
@@ -295,6 +435,7 @@ def test_unset_quarc_worlds_pools_only_where_worlds_of_their_own_would_not_fit(m
     mb = MujocoWorld.world_mb
     assert world_pool.process_size(1, True, cores=2, in_flight=32, world_mb=mb) == 0  # 4 GB of 16: worlds of their own
     assert world_pool.process_size(1, True, cores=2, in_flight=64, world_mb=mb) == 2  # 8.3 GB: over half
+    assert world_pool.process_size(1, True, cores=2, in_flight=64, world_mb=mb, processes=True) == 3
     assert world_pool.process_size(1, False, cores=2, in_flight=64, world_mb=mb) == 0  # (one in flight: no pool)
     assert world_pool.process_size(1, True, cores=2, in_flight=10_000, world_mb=0.0) == 0  # symbolic: says nothing
     monkeypatch.setattr(world_pool, "physical_mb", lambda: None)
@@ -309,7 +450,28 @@ def test_a_large_run_gets_a_pool_by_itself(reference_server, tmp_path, monkeypat
     the episodes' worlds are a pool's."""
     monkeypatch.delenv("QUARC_WORLDS", raising=False)
     monkeypatch.setattr(world_pool, "physical_mb", lambda: 64.0)  # 4 worlds of 130 MB would not fit in 32 MB
+    monkeypatch.delenv("QUARC_POOL", raising=False)
     served = _served(monkeypatch)
+    pools = []
+    init = WorldPool.__init__
+    monkeypatch.setattr(WorldPool, "__init__", lambda self, *a, **kw: pools.append(self) or init(self, *a, **kw))
     rows = _eval_rows(reference_server, tmp_path / "run", sim="mujoco", image_size=(64, 36), limit=None,
                       task_ids=["amount_ambiguity/1"], seeds=[0, 1], concurrency=4)
     assert len(served) == 2 and len(rows) == 2 and all(r["success"] for r in rows)
+    assert [p.processes for p in pools] == [True]  # MuJoCo's worlds in simulator processes by default
+
+
+def test_where_a_pools_worlds_run_comes_from_the_world_class_or_quarc_pool(monkeypatch):
+    from quarc.errors import QuarcError
+    from quarc.robot.world import MujocoWorld
+    from quarc.world.symbolic import SymbolicWorld
+
+    monkeypatch.delenv("QUARC_POOL", raising=False)
+    assert world_pool.in_processes(MujocoWorld) and not world_pool.in_processes(SymbolicWorld)
+    monkeypatch.setenv("QUARC_POOL", "threads")
+    assert not world_pool.in_processes(MujocoWorld)
+    monkeypatch.setenv("QUARC_POOL", "processes")
+    assert world_pool.in_processes(SymbolicWorld)
+    monkeypatch.setenv("QUARC_POOL", "process")
+    with pytest.raises(QuarcError, match="did you mean 'processes'"):
+        world_pool.in_processes(MujocoWorld)

@@ -49,7 +49,7 @@ import time
 from pathlib import Path
 
 from quarc.errors import QuarcError
-from quarc.eval.pool import SIZE_ENV
+from quarc.eval.pool import MODE_ENV, SIZE_ENV
 from quarc.gate import SLOTS_ENV
 from quarc.eval.results import read_results
 from quarc.eval.runner import EvalConfig, check_environment, run_eval
@@ -69,7 +69,7 @@ def _rss_mb(pid: int | None = None) -> float:
 
 
 class _MemoryWatch:
-    """The peak of the resident memory of this process and its children, sampled every 0.2 s."""
+    """The peak of the resident memory of this process and every process below it, sampled every 0.2 s."""
 
     def __init__(self):
         self.peak = self.base = self._now()
@@ -77,14 +77,8 @@ class _MemoryWatch:
         self._t = threading.Thread(target=self._run, daemon=True)
 
     @staticmethod
-    def _now() -> float:
-        me = os.getpid()
-        total = _rss_mb()
-        try:
-            kids = Path(f"/proc/{me}/task/{me}/children").read_text().split()
-        except OSError:
-            kids = []
-        return total + sum(_rss_mb(int(k)) for k in kids)
+    def _now() -> float:  # (every process below: worker processes, a pool's simulator processes, the server)
+        return sum(_rss_mb(p) for p in _tree(os.getpid()))
 
     def _run(self) -> None:
         while not self._stop.wait(0.2):
@@ -205,16 +199,19 @@ def _environ(values: dict[str, str | None]):
 def bench_sweep(latency_s: float = 2.0, concurrency: int = 32, workers: int = 1, planner: str = "cot-sc-sa",
                 tasks: str = "quarc", limit: int | None = None, sim: str = "mujoco", physics: str = "fast",
                 image_size=(960, 540), out: str | None = None, seeds: int = 1, worlds: str | None = None,
-                slots: str | None = None, log=print) -> dict:
+                slots: str | None = None, pool: str | None = None, log=print) -> dict:
     """One sweep (see the module). ``seeds``: each task that many times (seeds 0..N-1: episodes
     of one scene, as a sweep with several seeds, planners or phrasings has); ``worlds``: the
     pool of worlds per worker process for the run (``$QUARC_WORLDS``: ``auto``, a number, 0 for
     none; None: as the environment says); ``slots``: the episodes of a worker process that compute
-    at once (``$QUARC_SLOTS``: ``auto``, a number, 0 for no limit; None: as the environment says)."""
+    at once (``$QUARC_SLOTS``: ``auto``, a number, 0 for no limit; None: as the environment says);
+    ``pool``: where the pool's worlds run (``$QUARC_POOL``: ``auto``, ``threads``, ``processes``;
+    None: as the environment says)."""
     load0 = os.getloadavg()
     setting = os.environ.get(SIZE_ENV) if worlds is None else str(worlds)
     slot_setting = os.environ.get(SLOTS_ENV) if slots is None else str(slots)
-    env = {SIZE_ENV: setting, SLOTS_ENV: slot_setting}
+    pool_setting = os.environ.get(MODE_ENV) if pool is None else str(pool)
+    env = {SIZE_ENV: setting, SLOTS_ENV: slot_setting, MODE_ENV: pool_setting}
     with _environ(env):
         check_environment()  # before the server starts
     server, url = start_server(latency_s, tasks)
@@ -272,7 +269,7 @@ def bench_sweep(latency_s: float = 2.0, concurrency: int = 32, workers: int = 1,
         "ratio_to_lower_bound": round(rate / min(bound, cpu_bound), 3) if bound and cpu_bound else None,
         "bound_by": ("model" if bound <= cpu_bound else "cpu") if bound and cpu_bound else None,
         "load_average_before": [round(x, 2) for x in load0], "seeds": max(1, int(seeds)),
-        "worlds": setting or "default", "slots": slot_setting or "auto", **split,  # (unset: a pool only where worlds of their own would not fit)
+        "worlds": setting or "default", "slots": slot_setting or "auto", "pool": pool_setting or "auto", **split,  # (unset: a pool only where worlds of their own would not fit)
     }
 
 

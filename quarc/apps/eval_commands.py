@@ -19,6 +19,7 @@ from quarc.apps.output import open_output, print_tables
 from quarc.apps.web.commands import add_serve_arguments, serve_eval
 from quarc.errors import QuarcError
 from quarc.eval.paper import PRESETS, is_v1_source
+from quarc.eval.pool import MODES as POOL_MODES
 from quarc.eval.lock import run_lock
 from quarc.eval.results import read_results
 from quarc.eval.runconfig import DEFAULT_SERVER_CONCURRENCY, PAPER_IMAGE_SIZE, EvalConfig, check_config, read_run_record
@@ -73,6 +74,9 @@ def add_parsers(sub, bench_sub) -> None:
     w.add_argument("--slots", type=slots_setting, metavar="auto|N",
                    help="episodes of a worker process computing at once ($QUARC_SLOTS; auto: one per core; "
                         "0: no limit; default: as the environment says)")
+    w.add_argument("--pool", choices=POOL_MODES,
+                   help="where a pool's worlds run ($QUARC_POOL; auto: as the world prefers, MuJoCo's in simulator "
+                        "processes; default: as the environment says)")
     w.set_defaults(func=cmd_bench_sweep)
     bf = bench_sub.add_parser("files", help="the cost of a run folder's lock and of whole-or-nothing file writes")
     bf.add_argument("--json", default="-", type=output_file, help="output path or - (default)")
@@ -329,6 +333,7 @@ def cmd_bench_sweep(args) -> int:
     res = bench_sweep_levels(args.concurrency, max_rss_mb=args.max_rss_gb * 1024, latency_s=args.latency,
                              workers=args.workers, planner=args.planner, tasks=args.tasks, limit=args.limit, sim=args.sim,
                              physics=args.physics, image_size=args.image_size, seeds=args.seeds, worlds=args.worlds, slots=args.slots,
+                             pool=args.pool,
                              log=lambda m: print(m, file=sys.stderr, flush=True))
     _print_json(res, args.json)
     return 0

@@ -33,8 +33,13 @@ def execute(cfg: EvalConfig, todo, stop=lambda: False, selected=(), desk=None):
     # $QUARC_WORLDS (or, unset, the memory worlds of their own would take): the worlds each worker's
     # episodes in flight share (a Ray worker has one core)
     cores = 1 if cfg.backend == "ray" else world_pool.worker_cores(workers)  # what each worker may use
+    world_class = WORLDS.load(cfg.sim)
+    # the pool's worlds in simulator processes (as the world class prefers, or $QUARC_POOL): only
+    # where the run is one process (a worker process or a Ray worker keeps its pool's worlds in
+    # its own threads: it is one of several processes already)
+    processes = world_pool.in_processes(world_class) and workers == 1 and cfg.backend == "local"
     worlds = world_pool.process_size(workers, k > 1, cores=cores, in_flight=workers * k,
-                                     world_mb=getattr(WORLDS.load(cfg.sim), "world_mb", 0.0))
+                                     world_mb=getattr(world_class, "world_mb", 0.0), processes=processes)
     # $QUARC_SLOTS (auto: a core each): the episodes of a worker that compute at once
     slots = gate.slots(cores)
     if worlds:
@@ -45,7 +50,7 @@ def execute(cfg: EvalConfig, todo, stop=lambda: False, selected=(), desk=None):
     if workers == 1:
         if k > 1:
             warm(cfg)
-        worker = Worker(cfg, selected, desk, worlds=worlds)
+        worker = Worker(cfg, selected, desk, worlds=worlds, processes=processes)
         try:
             yield from in_threads(worker, todo, k, stop, slots)
         finally:

@@ -12,10 +12,17 @@ is still as it left it and goes on. A world is saved when another episode takes 
 whose world nobody wanted in between pays nothing.
 
 Each world lives and dies on its thread (MuJoCo's GL context and the thread's reach engine stay
-with it). A job goes to the thread that holds the episode's world, else to a free thread holding
-a world of the same scene (a restore: milliseconds), else to any free thread (a world is built:
-~0.1-0.2 s in MuJoCo ``fast``). A world class that does not declare ``saves_state`` is never
-pooled: each episode builds its own, as without a pool.
+with it), or, with ``processes`` (``$QUARC_POOL``, by default as the world class prefers: its
+``pool_processes``), in a simulator process of its thread's own (:class:`_Remote`, started when
+first asked): the thread then sends the episode's call, saved state and fault plan through a socket
+and gets back the result, the world's state and the plan as the call left it, so that the
+skills' Python runs beside the episodes' instead of under one GIL. A job goes to the thread that
+holds the episode's world, else to a free thread holding a world of the same scene (a restore:
+milliseconds), else to any free thread (a world is built: ~0.1-0.2 s in MuJoCo ``fast``). A
+world class that does not declare ``saves_state`` is never pooled: each episode builds its own,
+as without a pool. A simulator process that ends with a world in it (killed, out of memory) is
+an error of the episode whose state it held (:class:`SimulatorEnded`); the next call starts a
+new process.
 
 The trajectory is that of a world never left, bit for bit (``tests/test_pool.py``): the episode's
 fault plan is given back to the world at every call (its draws stay the episode's).
@@ -27,16 +34,25 @@ import collections
 import ctypes
 import dataclasses
 import hashlib
+import itertools
 import json
 import os
+import pickle
+import signal
+import socket
+import subprocess
 import sys
 import threading
 import time
+import traceback
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from quarc import gate
+from quarc.errors import QuarcError
 from quarc.gate import count_setting
 from quarc.models.local import cpu_count
+from quarc.strict import did_you_mean
 from quarc.world.worlds import WORLDS
 from quarc.world.worlds import create_for_run as create_world
 
@@ -65,16 +81,224 @@ def pooled(world_class) -> bool:
     return bool(getattr(world_class, "saves_state", False))
 
 
-class _Slot:
-    """A pool thread and the world it holds: for which scene (``key``), whose state (``owner``)."""
+@dataclasses.dataclass(frozen=True)
+class _Make:
+    """What builds an episode's world (picklable: a simulator process builds it from this)."""
 
-    def __init__(self, index: int):
-        self.index = index
+    kind: str
+    task: Any
+    settings: Mapping[str, Any]
+
+    def __call__(self):
+        return create_world(self.kind, self.task, self.settings)
+
+
+class _Host:
+    """The world of one of the pool's slots, where it lives: on the slot's thread, or in the
+    slot's simulator process (:func:`simulate`). It is built for a scene (``key``) and holds the
+    state of one episode at a time (``holds``, the episode's token)."""
+
+    def __init__(self):
         self.key = None
         self.world = None
         self.initial = None  # the saved state of the world as built (a new episode starts from it)
+        self.holds = None
+
+    def save(self):
+        """The saved state of the episode the world holds (another episode takes the world)."""
+        return self.world.save_state()
+
+    def serve(self, token: int, key, make, saved, faults, op, args):
+        """``op`` of the world in the state of the episode ``token``: a world built for its scene
+        ``key`` (by ``make``, when this one is not) and restored from its ``saved`` state (None:
+        as built), unless it holds that episode's state already; ``faults``, the episode's plan,
+        given to the world first. ``op``: a world method's name (called with ``args``),
+        ``"layout"``, or a function of the world (threads only). Returns the result, the world's
+        state, the plan as the call left it, what was done (built, restored, kept) and how long
+        switching to the episode took (None: no switch)."""
+        try:
+            t0 = time.perf_counter()
+            world = self.world
+            if self.key != key or world is None:
+                if make is None:
+                    raise RuntimeError("a pooled world was asked to serve a scene it was not built for")
+                if world is not None:
+                    self.world = None
+                    world.close()
+                    del world  # freed here: a world's parts hold no reference cycle (tests/test_world_freed.py)
+                    _trim()
+                self.key = self.initial = self.holds = None
+                world = self.world = make()
+                self.key = key
+                self.initial = world.save_state()
+                done = ("built",)
+                if saved is not None:
+                    world.restore_state(saved)
+                    done += ("restored",)
+            elif self.holds != token:
+                world.restore_state(saved if saved is not None else self.initial)
+                done = ("restored",)
+            else:
+                done = ("kept",)
+            switch = time.perf_counter() - t0 if self.holds != token else None
+            self.holds = token
+            world.faults = faults
+            if callable(op):
+                result = op(world)
+            elif op == "layout":
+                result = world.layout
+            else:
+                result = getattr(world, op)(*args)
+            return result, world.state, faults, done, switch
+        except BaseException:  # the episode's error; this world is not trusted again
+            self.discard()
+            raise
+
+    def discard(self) -> None:
+        w, self.world, self.key, self.holds = self.world, None, None, None
+        if w is not None:
+            try:
+                w.close()
+            except Exception:  # noqa: BLE001
+                pass
+
+    close = discard
+
+
+class SimulatorEnded(QuarcError):
+    """A pool's simulator process ended (killed, out of memory, crashed) with a world in it."""
+
+
+def _portable(e: BaseException) -> BaseException:
+    """``e`` as it can travel to the parent: itself (with its traceback in this process as a
+    note) when it pickles, else a :class:`QuarcError` that says what it was."""
+    note = "in the simulator process:\n" + traceback.format_exc()
+    try:
+        e.add_note(note)
+        pickle.loads(pickle.dumps(e))
+        return e
+    except Exception:  # noqa: BLE001 - an exception that does not pickle
+        out = QuarcError(f"{type(e).__name__}: {e}")
+        out.add_note(note)
+        return out
+
+
+def simulate(conn) -> None:
+    """A simulator process of a pool (:class:`_Remote`, :mod:`quarc.eval.simulator`): a
+    :class:`_Host` serving the requests of its slot's thread through ``conn`` until told to stop
+    (None) or until the parent goes (its socket closes)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's: it closes the pool
+    host = _Host()
+    try:
+        while True:
+            try:
+                msg = conn.recv()
+            except (EOFError, OSError):
+                return
+            if msg is None:
+                return
+            what, args = msg
+            try:
+                reply = ("ok", host.save() if what == "save" else host.serve(*args))
+            except BaseException as e:  # noqa: BLE001 - the episode's, sent back
+                reply = ("error", _portable(e))
+            try:
+                conn.send(reply)
+            except (EOFError, OSError):
+                return
+            except Exception as e:  # noqa: BLE001 - a result that does not pickle
+                host.discard()
+                conn.send(("error", _portable(e)))
+    finally:
+        host.close()
+
+
+class _Remote:
+    """A :class:`_Host` in a simulator process of its own (``python -m quarc.eval.simulator``,
+    started when first asked), driven by its slot's thread: the same calls, their arguments and
+    results pickled through a socket pair. The process is a fresh interpreter, not a spawn of
+    this one: it imports none of the caller's ``__main__`` (a script without a main guard works),
+    and it runs in a process group of its own, so that the terminal's Ctrl-C is the parent's to
+    handle (the parent ends it; a parent that dies closes the socket, and it ends)."""
+
+    def __init__(self, index: int):
+        self.index = index
+        self._proc = None
+        self._conn = None
+
+    def _start(self) -> None:
+        from multiprocessing.connection import Connection
+
+        mine, theirs = socket.socketpair()
+        root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # (this quarc's)
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p))
+        try:
+            self._proc = subprocess.Popen([sys.executable, "-m", "quarc.eval.simulator", str(theirs.fileno())],
+                                          pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL, env=env,
+                                          process_group=0)
+        except BaseException:
+            mine.close()
+            raise
+        finally:
+            theirs.close()
+        self._conn = Connection(mine.detach())
+
+    def _call(self, what: str, args):
+        if self._proc is None:
+            self._start()
+        try:
+            self._conn.send((what, args))
+            status, out = self._conn.recv()
+        except (EOFError, OSError):
+            code = self._end(5)
+            raise SimulatorEnded(f"the simulator process of pooled world {self.index} ended (exit code {code}) "
+                                 "with an episode's world in it") from None
+        if status == "error":
+            raise out
+        return out
+
+    def save(self):
+        return self._call("save", None)
+
+    def serve(self, *args):
+        return self._call("serve", args)
+
+    def discard(self) -> None:
+        pass  # (the process discards its world itself when a call fails)
+
+    @property
+    def pid(self) -> int | None:
+        return self._proc.pid if self._proc is not None else None
+
+    def _end(self, timeout: float):
+        proc, conn, self._proc, self._conn = self._proc, self._conn, None, None
+        if proc is None:
+            return None
+        try:
+            conn.send(None)
+        except (OSError, ValueError):
+            pass
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(5)
+        conn.close()
+        return proc.returncode
+
+    def close(self) -> None:
+        self._end(30)
+
+
+class _Slot:
+    """A pool thread and the world it holds (its :class:`_Host`, or the :class:`_Remote` of its
+    simulator process): for which scene (``key``), whose state (``owner``)."""
+
+    def __init__(self, index: int, processes: bool):
+        self.index = index
+        self.host = _Remote(index) if processes else _Host()
+        self.key = None  # the scene its world is built for (None: none built)
         self.owner: PooledWorld | None = None  # the episode in flight whose state it holds
-        self.holds = None  # the episode whose state the world is in (also once it has ended)
         self.job = None
         self.wake = threading.Event()
         self.last = 0  # when it last took a job (the least recently used is rebuilt first)
@@ -83,15 +307,18 @@ class _Slot:
 
 
 class WorldPool:
-    """``size`` threads, each holding at most one world at a time, shared by the episodes in flight."""
+    """``size`` threads, each holding at most one world at a time, shared by the episodes in
+    flight; with ``processes``, each thread's world lives in a simulator process of its own."""
 
-    def __init__(self, size: int):
+    def __init__(self, size: int, processes: bool = False):
         self.size = max(1, int(size))
+        self.processes = bool(processes)
         self._lock = threading.Lock()
         self._pending: collections.deque = collections.deque()
-        self._slots = [_Slot(i) for i in range(self.size)]
+        self._slots = [_Slot(i, self.processes) for i in range(self.size)]
         self._idle = list(self._slots)
         self._clock = 0
+        self._tokens = itertools.count(1)
         self._closed = False
         self.stats = {"jobs": 0, "restored": 0, "built": 0, "kept": 0}
         self._threads = [threading.Thread(target=self._serve, args=(s,), name=f"quarc-world-{s.index}", daemon=True)
@@ -104,11 +331,13 @@ class WorldPool:
         """An episode's world ``kind`` for ``task`` with the run's ``settings``, served by the pool:
         by a world built for any task of the same scene (:func:`scene_key`)."""
         cls = WORLDS.load(kind)
-        return PooledWorld(self, cls, scene_key(kind, task, settings), lambda: create_world(kind, task, settings), task)
+        return PooledWorld(self, cls, scene_key(kind, task, settings), _Make(kind, task, dict(settings)), task)
 
-    def run(self, episode: PooledWorld, fn: Callable):
-        """``fn(world)`` on a pool thread, in a world in ``episode``'s state; its result (or its error)."""
-        job = _Job(episode, fn)
+    def run(self, episode: PooledWorld, op, *args):
+        """``op`` (a World method's name, called with ``args``; ``"layout"``; or, without
+        processes, a function of the world) on a pool thread, in a world in ``episode``'s state;
+        its result (or its error)."""
+        job = _Job(episode, op, args)
         with self._lock:
             if self._closed:
                 raise RuntimeError("the world pool is closed")
@@ -117,7 +346,11 @@ class WorldPool:
                 self._pending.append(job)
             else:
                 self._give(slot, job)
-        job.done.wait()  # (keeping the thread's slot of a gate, if it has one: the pool's thread computes for it)
+        if self.processes:  # a simulator process computes: this thread's gate slot is free meanwhile
+            with gate.waiting():
+                job.done.wait()
+        else:  # (keeping the thread's slot of a gate, if it has one: the pool's thread computes for it)
+            job.done.wait()
         if job.error is not None:
             raise job.error
         return job.result
@@ -132,7 +365,7 @@ class WorldPool:
             episode.saved = None
 
     def close(self) -> None:
-        """End the threads (each closes its world)."""
+        """End the threads (each closes its world, and its simulator process)."""
         with self._lock:
             self._closed = True
             for s in self._slots:
@@ -217,60 +450,44 @@ class WorldPool:
                             slot.held_until = 0.0
                             self._take_next(slot)
         finally:
-            if slot.world is not None:
-                slot.world.close()
-                slot.world = None
+            slot.host.close()
+            slot.key = None
 
     def _do(self, slot: _Slot, job: _Job) -> None:
         ep = job.episode
         try:
             if job.evict is not None:
                 try:
-                    job.evict.saved = slot.world.save_state()
+                    job.evict.saved = slot.host.save()
+                except BaseException as e:  # noqa: BLE001 - its state was in that world: the episode cannot go on
+                    job.evict.lost = f"{e} (its state was in it: the episode cannot go on)"
+                    slot.key = None
+                    slot.host.discard()
                 finally:
                     job.evict.ready.set()
             ep.ready.wait()
-            t0 = time.perf_counter()
-            world = slot.world
-            if slot.key != ep.key or world is None:
-                if world is not None:
-                    slot.world = None
-                    world.close()
-                    del world  # freed here: a world's parts hold no reference cycle (tests/test_world_freed.py)
-                    _trim()
-                slot.key = slot.initial = None
-                world = slot.world = ep.make()
-                slot.key = ep.key
-                slot.initial = world.save_state()
-                self.stats["built"] += 1
-                if ep.saved is not None:
-                    world.restore_state(ep.saved)
-                    self.stats["restored"] += 1
-            elif slot.holds is not ep:
-                world.restore_state(ep.saved if ep.saved is not None else slot.initial)
-                self.stats["restored"] += 1
-            else:
-                self.stats["kept"] += 1
-            if slot.holds is not ep:
-                slot.switch_s = time.perf_counter() - t0
-            slot.holds = ep
+            if ep.lost:
+                raise SimulatorEnded(ep.lost)
+            make = ep.make if slot.key != ep.key else None
+            result, state, faults, done, switch = slot.host.serve(ep.token, ep.key, make, ep.saved, ep.faults,
+                                                                  job.op, job.args)
+            slot.key = ep.key
+            for what in done:
+                self.stats[what] += 1
+            if switch is not None:
+                slot.switch_s = switch
             ep.saved = None  # the world holds it now
-            world.faults = ep.faults
-            job.result = job.fn(world)
-            ep.state_now = world.state
+            if faults is not ep.faults:  # (a simulator process's copy: as the call left it)
+                vars(ep.faults).update(vars(faults))
+            job.result = result
+            ep.state_now = state
         except BaseException as e:  # noqa: BLE001 - the episode's error; this world is not trusted again
             job.error = e
             with self._lock:
                 if slot.owner is ep:
                     slot.owner = None
                 ep.home = None
-            slot.holds = None
-            if slot.world is not None:
-                w, slot.world, slot.key = slot.world, None, None
-                try:
-                    w.close()
-                except Exception:  # noqa: BLE001
-                    pass
+            slot.key = None
         finally:
             self.stats["jobs"] += 1
             job.done.set()
@@ -279,7 +496,8 @@ class WorldPool:
 @dataclasses.dataclass(eq=False)
 class _Job:
     episode: PooledWorld
-    fn: Callable
+    op: Any
+    args: tuple = ()
     result: Any = None
     error: BaseException | None = None
     evict: PooledWorld | None = None  # the episode whose state the world held: saved first
@@ -301,30 +519,32 @@ class PooledWorld:
         self.name = getattr(world_class, "name", world_class.__name__)
         self.task = task
         self.key, self.make = key, make
+        self.token = next(pool._tokens)  # (how a world knows whose state it holds)
         self.faults = None  # the episode's FaultPlan (quarc.world.faults.install), given to the world at every call
         self.saved = None  # its state while no world holds it (None: as built)
         self.home: _Slot | None = None  # the thread whose world holds its state
         self.ready = threading.Event()  # cleared while that world is being saved for it
         self.ready.set()
+        self.lost: str | None = None  # why its state is gone (its simulator process ended)
         self.state_now = None
         self._pool = pool
-        self.layout = pool.run(self, lambda w: w.layout)
+        self.layout = pool.run(self, "layout")
 
     def reset(self):
-        return self._pool.run(self, lambda w: w.reset())
+        return self._pool.run(self, "reset")
 
     @property
     def state(self):
         return self.state_now
 
     def check(self, skill: str):
-        return self._pool.run(self, lambda w: w.check(skill))
+        return self._pool.run(self, "check", skill)
 
     def execute(self, skill: str):
-        return self._pool.run(self, lambda w: w.execute(skill))
+        return self._pool.run(self, "execute", skill)
 
     def render(self, width: int | None = None, height: int | None = None):
-        return self._pool.run(self, lambda w: w.render(width, height))
+        return self._pool.run(self, "render", width, height)
 
     def close(self) -> None:
         self._pool.release(self)
@@ -362,19 +582,42 @@ def physical_mb() -> float | None:
         return None
 
 
-def pool_size(cores: int, in_flight: int = 0, world_mb: float = 0.0) -> int:
-    """The worlds of a worker process's pool: ``$QUARC_WORLDS`` when set (``auto``: ``cores``, one
-    per core the process may use; 0: none). Unset: none (a world per episode), unless the run's
-    ``in_flight`` episodes with a world of ``world_mb`` each (the world class's ``world_mb``)
-    would take more than :data:`AUTO_SHARE` of the machine's memory; then one per core. A pool
-    costs CPU: every task of a suite has a scene of its own, so episodes of different scenes
-    sharing a few worlds build one at most switches (1.4x the CPU per episode for a sixth of the
-    memory at 32 in flight, docs/PERFORMANCE.md)."""
+def pool_size(cores: int, in_flight: int = 0, world_mb: float = 0.0, processes: bool = False) -> int:
+    """The worlds of a worker process's pool: ``$QUARC_WORLDS`` when set (``auto``: one per core
+    the process may use, ``cores``, and one more when they are in simulator processes,
+    ``processes``: each waits on its socket between calls, and the one more keeps the cores busy
+    meanwhile; 0: none). Unset: none (a world per episode), unless the run's ``in_flight``
+    episodes with a world of ``world_mb`` each (the world class's ``world_mb``) would take more
+    than :data:`AUTO_SHARE` of the machine's memory; then as for ``auto``. A pool costs CPU: every
+    task of a suite has a scene of its own, so episodes of different scenes sharing a few worlds
+    build one at most switches (1.4x the CPU per episode for a sixth of the memory at 32 in
+    flight, docs/PERFORMANCE.md)."""
+    auto = max(1, cores) + (1 if processes else 0)
     v = os.environ.get(SIZE_ENV)
     if v is None or v == "":
         mem = physical_mb()
-        return max(1, cores) if world_mb and mem and in_flight * world_mb > AUTO_SHARE * mem else 0
-    return count_setting(SIZE_ENV, v, max(1, cores), "the worlds of a process's pool are a whole number or auto (0: no pool)")
+        return auto if world_mb and mem and in_flight * world_mb > AUTO_SHARE * mem else 0
+    return count_setting(SIZE_ENV, v, auto, "the worlds of a process's pool are a whole number or auto (0: no pool)")
+
+
+#: The environment variable that says where a pool's worlds run: ``auto`` (the default: as the
+#: world class prefers, its ``pool_processes``), ``threads`` (the worker's process) or
+#: ``processes`` (a simulator process per world).
+MODE_ENV = "QUARC_POOL"
+MODES = ("auto", "threads", "processes")
+
+
+def in_processes(world_class) -> bool:
+    """Whether a pool of worlds of ``world_class`` keeps each in a simulator process of its own:
+    ``$QUARC_POOL`` (``auto`` or unset: the class's ``pool_processes``). A bad value is refused
+    (:class:`QuarcError`)."""
+    v = os.environ.get(MODE_ENV, "").strip() or "auto"
+    if v not in MODES:
+        raise QuarcError(f"${MODE_ENV}={v!r}: a pool's worlds run in {', '.join(MODES[1:])} or auto"
+                         f"{did_you_mean(v, MODES)}")
+    if v == "auto":
+        return bool(getattr(world_class, "pool_processes", False))
+    return v == "processes"
 
 
 def worker_cores(workers: int) -> int:
@@ -383,13 +626,14 @@ def worker_cores(workers: int) -> int:
 
 
 def process_size(workers: int, threaded: bool, cores: int | None = None, in_flight: int = 0,
-                 world_mb: float = 0.0) -> int:
+                 world_mb: float = 0.0, processes: bool = False) -> int:
     """The worlds of the pool of one of a run's ``workers`` processes: :func:`pool_size` of its
     share of the cores (``cores``: what it has, when known) when its episodes run several at once
     in threads (``threaded``), else none (``$QUARC_WORLDS`` is checked either way: a bad value is
     refused, not ignored). ``in_flight``, ``world_mb``: the run's episodes in flight in all and
-    what a world of its own costs each (:func:`pool_size`)."""
-    n = pool_size(cores if cores is not None else worker_cores(workers), in_flight, world_mb)
+    what a world of its own costs each, and whether the worlds would be in simulator processes
+    (:func:`pool_size`)."""
+    n = pool_size(cores if cores is not None else worker_cores(workers), in_flight, world_mb, processes)
     return n if threaded else 0
 
 

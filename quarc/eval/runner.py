@@ -169,9 +169,10 @@ def _run_eval(cfg: EvalConfig, ts, tasks, log, desk=None) -> dict:
 
 
 def check_environment() -> None:
-    """Refuse a bad ``$QUARC_WORLDS`` (the pool of worlds) or ``$QUARC_SLOTS`` (the gate) in one
-    line (:class:`QuarcError`), before a run makes anything."""
+    """Refuse a bad ``$QUARC_WORLDS`` (the pool of worlds), ``$QUARC_POOL`` (where its worlds run)
+    or ``$QUARC_SLOTS`` (the gate) in one line (:class:`QuarcError`), before a run makes anything."""
     world_pool.pool_size(1)
+    world_pool.in_processes(None)
     gate.slots(1)
 
 

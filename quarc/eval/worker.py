@@ -43,12 +43,14 @@ class Worker:
     the worker is the parent itself (their variants are taken from them instead of made again).
     ``desk``: where a person plays the planners that need one (the serving app's; in-process only).
     ``worlds``: the size of the pool of worlds its episodes share (:mod:`quarc.eval.pool`, made
-    when the first episode asks for a world; 0: a world per episode); :meth:`close` ends it."""
+    when the first episode asks for a world; 0: a world per episode), its worlds in simulator
+    processes of their own with ``processes``; :meth:`close` ends it."""
 
-    def __init__(self, cfg: EvalConfig, selected=(), desk=None, worlds: int = 0):
+    def __init__(self, cfg: EvalConfig, selected=(), desk=None, worlds: int = 0, processes: bool = False):
         self.cfg = cfg
         self.desk = desk
         self.worlds = worlds
+        self.processes = processes
         self._pool: world_pool.WorldPool | None = None
         self._made: dict = {}
         self._lock = threading.Lock()  # the episodes of the worker's threads share its model and tasks
@@ -57,7 +59,7 @@ class Worker:
                 for s in cfg.seeds:
                     self._made.setdefault(("variants", s, t.variant_of), {})[t.id] = t
 
-    def __getstate__(self) -> dict:
+    def __getstate__(self) -> dict:  # (a worker process keeps its pool's worlds in its threads)
         return {"cfg": self.cfg, "worlds": self.worlds}
 
     def __setstate__(self, state: dict) -> None:
@@ -80,7 +82,7 @@ class Worker:
         cfg = self.cfg
         with self._lock:
             if self._pool is None and self.worlds > 0:
-                self._pool = world_pool.WorldPool(self.worlds)
+                self._pool = world_pool.WorldPool(self.worlds, processes=self.processes)
             pool = self._pool
         return world_pool.make_world(pool, cfg.sim, task, {"physics": cfg.physics}, video=cfg.video)
 

@@ -45,6 +45,10 @@ class World(Protocol):
     #: ``$QUARC_WORLDS`` unset, a run whose worlds would take over half the machine's memory shares
     #: a pool of them (:func:`quarc.eval.pool.pool_size`). 0: never pooled by that rule
     world_mb: float = 0.0
+    #: optional: a pool of its worlds in a run of one process keeps each in a simulator process
+    #: of its own (``$QUARC_POOL=auto``, :func:`quarc.eval.pool.in_processes`), so that its skills'
+    #: Python runs beside the episodes' instead of under one GIL. False: in the pool's threads
+    pool_processes: bool = False
 
     def reset(self) -> WorldState:
         """Put the scene in the task's initial configuration and return its state."""
