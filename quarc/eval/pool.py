@@ -46,6 +46,7 @@ import threading
 import time
 import traceback
 from collections.abc import Callable, Mapping
+from multiprocessing.connection import Connection
 from typing import Any
 
 from quarc import gate
@@ -227,8 +228,6 @@ class _Remote:
         self._conn = None
 
     def _start(self) -> None:
-        from multiprocessing.connection import Connection
-
         mine, theirs = socket.socketpair()
         root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))  # (this quarc's)
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p))
