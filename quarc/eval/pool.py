@@ -107,7 +107,11 @@ class _Host:
 
     def save(self):
         """The saved state of the episode the world holds (another episode takes the world)."""
-        return self.world.save_state()
+        try:
+            return self.world.save_state()
+        except BaseException:  # (that episode cannot go on: the pool says so; the world is not trusted again)
+            self.discard()
+            raise
 
     def serve(self, token: int, key, make, saved, faults, op, args):
         """``op`` of the world in the state of the episode ``token``: a world built for its scene
