@@ -467,11 +467,11 @@ def test_where_a_pools_worlds_run_comes_from_the_world_class_or_quarc_pool(monke
     from quarc.world.symbolic import SymbolicWorld
 
     monkeypatch.delenv("QUARC_POOL", raising=False)
-    assert world_pool.in_processes(MujocoWorld) and not world_pool.in_processes(SymbolicWorld)
+    assert world_pool.worlds_in_processes(MujocoWorld) and not world_pool.worlds_in_processes(SymbolicWorld)
     monkeypatch.setenv("QUARC_POOL", "threads")
-    assert not world_pool.in_processes(MujocoWorld)
+    assert not world_pool.worlds_in_processes(MujocoWorld)
     monkeypatch.setenv("QUARC_POOL", "processes")
-    assert world_pool.in_processes(SymbolicWorld)
+    assert world_pool.worlds_in_processes(SymbolicWorld)
     monkeypatch.setenv("QUARC_POOL", "process")
     with pytest.raises(QuarcError, match="did you mean 'processes'"):
-        world_pool.in_processes(MujocoWorld)
+        world_pool.worlds_in_processes(MujocoWorld)

@@ -69,19 +69,26 @@ def _rss_mb(pid: int | None = None) -> float:
 
 
 class _MemoryWatch:
-    """The peak of the resident memory of this process and every process below it, sampled every 0.2 s."""
+    """The peak of the resident memory of this process and every process below it (worker
+    processes, a pool's simulator processes, the server), sampled every 0.2 s. Which processes
+    those are is looked up once a second: that walks every thread of the run (hundreds, at 256
+    in flight), 6 ms of the run's CPU each time."""
 
     def __init__(self):
+        self._pids = _tree(os.getpid())
         self.peak = self.base = self._now()
         self._stop = threading.Event()
         self._t = threading.Thread(target=self._run, daemon=True)
 
-    @staticmethod
-    def _now() -> float:  # (every process below: worker processes, a pool's simulator processes, the server)
-        return sum(_rss_mb(p) for p in _tree(os.getpid()))
+    def _now(self) -> float:
+        return sum(_rss_mb(p) for p in self._pids)
 
     def _run(self) -> None:
+        n = 0
         while not self._stop.wait(0.2):
+            n += 1
+            if n % 5 == 0:
+                self._pids = _tree(os.getpid())
             self.peak = max(self.peak, self._now())
 
     def __enter__(self):

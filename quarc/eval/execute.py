@@ -37,7 +37,7 @@ def execute(cfg: EvalConfig, todo, stop=lambda: False, selected=(), desk=None):
     # the pool's worlds in simulator processes (as the world class prefers, or $QUARC_POOL): only
     # where the run is one process (a worker process or a Ray worker keeps its pool's worlds in
     # its own threads: it is one of several processes already)
-    processes = world_pool.in_processes(world_class) and workers == 1 and cfg.backend == "local"
+    processes = world_pool.worlds_in_processes(world_class) and workers == 1 and cfg.backend == "local"
     worlds = world_pool.process_size(workers, k > 1, cores=cores, in_flight=workers * k,
                                      world_mb=getattr(world_class, "world_mb", 0.0), processes=processes)
     # $QUARC_SLOTS (auto: a core each): the episodes of a worker that compute at once

@@ -266,9 +266,6 @@ class _Remote:
     def serve(self, *args):
         return self._call("serve", args)
 
-    def discard(self) -> None:
-        pass  # (the process discards its world itself when a call fails)
-
     @property
     def pid(self) -> int | None:
         return self._proc.pid if self._proc is not None else None
@@ -464,8 +461,7 @@ class WorldPool:
                     job.evict.saved = slot.host.save()
                 except BaseException as e:  # noqa: BLE001 - its state was in that world: the episode cannot go on
                     job.evict.lost = f"{e} (its state was in it: the episode cannot go on)"
-                    slot.key = None
-                    slot.host.discard()
+                    slot.key = None  # (the world was discarded where it lived)
                 finally:
                     job.evict.ready.set()
             ep.ready.wait()
@@ -610,7 +606,7 @@ MODE_ENV = "QUARC_POOL"
 MODES = ("auto", "threads", "processes")
 
 
-def in_processes(world_class) -> bool:
+def worlds_in_processes(world_class) -> bool:
     """Whether a pool of worlds of ``world_class`` keeps each in a simulator process of its own:
     ``$QUARC_POOL`` (``auto`` or unset: the class's ``pool_processes``). A bad value is refused
     (:class:`QuarcError`)."""

@@ -172,7 +172,7 @@ def check_environment() -> None:
     """Refuse a bad ``$QUARC_WORLDS`` (the pool of worlds), ``$QUARC_POOL`` (where its worlds run)
     or ``$QUARC_SLOTS`` (the gate) in one line (:class:`QuarcError`), before a run makes anything."""
     world_pool.pool_size(1)
-    world_pool.in_processes(None)
+    world_pool.worlds_in_processes(None)
     gate.slots(1)
 
 

@@ -71,9 +71,9 @@ class MujocoWorld(World):
     #: 32 in flight, 960x540, fast: 119-131): with $QUARC_WORLDS unset, a run whose worlds would take
     #: more than half the machine's memory shares a pool of them (quarc.eval.pool.pool_size)
     world_mb = 130.0
-    #: a pool of them keeps each in a simulator process (quarc.eval.pool.in_processes): a skill is
-    #: tens of ms of IK and control Python, which one process's GIL would serialize with the
-    #: episodes' own (docs/PERFORMANCE.md)
+    #: a pool of them keeps each in a simulator process (quarc.eval.pool.worlds_in_processes): a
+    #: skill is tens of ms of IK and control Python, which one process's GIL would serialize with
+    #: the episodes' own (docs/PERFORMANCE.md)
     pool_processes = True
 
     def __init__(self, task: Task, physics: str = DEFAULT_MODE, width: int | None = None, height: int | None = None,

@@ -46,8 +46,8 @@ class World(Protocol):
     #: a pool of them (:func:`quarc.eval.pool.pool_size`). 0: never pooled by that rule
     world_mb: float = 0.0
     #: optional: a pool of its worlds in a run of one process keeps each in a simulator process
-    #: of its own (``$QUARC_POOL=auto``, :func:`quarc.eval.pool.in_processes`), so that its skills'
-    #: Python runs beside the episodes' instead of under one GIL. False: in the pool's threads
+    #: of its own (``$QUARC_POOL=auto``, :func:`quarc.eval.pool.worlds_in_processes`), so that its
+    #: skills' Python runs beside the episodes' instead of under one GIL. False: in the pool's threads
     pool_processes: bool = False
 
     def reset(self) -> WorldState:
