@@ -6,9 +6,9 @@ MuJoCo call releases it and must take it back behind the others, and the process
 time switching threads. A :class:`Gate` lets at most ``slots`` of its threads compute at once: a
 thread runs its episode holding a slot (:meth:`Gate.held`) and lets the slot go for as long as it
 waits on something that needs no core of this process (:func:`waiting`: a model's answer, a
-person). A thread that waits on a pooled world's thread keeps its slot: that thread computes for
-it (:meth:`quarc.eval.pool.WorldPool.run`). A thread that holds no slot (the main thread, a thread of no
-gate) waits and computes as before.
+person, a pooled world in a simulator process). A thread that waits on a pooled world in the
+pool's own thread keeps its slot: that thread computes for it (:meth:`quarc.eval.pool.WorldPool.run`).
+A thread that holds no slot (the main thread, a thread of no gate) waits and computes as before.
 
 ``$QUARC_SLOTS`` sets the slots of a worker process's gate: ``auto`` (the default) one per core
 the process may use, a number, or 0 for no gate (every thread computes whenever it can).
